@@ -1,0 +1,19 @@
+//! The dataset side: loading a root in the AML Robot Cutting Dataset layout, cutting windows,
+//! splitting and normalising them.
+
+pub mod error;
+pub mod labels;
+pub mod loader;
+pub mod normalize;
+pub mod split;
+pub mod windows;
+
+pub use error::DatasetError;
+pub use labels::Task;
+pub use loader::{load_root, Cut, Dataset, N_JOINTS};
+pub use normalize::Normalizer;
+pub use split::{split, Fractions, Protocol, Split};
+pub use windows::{make_windows, GapPolicy, WindowConfig, Windows, CHANNELS, TARGET_DIM};
+
+/// Environment variable naming the real dataset root.
+pub const REAL_DATA_ENV: &str = "CUTBENCH_REAL_DATA";

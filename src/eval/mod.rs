@@ -1,0 +1,6 @@
+//! Evaluation: the exact RBF SVM used on latents and raw windows, F1/RMSE metrics, PCA.
+
+pub mod classify;
+pub mod metrics;
+pub mod pca;
+pub mod svm;

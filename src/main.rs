@@ -1,0 +1,103 @@
+//! The `cutbench` command line: a thin layer over the library.
+
+use anyhow::{Context, Result};
+use clap::{Args, Parser, Subcommand};
+use cutbench::dataset::{Protocol, REAL_DATA_ENV};
+use cutbench::reproduce::{self, config, ReproduceArgs, ReproduceConfig};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// Where the real dataset is looked for when neither --real nor CUTBENCH_REAL_DATA is given
+/// (the workspace layout this project is developed in).
+const DEFAULT_REAL: &str = "../shared/datasets/aml_robot_cutting_dataset";
+
+/// cutbench: simulation data generator and sim-to-real benchmark for robotic wood cutting.
+#[derive(Parser)]
+#[command(version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Reproduce the IROS 2020 paper's experiments on a real dataset root.
+    Reproduce(ReproduceCmd),
+}
+
+#[derive(Args)]
+struct ReproduceCmd {
+    /// Real dataset root (the folder that holds data/cut_C/cut_C_R/joint_J.csv).
+    /// Default: $CUTBENCH_REAL_DATA, else ../shared/datasets/aml_robot_cutting_dataset.
+    #[arg(long, env = REAL_DATA_ENV)]
+    real: Option<PathBuf>,
+    /// A second dataset root used only as the test set (train and validate on --real).
+    #[arg(long)]
+    test: Option<PathBuf>,
+    /// Split protocol: `random` (the paper's 80/10/10 over windows; leaks), `by-cut` (whole
+    /// repetitions per split, stratified by specimen) or `last-cuts` (the last repetitions of
+    /// each specimen held out).
+    #[arg(long, value_enum, default_value = "by-cut")]
+    protocol: Protocol,
+    /// Output folder for results.json, results.md, figures and model checkpoints.
+    #[arg(long)]
+    out: PathBuf,
+    /// Run the small built-in quick sweep (scenarios/reproduce_quick.toml; about a minute).
+    #[arg(long, conflicts_with = "scenario")]
+    quick: bool,
+    /// A reproduction scenario file (default: the built-in scenarios/reproduce_paper.toml).
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Override the scenario's seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Do not draw progress bars.
+    #[arg(long)]
+    no_progress: bool,
+}
+
+fn real_root(arg: Option<PathBuf>) -> PathBuf {
+    arg.unwrap_or_else(|| PathBuf::from(DEFAULT_REAL))
+}
+
+fn run_reproduce(cmd: ReproduceCmd) -> Result<()> {
+    let mut cfg = match (&cmd.scenario, cmd.quick) {
+        (Some(path), _) => ReproduceConfig::from_file(path)?,
+        (None, true) => ReproduceConfig::parse(config::QUICK, Path::new("scenarios/reproduce_quick.toml (built in)"))?,
+        (None, false) => ReproduceConfig::parse(config::PAPER, Path::new("scenarios/reproduce_paper.toml (built in)"))?,
+    };
+    if let Some(seed) = cmd.seed {
+        cfg.seed = seed;
+    }
+    let args = ReproduceArgs {
+        real: real_root(cmd.real),
+        test: cmd.test,
+        protocol: cmd.protocol,
+        out: cmd.out,
+        config: cfg,
+        progress: !cmd.no_progress,
+    };
+    if args.protocol.leaks() && args.test.is_none() {
+        eprintln!("warning: --protocol random splits windows, not cuts: neighbouring windows of one cut land in train and test, which inflates scores (see results.md)");
+    }
+    let start = std::time::Instant::now();
+    reproduce::run(&args).with_context(|| format!("reproduce on {}", args.real.display()))?;
+    let md = std::fs::read_to_string(args.out.join("results.md")).context("reading results.md back")?;
+    println!("{md}");
+    eprintln!("wrote {} in {:.1} s", args.out.display(), start.elapsed().as_secs_f64());
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Reproduce(cmd) => run_reproduce(cmd),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            ExitCode::from(2)
+        }
+    }
+}
