@@ -113,8 +113,8 @@ pub struct ScatterGroup {
 /// One trace of a [`Panel`]: values against time.
 #[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Trace {
-    /// Legend label, e.g. "real" or "synthetic". Traces with the same name get the same
-    /// colour in every panel.
+    /// Legend label, e.g. "real" or "synthetic". When the grid holds at most 10 distinct
+    /// names, traces with the same name get the same colour in every panel.
     pub name: String,
     /// Sample times in seconds.
     pub t_s: Vec<f64>,
@@ -283,9 +283,9 @@ pub fn scatter(
 ///
 /// `panels` are laid out row by row, `cols` per row (clamped to `1..=panels.len()`); each
 /// panel is 400×300 pixels. All panels share the time axis range; each has its own y
-/// range. A trace name keeps its colour in every panel; when there are at most 10
-/// distinct names one legend is drawn under the title, otherwise each panel gets its
-/// own. Spans that are not finite or lie outside the data's time range are ignored; the
+/// range. When there are at most 10 distinct trace names, a name keeps its colour in
+/// every panel and one legend is drawn under the title; otherwise colours follow the
+/// trace order within each panel and each panel gets its own legend. Spans that are not finite or lie outside the data's time range are ignored; the
 /// bounds may come in either order. Panels without data are drawn as "no data" panels.
 /// Returns [`PlotError::Empty`] when no trace has a drawable sample.
 pub fn time_series_grid(
@@ -628,7 +628,7 @@ const BIG: Look = Look {
 const SMALL: Look = Look {
     title: 15,
     label: 13,
-    tick: 11,
+    tick: 12,
     legend: 12,
     x_labels: 6,
     y_labels: 6,
@@ -654,6 +654,14 @@ struct ValueAxis {
 impl ValueAxis {
     /// An axis over `lo..hi` that will be drawn with (at most about) `labels` labels.
     fn new((lo, hi): (f64, f64), log: bool, labels: usize) -> Self {
+        // Callers pass sanitised ranges; this only guards against a hang or panic in the
+        // tick code should one slip through.
+        let ok = lo.is_finite() && hi.is_finite() && lo < hi && (!log || lo > 0.0);
+        let (lo, hi) = match (ok, log) {
+            (true, _) => (lo, hi),
+            (false, false) => (0.0, 1.0),
+            (false, true) => (1.0, 10.0),
+        };
         let mut axis = Self {
             lo,
             hi,
@@ -746,8 +754,8 @@ impl ValueFormatter<f64> for ValueAxis {
 /// Tick positions of a log axis: decades with 1-2-5 (or 1..9) subdivisions, thinned
 /// decades for very wide ranges, linear ticks for ranges narrower than ~2.5×.
 fn log_ticks(lo: f64, hi: f64, max: usize, light: bool) -> Vec<f64> {
-    let d0 = lo.log10().floor() as i32;
-    let d1 = hi.log10().ceil() as i32;
+    let d0 = (lo.log10().floor() as i32).clamp(-330, 330);
+    let d1 = (hi.log10().ceil() as i32).clamp(-330, 330);
     let gen = |mults: &[f64], step: i32| -> Vec<f64> {
         let mut out = Vec::new();
         let mut d = d0.div_euclid(step) * step;
@@ -944,8 +952,12 @@ fn padded_range(lo: f64, hi: f64, log: bool) -> (f64, f64) {
             let c = 0.5 * (a + b);
             (10f64.powf(c - 0.5), 10f64.powf(c + 0.5))
         } else {
+            // Kept within 1e-305..1e305 (so neither bound underflows to 0 or overflows).
             let p = 0.05 * (b - a);
-            (10f64.powf(a - p), 10f64.powf(b + p))
+            (
+                10f64.powf((a - p).max(-305.0).min(a)),
+                10f64.powf((b + p).min(305.0).max(b)),
+            )
         }
     } else if degenerate(lo, hi, false) {
         let c = 0.5 * (lo + hi);
@@ -1889,7 +1901,7 @@ impl Figure for BarFigure<'_> {
         let bar_w = GROUP_FILL / k as f64;
         let (pw, _) = ctx.plotting_area().dim_in_pixel();
         let bar_px = pw as f64 / n.max(1) as f64 * bar_w;
-        let value_px = 11;
+        let value_px = 12;
         for j in 0..self.n_series {
             let c = palette(j);
             let bars: Vec<(f64, f64, f64)> = self
@@ -1999,6 +2011,18 @@ mod tests {
         }
         let (a, b) = padded_range(3.0, 3.0, true);
         assert!(a > 0.0 && a < 3.0 && b > 3.0);
+        for &(lo, hi) in &[
+            (1e-300, 1e300),
+            (1e-300, 1e-300),
+            (1e300, 1e300),
+            (1e-300, 1.0),
+        ] {
+            let (a, b) = padded_range(lo, hi, true);
+            assert!(
+                a > 0.0 && a <= lo && b >= hi && b.is_finite(),
+                "{lo} {hi} -> {a} {b}"
+            );
+        }
     }
 
     #[test]

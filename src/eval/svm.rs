@@ -565,9 +565,8 @@ impl Cache {
     fn new(l: usize, bytes: usize) -> Self {
         let per_row_overhead =
             (std::mem::size_of::<Vec<f32>>() + 2 * std::mem::size_of::<usize>()) / 4;
-        let free = (bytes / 4)
-            .saturating_sub(l * per_row_overhead)
-            .max(2 * l); // room for two full rows, always
+        // Always room for two full rows (LIBSVM's guarantee).
+        let free = (bytes / 4).saturating_sub(l * per_row_overhead).max(2 * l);
         Self {
             rows: vec![Vec::new(); l],
             prev: vec![l; l + 1],
@@ -712,7 +711,12 @@ impl QMatrix {
         let fill = |out: &mut [f32], first: usize| {
             let end = first + out.len();
             let rows = x[first * d..end * d].chunks_exact(d);
-            for (((o, xj), &sqj), &yj) in out.iter_mut().zip(rows).zip(&sq[first..end]).zip(&y[first..end]) {
+            for (((o, xj), &sqj), &yj) in out
+                .iter_mut()
+                .zip(rows)
+                .zip(&sq[first..end])
+                .zip(&y[first..end])
+            {
                 *o = (yi * yj * rbf_from_parts(gamma, sqi, sqj, dot(xi, xj))) as f32;
             }
         };

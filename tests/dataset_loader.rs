@@ -1,0 +1,240 @@
+//! The loader accepts the dataset layout with any number of specimens and repetitions, and
+//! rejects each class of bad input with an error naming the file, the line and the field.
+
+mod common;
+
+use common::{replace_line, write_cut, write_dataset};
+use cutbench::dataset::{load_root, DatasetError};
+use std::path::Path;
+
+fn tmp() -> tempfile::TempDir {
+    tempfile::tempdir().unwrap()
+}
+
+#[test]
+fn loads_any_number_of_specimens_and_repetitions() {
+    let d = tmp();
+    // Specimen 3 has 2 repetitions, specimen 10 has 4, and numbering is not contiguous.
+    for r in 1..=2 {
+        write_cut(d.path(), 3, r, 20, 0, 2);
+    }
+    for r in [1, 2, 5, 11] {
+        write_cut(d.path(), 10, r, 15, 2, 3);
+    }
+    let ds = load_root(d.path()).unwrap();
+    assert_eq!(ds.cuts.len(), 6);
+    assert_eq!(ds.specimens(), vec![3, 10]);
+    // Sorted numerically, not lexically (11 after 5).
+    let reps: Vec<u32> = ds.cuts.iter().filter(|c| c.specimen == 10).map(|c| c.repetition).collect();
+    assert_eq!(reps, vec![1, 2, 5, 11]);
+    assert_eq!(ds.n_rows(), 2 * 20 + 4 * 15);
+    let c = &ds.cuts[0];
+    assert_eq!((c.material, c.thickness), (0, 2));
+    assert_eq!(c.position_rad.len(), 20);
+    // Row 0 of joint 3 as written by the fixture.
+    let expected = 1.0 + 0.5 * 2.0 + 0.2 * (3.0f64 * 0.7 + 0.3 + 2.0).sin();
+    assert!((c.position_rad[0][2] - expected).abs() < 1e-12);
+    assert!(c.cutting.iter().any(|&f| f) && c.cutting.iter().any(|&f| !f));
+}
+
+#[test]
+fn denormal_velocities_read_as_zero() {
+    let d = tmp();
+    let dir = write_cut(d.path(), 1, 1, 10, 0, 0);
+    replace_line(&dir.join("joint_2.csv"), 1, "1.5,-4.891454401121671e-47,-0.39,0.0,0.0,0.0,0.0");
+    for j in [1, 3, 4, 5, 6] {
+        let f = dir.join(format!("joint_{j}.csv"));
+        let text = std::fs::read_to_string(&f).unwrap();
+        let first = text.lines().next().unwrap().to_string();
+        let mut cols: Vec<&str> = first.split(',').collect();
+        cols[3] = "0.0";
+        cols[4] = "0.0";
+        replace_line(&f, 1, &cols.join(","));
+    }
+    let ds = load_root(d.path()).unwrap();
+    assert_eq!(ds.cuts[0].velocity_rad_per_s[0][1], 0.0);
+}
+
+fn err(root: &Path) -> DatasetError {
+    load_root(root).expect_err("bad input must be rejected")
+}
+
+fn assert_names(e: &DatasetError, parts: &[&str]) {
+    let msg = e.to_string();
+    for p in parts {
+        assert!(msg.contains(p), "error message {msg:?} should contain {p:?}");
+    }
+}
+
+#[test]
+fn missing_root_says_how_to_get_the_data() {
+    let d = tmp();
+    let e = err(&d.path().join("nowhere"));
+    assert!(matches!(e, DatasetError::MissingRoot { .. }));
+    assert_names(&e, &["nowhere", "github.com/McGill-AML/aml_robot_cutting_dataset", "CUTBENCH_REAL_DATA", "--real"]);
+}
+
+#[test]
+fn empty_data_folder_has_no_cuts() {
+    let d = tmp();
+    std::fs::create_dir_all(d.path().join("data")).unwrap();
+    assert!(matches!(err(d.path()), DatasetError::NoCuts { .. }));
+}
+
+#[test]
+fn malformed_folder_names_are_rejected() {
+    let d = tmp();
+    write_cut(d.path(), 1, 1, 10, 0, 0);
+    std::fs::create_dir_all(d.path().join("data/cut_1/cut_2_1")).unwrap();
+    let e = err(d.path());
+    assert!(matches!(e, DatasetError::BadFolderName { .. }), "{e}");
+    assert_names(&e, &["cut_2_1", "cut_C_R"]);
+}
+
+#[test]
+fn missing_joint_file() {
+    let d = tmp();
+    let dir = write_cut(d.path(), 1, 1, 10, 0, 0);
+    std::fs::remove_file(dir.join("joint_4.csv")).unwrap();
+    let e = err(d.path());
+    assert!(matches!(e, DatasetError::MissingJoint { .. }));
+    assert_names(&e, &["joint_4.csv"]);
+}
+
+#[test]
+fn truncated_file_reports_line_and_column_count() {
+    let d = tmp();
+    let dir = write_cut(d.path(), 1, 1, 10, 0, 0);
+    let f = dir.join("joint_2.csv");
+    let text = std::fs::read_to_string(&f).unwrap();
+    // Cut the file in the middle of line 7.
+    let cut_at = text.lines().take(6).map(|l| l.len() + 1).sum::<usize>() + 10;
+    std::fs::write(&f, &text[..cut_at]).unwrap();
+    let e = err(d.path());
+    match &e {
+        DatasetError::ColumnCount { line, found, .. } => {
+            assert_eq!(*line, 7);
+            assert!(*found < 7);
+        }
+        other => panic!("expected ColumnCount, got {other}"),
+    }
+    assert_names(&e, &["joint_2.csv:7", "expected 7"]);
+}
+
+#[test]
+fn non_numeric_field_is_named() {
+    let d = tmp();
+    let dir = write_cut(d.path(), 1, 1, 10, 0, 0);
+    replace_line(&dir.join("joint_5.csv"), 3, "1.0,abc,0.5,0.2,0.0,0.0,0.0");
+    let e = err(d.path());
+    assert!(matches!(e, DatasetError::NotNumeric { line: 3, field: "velocity_rad_per_s", .. }), "{e}");
+    assert_names(&e, &["joint_5.csv:3", "velocity_rad_per_s", "abc"]);
+}
+
+#[test]
+fn nan_and_infinity_are_rejected() {
+    for bad in ["NaN", "inf", "-inf"] {
+        let d = tmp();
+        let dir = write_cut(d.path(), 1, 1, 10, 0, 0);
+        replace_line(&dir.join("joint_1.csv"), 4, &format!("1.0,0.1,{bad},0.3,0.0,0.0,0.0"));
+        let e = err(d.path());
+        assert!(matches!(e, DatasetError::NonFinite { line: 4, field: "torque_nm", .. }), "{bad}: {e}");
+        assert_names(&e, &["joint_1.csv:4", "torque_nm", "finite"]);
+    }
+}
+
+#[test]
+fn time_going_backwards_is_rejected() {
+    let d = tmp();
+    let dir = write_cut(d.path(), 1, 1, 10, 0, 0);
+    // Line 5 holds t = 0.4; write 0.05.
+    replace_line(&dir.join("joint_1.csv"), 5, "1.0,0.1,0.5,0.05,0.0,0.0,0.0");
+    let e = err(d.path());
+    assert!(matches!(e, DatasetError::TimeDecreasing { line: 5, .. }), "{e}");
+    assert_names(&e, &["joint_1.csv:5", "non-decreasing"]);
+}
+
+#[test]
+fn unequal_row_counts_are_rejected() {
+    let d = tmp();
+    let dir = write_cut(d.path(), 1, 1, 10, 0, 0);
+    let f = dir.join("joint_6.csv");
+    let text = std::fs::read_to_string(&f).unwrap();
+    let shorter: String = text.lines().take(8).map(|l| format!("{l}\n")).collect();
+    std::fs::write(&f, shorter).unwrap();
+    let e = err(d.path());
+    assert!(matches!(e, DatasetError::RowCountMismatch { rows: 8, expected: 10, .. }), "{e}");
+    assert_names(&e, &["joint_6.csv", "8 rows", "10"]);
+}
+
+#[test]
+fn joints_must_share_time_and_flag() {
+    let d = tmp();
+    let dir = write_cut(d.path(), 1, 1, 10, 0, 0);
+    replace_line(&dir.join("joint_3.csv"), 2, "1.0,0.1,0.5,0.15,0.0,0.0,0.0");
+    let e = err(d.path());
+    assert!(matches!(e, DatasetError::JointDisagreement { line: 2, field: "time_s", .. }), "{e}");
+}
+
+#[test]
+fn labels_out_of_range_are_rejected() {
+    for (line, col_text, field) in [
+        (2, "1.0,0.1,0.5,0.1,2.0,0.0,0.0", "cutting_flag"),
+        (2, "1.0,0.1,0.5,0.1,0.0,7.0,0.0", "material_label"),
+        (2, "1.0,0.1,0.5,0.1,0.0,0.0,-1.0", "thickness_label"),
+        (2, "1.0,0.1,0.5,0.1,0.0,0.5,0.0", "material_label"),
+    ] {
+        let d = tmp();
+        let dir = write_cut(d.path(), 1, 1, 10, 0, 0);
+        replace_line(&dir.join("joint_1.csv"), line, col_text);
+        let e = err(d.path());
+        assert!(matches!(&e, DatasetError::LabelOutOfRange { field: f, .. } if *f == field), "{col_text}: {e}");
+        assert_names(&e, &["joint_1.csv:2", field]);
+    }
+}
+
+#[test]
+fn labels_must_be_constant_within_a_cut() {
+    let d = tmp();
+    let dir = write_cut(d.path(), 1, 1, 10, 1, 3);
+    replace_line(&dir.join("joint_2.csv"), 6, "1.0,0.1,0.5,0.5,0.0,2.0,3.0");
+    let e = err(d.path());
+    assert!(matches!(e, DatasetError::LabelNotConstant { line: 6, field: "material_label", .. }), "{e}");
+    assert_names(&e, &["joint_2.csv:6", "constant"]);
+}
+
+#[test]
+fn a_specimen_keeps_its_labels_across_cuts() {
+    let d = tmp();
+    write_cut(d.path(), 4, 1, 10, 0, 3);
+    write_cut(d.path(), 4, 2, 10, 1, 3);
+    let e = err(d.path());
+    assert!(matches!(e, DatasetError::SpecimenLabelConflict { specimen: 4, .. }), "{e}");
+}
+
+#[test]
+fn empty_file_is_rejected() {
+    let d = tmp();
+    let dir = write_cut(d.path(), 1, 1, 10, 0, 0);
+    std::fs::write(dir.join("joint_1.csv"), "").unwrap();
+    let e = err(d.path());
+    assert!(matches!(e, DatasetError::Empty { .. }), "{e}");
+}
+
+#[test]
+fn the_real_dataset_loads_and_validates() {
+    let root = common::real_root();
+    let ds = load_root(&root).unwrap();
+    assert_eq!(ds.specimens(), (1..=12).collect::<Vec<u32>>());
+    // Label table of the dataset README.
+    let labels: Vec<(u32, usize, usize)> = ds.specimens().iter().map(|&s| {
+        let c = ds.cuts.iter().find(|c| c.specimen == s).unwrap();
+        (s, c.material, c.thickness)
+    }).collect();
+    assert_eq!(labels[0], (1, 0, 0));
+    assert_eq!(labels[4], (5, 0, 4));
+    assert_eq!(labels[11], (12, 4, 3));
+    let flagged = ds.cuts.iter().flat_map(|c| &c.cutting).filter(|&&f| f).count() as f64 / ds.n_rows() as f64;
+    assert!((0.10..0.20).contains(&flagged), "about 15 % of rows are flagged cutting, got {flagged}");
+    let _ = write_dataset; // shared fixture used by other test files
+}

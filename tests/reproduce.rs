@@ -1,0 +1,165 @@
+//! `cutbench reproduce` end to end: on a tiny fixture dataset (results.json keys, files,
+//! byte-identical reruns, bad scenario files), and the `--quick` mode on the real dataset with
+//! one and two threads (byte-identical results whatever the thread count).
+
+mod common;
+
+use std::path::Path;
+use std::process::Command;
+
+fn cutbench() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_cutbench"))
+}
+
+const TINY: &str = r#"
+name = "tiny"
+seed = 3
+[window]
+history_steps = 3
+[train]
+max_epochs = 3
+patience = 2
+[vae]
+latent_sizes = [2, 3]
+betas = [0.1]
+decoders = ["reconstruction", "both"]
+[vqvae]
+grid = [[2, 4]]
+codes_per_window = [1]
+decoders = ["prediction"]
+[lstm]
+enabled = true
+"#;
+
+fn run(root: &Path, out: &Path, scenario: &Path, extra: &[&str], threads: &str) -> std::process::Output {
+    let mut c = cutbench();
+    c.args(["reproduce", "--no-progress", "--real"]).arg(root).arg("--out").arg(out).arg("--scenario").arg(scenario);
+    c.args(extra).env("RAYON_NUM_THREADS", threads);
+    c.output().unwrap()
+}
+
+#[test]
+fn tiny_reproduction_writes_every_result_with_stable_keys() {
+    let d = tempfile::tempdir().unwrap();
+    let root = d.path().join("real");
+    common::write_dataset(&root, &[(1, 0, 0), (2, 1, 1), (3, 2, 3)], 5, 30);
+    let scenario = d.path().join("tiny.toml");
+    std::fs::write(&scenario, TINY).unwrap();
+    let out = d.path().join("out");
+    let o = run(&root, &out, &scenario, &["--protocol", "by-cut"], "2");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+    assert_eq!(json["protocol"], "by-cut");
+    assert_eq!(json["seed"], 3);
+    assert_eq!(json["window"]["history_steps"], 3);
+    for task in ["cutting", "material", "thickness"] {
+        for model in ["vae", "vqvae", "baseline"] {
+            let e = &json["classification"][task][model];
+            let f1 = e["f1"].as_f64().unwrap_or_else(|| panic!("classification.{task}.{model}.f1 missing"));
+            assert!((0.0..=1.0).contains(&f1));
+            let avg = e["averaging"].as_str().unwrap();
+            assert_eq!(avg, if task == "cutting" { "binary" } else { "macro" });
+            assert!(e.get("latent").is_some());
+        }
+    }
+    for model in ["vae", "vqvae", "lstm"] {
+        assert!(json["prediction"][model]["rmse"].as_f64().unwrap() > 0.0, "prediction.{model}.rmse");
+    }
+    assert_eq!(json["sweep"].as_array().unwrap().len(), 4 + 1 + 1);
+    // By-cut: no cut shared between training and test.
+    assert_eq!(json["data"]["cuts_shared_train_test"], 0);
+    for f in ["results.md", "fig3a_vae_f1.png", "fig3b_vae_rmse.png", "fig3c_vae_pca.png", "fig4b_vqvae_rmse.png"] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    assert!(out.join("models/vae_d2_b0.1_both/model.safetensors").is_file());
+    assert!(out.join("models/vae_d2_b0.1_both/model.json").is_file());
+    // Same seed → same bytes, with a different thread count.
+    let out2 = d.path().join("out2");
+    let o = run(&root, &out2, &scenario, &["--protocol", "by-cut"], "1");
+    assert!(o.status.success());
+    assert_eq!(std::fs::read(out.join("results.json")).unwrap(), std::fs::read(out2.join("results.json")).unwrap());
+    // Another seed changes the result.
+    let out3 = d.path().join("out3");
+    let o = run(&root, &out3, &scenario, &["--protocol", "by-cut", "--seed", "4"], "2");
+    assert!(o.status.success());
+    assert_ne!(std::fs::read(out.join("results.json")).unwrap(), std::fs::read(out3.join("results.json")).unwrap());
+}
+
+#[test]
+fn random_protocol_warns_about_leakage_and_separate_test_root_works() {
+    let d = tempfile::tempdir().unwrap();
+    let root = d.path().join("real");
+    common::write_dataset(&root, &[(1, 0, 0), (2, 1, 1)], 4, 25);
+    let test_root = d.path().join("held_out");
+    common::write_dataset(&test_root, &[(1, 0, 0), (2, 1, 1)], 1, 25);
+    let scenario = d.path().join("tiny.toml");
+    std::fs::write(&scenario, TINY).unwrap();
+    let out = d.path().join("random");
+    let o = run(&root, &out, &scenario, &["--protocol", "random"], "2");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("inflates"));
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+    assert!(json["leakage"].as_str().unwrap().contains("inflated"));
+    assert!(json["data"]["cuts_shared_train_test"].as_u64().unwrap() > 0);
+    let out = d.path().join("held");
+    let o = run(&root, &out, &scenario, &["--test", test_root.to_str().unwrap()], "2");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+    assert_eq!(json["data"]["n_cuts_per_split"]["test"], 2);
+}
+
+#[test]
+fn bad_inputs_fail_cleanly_with_the_file_and_field() {
+    let d = tempfile::tempdir().unwrap();
+    let root = d.path().join("real");
+    common::write_dataset(&root, &[(1, 0, 0), (2, 1, 1)], 4, 25);
+    let out = d.path().join("out");
+    for (text, needle) in [
+        (TINY.replace("max_epochs = 3", "max_epochs = 0"), "train.max_epochs"),
+        (TINY.replace("latent_sizes = [2, 3]", "latent_sizes = [0]"), "vae.latent_sizes"),
+        (TINY.replace("[lstm]", "[lstm]\nhidden_size = 3"), "hidden_size"),
+        (TINY.replace("grid = [[2, 4]]", "grid = [[2, 1]]"), "vqvae.grid"),
+    ] {
+        let scenario = d.path().join("bad.toml");
+        std::fs::write(&scenario, text).unwrap();
+        let o = run(&root, &out, &scenario, &[], "2");
+        assert_eq!(o.status.code(), Some(2));
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains("bad.toml") && err.contains(needle), "{err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    assert!(!out.exists(), "a run rejected up front writes nothing");
+    // Missing dataset root.
+    let scenario = d.path().join("tiny.toml");
+    std::fs::write(&scenario, TINY).unwrap();
+    let o = run(&d.path().join("absent"), &out, &scenario, &[], "2");
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("absent") && err.contains("CUTBENCH_REAL_DATA"), "{err}");
+}
+
+#[test]
+fn quick_mode_on_the_real_data_is_identical_with_one_and_two_threads() {
+    let root = common::real_root();
+    let d = tempfile::tempdir().unwrap();
+    let mut outs = Vec::new();
+    for threads in ["1", "2"] {
+        let out = d.path().join(format!("t{threads}"));
+        let o = cutbench()
+            .args(["reproduce", "--quick", "--no-progress", "--real"])
+            .arg(&root)
+            .arg("--out")
+            .arg(&out)
+            .env("RAYON_NUM_THREADS", threads)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        outs.push(std::fs::read(out.join("results.json")).unwrap());
+    }
+    assert_eq!(outs[0], outs[1], "results.json differs between 1 and 2 threads");
+    let json: serde_json::Value = serde_json::from_slice(&outs[0]).unwrap();
+    // 12 specimens, by-cut: every specimen has exactly one test cut whatever the repetition count.
+    assert_eq!(json["data"]["n_cuts_per_split"]["test"], 12);
+    // The cutting detector beats chance by a wide margin even in quick mode.
+    assert!(json["classification"]["cutting"]["baseline"]["f1"].as_f64().unwrap() > 0.5);
+}
