@@ -1,0 +1,113 @@
+//! Throughput benchmark (not a test): training windows/s of the VAE, VQ-VAE and LSTM on the
+//! real dataset's training windows, and the exact SVM's fit time on raw windows and on 11-d
+//! latents — with scikit-learn's SVC measured on the same windows in the same run when
+//! Python has scikit-learn (`pip install scikit-learn`), and ratios printed.
+//!
+//! Run: `cargo bench --bench throughput` (real data from `CUTBENCH_REAL_DATA`, else
+//! `../shared/datasets/aml_robot_cutting_dataset`). Thread count: `RAYON_NUM_THREADS`.
+
+use cutbench::dataset::{self, Fractions, Normalizer, Protocol, Task, WindowConfig};
+use cutbench::eval::svm::{fit, SvmParams};
+use cutbench::models::train::{train, Data, TrainConfig};
+use cutbench::models::{build, map_rows, Decoder, LstmConfig, ModelSpec, VaeConfig, VqVaeConfig};
+use indicatif::ProgressBar;
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Peer figures recorded in `../shared/reference/paper_reproduction.md` (PyTorch 2.15 CPU,
+/// one thread, batch 128, H = 5, 10,257 windows), for comparison only: not measured here.
+const PEER_WINDOWS_PER_S: [(&str, f64); 4] =
+    [("vae-both", 37_700.0), ("vae-recon", 49_800.0), ("vqvae-both", 36_500.0), ("lstm", 23_800.0)];
+
+fn main() {
+    let root = std::env::var_os("CUTBENCH_REAL_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/datasets/aml_robot_cutting_dataset")));
+    let ds = dataset::load_root(&root).unwrap_or_else(|e| panic!("{e}"));
+    let w = dataset::make_windows(&ds, &WindowConfig::default());
+    let s = dataset::split(&w, Protocol::ByCut, Fractions::default(), 0);
+    let (tr, va) = (w.subset(&s.train), w.subset(&s.val));
+    let norm = Normalizer::fit(&tr).unwrap();
+    let dim = tr.input_dim();
+    let (xtr, ytr, xva, yva) = (norm.inputs(&tr), norm.targets(&tr), norm.inputs(&va), norm.targets(&va));
+    let threads = std::env::var("RAYON_NUM_THREADS").unwrap_or_else(|_| "default".into());
+    println!("cutbench throughput benchmark — {} training windows, H = 5, input {} features, RAYON_NUM_THREADS={threads}", tr.len(), dim);
+    println!("\n## Training throughput (Adam, batch 128, {} epochs each; windows/s = epochs × windows / wall time)", 10);
+    println!("| model | windows/s | peer (PyTorch, recorded) | ratio |");
+    println!("|---|---|---|---|");
+    let epochs = 10;
+    let cfg = TrainConfig { max_epochs: epochs, patience: epochs, ..TrainConfig::default() };
+    let specs = [
+        ("vae-both", ModelSpec::Vae(VaeConfig { input_dim: dim, decoder: Decoder::Both, ..VaeConfig::default() })),
+        ("vae-recon", ModelSpec::Vae(VaeConfig { input_dim: dim, decoder: Decoder::Reconstruction, ..VaeConfig::default() })),
+        ("vqvae-both", ModelSpec::VqVae(VqVaeConfig { input_dim: dim, ..VqVaeConfig::default() })),
+        ("lstm", ModelSpec::Lstm(LstmConfig::default())),
+    ];
+    let mut latent11 = None;
+    for (name, spec) in &specs {
+        let (model, vm) = build(spec, 0).unwrap();
+        let t0 = Instant::now();
+        let rep = train(
+            &model,
+            &vm,
+            Data { x: &xtr, y: &ytr, input_dim: dim, target_dim: 12 },
+            Data { x: &xva, y: &yva, input_dim: dim, target_dim: 12 },
+            &cfg,
+            0,
+            &ProgressBar::hidden(),
+        )
+        .unwrap();
+        let secs = t0.elapsed().as_secs_f64();
+        let wps = (rep.epochs_run * tr.len()) as f64 / secs;
+        let peer = PEER_WINDOWS_PER_S.iter().find(|(n, _)| n == name).map(|p| p.1).unwrap();
+        println!("| {name} | {wps:.0} | {peer:.0} | {:.2} |", wps / peer);
+        if *name == "vae-both" {
+            latent11 = map_rows(&xtr, dim, |t| model.latent(t)).unwrap();
+        }
+    }
+    let raw = norm.inputs_f64(&tr);
+    let (lat, ldim) = latent11.unwrap();
+    let lat: Vec<f64> = lat.into_iter().map(f64::from).collect();
+    let cases: Vec<(&str, &[f64], usize, Task)> = vec![
+        ("raw window, cutting (2 classes)", &raw, dim, Task::Cutting),
+        ("raw window, material (5 classes)", &raw, dim, Task::Material),
+        ("11-d latent, cutting", &lat, ldim, Task::Cutting),
+        ("11-d latent, material", &lat, ldim, Task::Material),
+    ];
+    let sklearn = std::process::Command::new("python3").args(["-c", "import sklearn"]).status().map(|s| s.success()).unwrap_or(false);
+    println!("\n## Exact RBF SVM fit (C = 1, gamma = scale) on {} training windows", tr.len());
+    println!("| features | cutbench fit (s) | support vectors | scikit-learn SVC fit (s) | ratio (cutbench / sklearn) |");
+    println!("|---|---|---|---|---|");
+    let tmp = std::env::temp_dir().join(format!("cutbench-svm-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).unwrap();
+    for (i, (name, x, d, task)) in cases.iter().enumerate() {
+        let y = tr.labels(*task);
+        let t0 = Instant::now();
+        let m = fit(x, *d, &y, &SvmParams::default()).unwrap();
+        let ours = t0.elapsed().as_secs_f64();
+        let theirs = if sklearn {
+            let file = tmp.join(format!("case{i}.csv"));
+            let mut f = std::io::BufWriter::new(std::fs::File::create(&file).unwrap());
+            for (row, label) in x.chunks_exact(*d).zip(&y) {
+                let line: Vec<String> = row.iter().map(|v| format!("{v:e}")).collect();
+                writeln!(f, "{},{}", line.join(","), label).unwrap();
+            }
+            drop(f);
+            let script = "import sys,time,numpy as np\nfrom sklearn.svm import SVC\nd=np.loadtxt(sys.argv[1],delimiter=',')\nX,y=d[:,:-1],d[:,-1].astype(int)\nt=time.perf_counter();m=SVC(kernel='rbf',C=1.0,gamma='scale').fit(X,y);print(time.perf_counter()-t, m.n_support_.sum())";
+            let o = std::process::Command::new("python3").args(["-c", script]).arg(&file).output().unwrap();
+            let out = String::from_utf8_lossy(&o.stdout);
+            let mut it = out.split_whitespace();
+            let secs: Option<f64> = it.next().and_then(|v| v.parse().ok());
+            let nsv: Option<usize> = it.next().and_then(|v| v.parse().ok());
+            secs.map(|s| (s, nsv.unwrap_or(0)))
+        } else {
+            None
+        };
+        match theirs {
+            Some((s, nsv)) => println!("| {name} | {ours:.2} | {} (sklearn {nsv}) | {s:.2} | {:.2} |", m.n_support(), ours / s),
+            None => println!("| {name} | {ours:.2} | {} | not measured (no scikit-learn) | — |", m.n_support()),
+        }
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+}
