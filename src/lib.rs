@@ -14,4 +14,6 @@ pub mod io;
 pub mod models;
 pub mod plot;
 pub mod reproduce;
+pub mod robot;
+pub mod sim;
 pub mod seed;

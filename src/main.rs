@@ -23,6 +23,68 @@ struct Cli {
 enum Command {
     /// Reproduce the IROS 2020 paper's experiments on a real dataset root.
     Reproduce(ReproduceCmd),
+    /// Generate synthetic cuts of a scenario in the real dataset's layout.
+    Generate(GenerateCmd),
+}
+
+#[derive(Args)]
+struct GenerateCmd {
+    /// Scenario file (e.g. scenarios/paper_twin.toml).
+    #[arg(long)]
+    scenario: PathBuf,
+    /// Output dataset root (DIR/data/cut_C/cut_C_R/joint_J.csv, DIR/manifest.json).
+    #[arg(long)]
+    out: PathBuf,
+    /// Override the scenario's seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Worker threads (default: all cores). The output does not depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Run only shard K of N (`K/N`, 1-based); shards write disjoint episodes.
+    #[arg(long, value_parser = parse_shard)]
+    shard: Option<(usize, usize)>,
+    /// Do not draw a progress bar.
+    #[arg(long)]
+    no_progress: bool,
+}
+
+fn parse_shard(s: &str) -> std::result::Result<(usize, usize), String> {
+    let (k, n) = s.split_once('/').ok_or_else(|| format!("`{s}`: expected K/N, e.g. 1/4"))?;
+    let k: usize = k.trim().parse().map_err(|_| format!("`{s}`: K is not a number"))?;
+    let n: usize = n.trim().parse().map_err(|_| format!("`{s}`: N is not a number"))?;
+    if k == 0 || n == 0 || k > n {
+        return Err(format!("`{s}`: expected 1 <= K <= N"));
+    }
+    Ok((k, n))
+}
+
+fn run_generate(cmd: GenerateCmd) -> Result<()> {
+    let args = cutbench::sim::generate::GenerateArgs {
+        scenario: cmd.scenario,
+        out: cmd.out,
+        seed: cmd.seed,
+        threads: cmd.threads,
+        shard: cmd.shard,
+        progress: !cmd.no_progress,
+    };
+    let start = std::time::Instant::now();
+    let report = cutbench::sim::generate::generate(&args).with_context(|| format!("generate {}", args.scenario.display()))?;
+    let eps = &report.manifest.episodes;
+    let retries: usize = eps.iter().map(|e| e.summary.retries).sum();
+    let severed = eps.iter().filter(|e| e.summary.severed).count();
+    println!(
+        "{}: {} episodes simulated, {} already complete; {} in the folder ({} missing), {} severed, {} retract-and-retry events; {:.1} s",
+        args.out.display(),
+        report.simulated,
+        report.skipped,
+        eps.len(),
+        report.manifest.missing.len(),
+        severed,
+        retries,
+        start.elapsed().as_secs_f64()
+    );
+    Ok(())
 }
 
 #[derive(Args)]
@@ -92,6 +154,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Reproduce(cmd) => run_reproduce(cmd),
+        Command::Generate(cmd) => run_generate(cmd),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,238 @@
+//! The plant: the robot as a rapier3d multibody (reduced coordinates, so joint angles are
+//! exact and do not drift), loaded from the URDF with rapier3d-urdf, gravity along −z.
+//!
+//! Joint torques are applied as pure couples on each joint's parent and child bodies; the
+//! multibody maps them to its generalised forces. The torque a joint "reports" is therefore
+//! exactly the torque its actuator applied (rapier does not write multibody motor impulses
+//! back, so the simulator computes the actuator torque itself and applies it explicitly).
+//!
+//! Angles: the rapier joint coordinate equals the URDF joint angle, which for the Jaco 2
+//! model equals the angle the Kinova driver publishes (checked against `k` in the tests).
+
+use super::model::RobotModel;
+use rapier3d::prelude::*;
+use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
+
+/// One arm joint's handles.
+#[derive(Clone, Debug)]
+struct Dof {
+    handle: MultibodyJointHandle,
+    link_id: usize,
+    parent: RigidBodyHandle,
+    child: RigidBodyHandle,
+}
+
+/// The simulated arm.
+pub struct Arm {
+    world: PhysicsWorld,
+    dofs: Vec<Dof>,
+    blade: RigidBodyHandle,
+    dt_s: f64,
+}
+
+impl std::fmt::Debug for Arm {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Arm").field("dt_s", &self.dt_s).finish()
+    }
+}
+
+fn v3(v: Vector) -> [f64; 3] {
+    [v.x as f64, v.y as f64, v.z as f64]
+}
+
+fn vec(a: [f64; 3]) -> Vector {
+    Vector::new(a[0] as f32, a[1] as f32, a[2] as f32)
+}
+
+impl Arm {
+    /// Builds the multibody of `model` at joint positions `q` (rad), at rest, step `dt_s`.
+    ///
+    /// # Panics
+    /// Never for a model accepted by [`RobotModel::parse`]; the joint and link names were
+    /// checked there.
+    pub fn new(model: &RobotModel, q: &[f64; 6], dt_s: f64) -> Arm {
+        let opts = UrdfLoaderOptions { make_roots_fixed: true, ..Default::default() };
+        let robot = UrdfRobot::from_robot(&model.urdf, opts, std::path::Path::new("."));
+        let urdf = &model.urdf;
+        let link_names: Vec<String> = robot.links.iter().map(|l| urdf.links[l.urdf_link_index].name.clone()).collect();
+        let joint_names: Vec<String> = robot.joints.iter().map(|j| urdf.joints[j.urdf_joint_index].name.clone()).collect();
+        let mut world = PhysicsWorld::new();
+        world.gravity = Vector::new(0.0, 0.0, -9.81);
+        world.integration_parameters.dt = dt_s as f32;
+        let handles = robot.insert_using_multibody_joints(
+            &mut world.bodies,
+            &mut world.colliders,
+            &mut world.multibody_joints,
+            UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
+        );
+        let body_of = |name: &str| link_names.iter().position(|n| n == name).map(|i| handles.links[i].body);
+        let first = handles.joints.iter().find_map(|j| j.joint).expect("a URDF with arm joints has multibody joints");
+        {
+            // Resolve the fixed root now (before this the multibody assumes a free root).
+            let (mb, _) = world.multibody_joints.get_mut(first).expect("joint just inserted");
+            mb.forward_kinematics(&world.bodies, true);
+            mb.update_rigid_bodies(&mut world.bodies, true);
+            // rapier gives multibodies 0.1 N·m·s/rad of damping per DoF by default; the
+            // Jaco model has none (joint friction is not modelled).
+            mb.damping_mut().fill(0.0);
+        }
+        let dofs = model
+            .spec
+            .joints
+            .iter()
+            .map(|name| {
+                let i = joint_names.iter().position(|n| n == name).expect("checked by RobotModel");
+                let h = &handles.joints[i];
+                let handle = h.joint.expect("arm joints are multibody joints");
+                let (_, link_id) = world.multibody_joints.get(handle).expect("inserted");
+                Dof { handle, link_id, parent: h.link1, child: h.link2 }
+            })
+            .collect();
+        let blade = body_of(&model.spec.blade_link).expect("the blade link has an inertial, so it is a body");
+        let mut arm = Arm { world, dofs, blade, dt_s };
+        arm.set_q(q);
+        arm
+    }
+
+    fn mb(&self) -> &Multibody {
+        self.world.multibody_joints.get(self.dofs[0].handle).expect("arm multibody").0
+    }
+
+    /// Sets the joint positions, zero velocities, and updates every body pose.
+    pub fn set_q(&mut self, q: &[f64; 6]) {
+        let dofs = self.dofs.clone();
+        let (mb, _) = self.world.multibody_joints.get_mut(dofs[0].handle).expect("arm multibody");
+        for (d, &qi) in dofs.iter().zip(q) {
+            let link = mb.link_mut(d.link_id).expect("arm link");
+            let cur = link.joint.coords()[3];
+            link.joint.apply_displacement(&[qi as f32 - cur]);
+        }
+        mb.generalized_velocity_mut().fill(0.0);
+        mb.forward_kinematics(&self.world.bodies, false);
+        mb.update_rigid_bodies(&mut self.world.bodies, true);
+    }
+
+    /// Joint positions, rad.
+    pub fn q(&self) -> [f64; 6] {
+        let mb = self.mb();
+        let mut q = [0.0; 6];
+        for (o, d) in q.iter_mut().zip(&self.dofs) {
+            *o = mb.link(d.link_id).expect("arm link").joint().coords()[3] as f64;
+        }
+        q
+    }
+
+    /// Joint velocities, rad/s.
+    pub fn qd(&self) -> [f64; 6] {
+        let mb = self.mb();
+        let mut v = [0.0; 6];
+        for (o, d) in v.iter_mut().zip(&self.dofs) {
+            *o = mb.joint_velocity(mb.link(d.link_id).expect("arm link"))[0] as f64;
+        }
+        v
+    }
+
+    /// World axis and a point on it of joint `i`.
+    fn joint_axis_point(&self, i: usize) -> (Vector, Vector) {
+        let d = &self.dofs[i];
+        let f2 = self.mb().link(d.link_id).expect("arm link").joint().data.local_frame2;
+        let child = &self.world.bodies[d.child];
+        ((*child.rotation() * f2.rotation) * Vector::X, child.position().transform_point(f2.translation))
+    }
+
+    /// The gravity holding torque of the plant: the torque each joint must apply to hold the
+    /// arm still, `τ_i = −a_i · Σ_{links distal of i} (c_b − p_i) × m_b g`, from rapier's own
+    /// body masses and world centres of mass (valid once the world has stepped).
+    pub fn gravity_torque(&self) -> [f64; 6] {
+        let mb = self.mb();
+        let g = self.world.gravity;
+        let mut out = [0.0; 6];
+        for (i, o) in out.iter_mut().enumerate() {
+            let (a, p) = self.joint_axis_point(i);
+            let mut t = Vector::ZERO;
+            for link in mb.links() {
+                if mb.kinematic_branch(link.link_id()).contains(&self.dofs[i].link_id) {
+                    let rb = &self.world.bodies[link.rigid_body_handle()];
+                    t += (rb.center_of_mass() - p).cross(g * rb.mass());
+                }
+            }
+            *o = -(a.dot(t)) as f64;
+        }
+        out
+    }
+
+    /// Diagonal of the joint-space inertia `M_ii`, kg·m², valid once stepped: the point-mass
+    /// sum `Σ_b m_b |a_i × (c_b − p_i)|²` over the links distal of joint `i`, floored by
+    /// rapier's `1 / (M⁻¹)_ii` (the inertia seen with every other joint free, a lower bound).
+    pub fn joint_inertia(&mut self) -> [f64; 6] {
+        let dofs = self.dofs.clone();
+        let mut point = [0.0; 6];
+        for (i, o) in point.iter_mut().enumerate() {
+            let (a, p) = self.joint_axis_point(i);
+            let mb = self.mb();
+            for link in mb.links() {
+                if mb.kinematic_branch(link.link_id()).contains(&dofs[i].link_id) {
+                    let rb = &self.world.bodies[link.rigid_body_handle()];
+                    let r = a.cross(rb.center_of_mass() - p);
+                    *o += (rb.mass() * r.length_squared()) as f64;
+                }
+            }
+        }
+        let (mb, _) = self.world.multibody_joints.get_mut(dofs[0].handle).expect("arm multibody");
+        let inv = mb.dof_inverse_inertia(&self.world.bodies).clone();
+        let mut out = [0.0; 6];
+        for (i, d) in dofs.iter().enumerate() {
+            let id = mb.link(d.link_id).expect("arm link").assembly_id();
+            out[i] = point[i].max(1.0 / (inv[id] as f64).max(1e-12));
+        }
+        out
+    }
+
+    /// Sets the implicit (solver-integrated, unconditionally stable) viscous damping of each
+    /// joint, N·m·s/rad: the damping acts as a torque `−d q̇` inside the step.
+    pub fn set_joint_damping(&mut self, damping: &[f64; 6]) {
+        let dofs = self.dofs.clone();
+        let (mb, _) = self.world.multibody_joints.get_mut(dofs[0].handle).expect("arm multibody");
+        let ids: Vec<usize> = dofs.iter().map(|d| mb.link(d.link_id).expect("arm link").assembly_id()).collect();
+        for (id, &d) in ids.iter().zip(damping) {
+            mb.damping_mut()[*id] = d as f32;
+        }
+    }
+
+    /// Blade centre (m) and axis (unit) in the world.
+    pub fn blade_frame(&self) -> ([f64; 3], [f64; 3]) {
+        let rb = &self.world.bodies[self.blade];
+        (v3(rb.translation()), v3(*rb.rotation() * Vector::Z))
+    }
+
+    /// Velocity of the blade centre, m/s.
+    pub fn blade_velocity(&self) -> [f64; 3] {
+        let rb = &self.world.bodies[self.blade];
+        v3(rb.velocity_at_point(rb.translation()))
+    }
+
+    /// Steps the world by one `dt` with joint torques `tau_nm` and a force and torque on the
+    /// blade (applied at its centre), all held constant over the step.
+    pub fn step(&mut self, tau_nm: &[f64; 6], blade_force_n: [f64; 3], blade_torque_nm: [f64; 3]) {
+        for (_, rb) in self.world.bodies.iter_mut() {
+            rb.reset_forces(false);
+            rb.reset_torques(false);
+        }
+        for (i, &tau) in tau_nm.iter().enumerate() {
+            let (a, _) = self.joint_axis_point(i);
+            let (p, c) = (self.dofs[i].parent, self.dofs[i].child);
+            self.world.bodies[c].add_torque(a * tau as f32, true);
+            self.world.bodies[p].add_torque(-a * tau as f32, true);
+        }
+        let rb = &mut self.world.bodies[self.blade];
+        let center = rb.translation();
+        rb.add_force_at_point(vec(blade_force_n), center, true);
+        rb.add_torque(vec(blade_torque_nm), true);
+        self.world.step();
+    }
+
+    /// Physics step, s.
+    pub fn dt_s(&self) -> f64 {
+        self.dt_s
+    }
+}

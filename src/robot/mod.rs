@@ -1,0 +1,10 @@
+//! The robot: a URDF model (urdf-rs), its rapier3d multibody (the plant), and the k chain the
+//! controller uses as its own kinematic model (like the arm's firmware).
+
+pub mod arm;
+pub mod kinematics;
+pub mod model;
+
+pub use arm::Arm;
+pub use kinematics::Kinematics;
+pub use model::{RobotError, RobotModel, RobotSpec};

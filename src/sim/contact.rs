@@ -1,0 +1,223 @@
+//! Blade–wood contact: a spring-damper against a moving cut front, per material.
+//!
+//! The rod stands vertically (axis +z) with a square cross-section of side `t`, clamped below
+//! the cut; the horizontal saw disc (radius `R`) is fed along −y through it. In the blade's
+//! plane, with feed coordinate `p` (along −y, rod centre at 0) and lateral coordinate `u`
+//! (along +x), the disc's leading rim at lateral `u` is at `p_b + s(u)`,
+//! `s(u) = √(R² − (u − u_b)²)`. The material already removed is the envelope of the disc at
+//! the cut front `x_r` (the furthest disc position that has cut), so at lateral `u` wood
+//! remains from `max(−t/2, x_r + s(u))` to `t/2`.
+//!
+//! Per lateral strip `du` of the rod where the rim is inside remaining wood, the penetration
+//! past the front is `δ(u) = p_b + s(u) − max(−t/2, x_r + s(u))` and the contact force per
+//! metre of engaged edge is the spring-damper `f = Kp δ + Kd (ẋ − ẋ_r)` (clamped at 0),
+//! directed along the rim normal. The cut front advances as material is removed:
+//! `ẋ_r = (F/w − f_edge) / c_cut` (≥ 0), where `F` is the total normal force and `w` the
+//! engaged width, so at a steady feed `v` the force is flat-topped at `w (f_edge + c_cut v)`,
+//! proportional to the thickness — the shape the real F/T data shows. When `F` exceeds the
+//! stall force the Dremel bogs down and the front advances no faster than at the stall force;
+//! a thick rod then needs a retract and a second pass. The spinning blade adds a tangential
+//! force `μ_t f` against the rim velocity, and the blade vibration multiplies the force by
+//! `1 + r ξ(t)`, `ξ` a unit Ornstein–Uhlenbeck process.
+//!
+//! The 3-D overlap of the (tilted) disc and the rod is decided with parry3d; the force
+//! magnitude uses the 2-D strip model above in the plane of the blade centre.
+//!
+//! Limitation: the cut front is one scalar along the feed, so lateral drift between passes
+//! is approximated (the envelope is taken at the current lateral offset).
+
+use parry3d::math::{Pose, Vector};
+use parry3d::query;
+use parry3d::shape::{Cuboid, Cylinder};
+use rand::Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+/// Lateral strips across the rod width.
+const STRIPS: usize = 24;
+
+/// Sampled contact parameters of one episode (SI units).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ContactSample {
+    /// Kp, N/m².
+    pub kp_n_per_m2: f64,
+    /// Kd, N·s/m².
+    pub kd_n_s_per_m2: f64,
+    /// Cutting resistance, N·s/m².
+    pub cutting_resistance_n_s_per_m2: f64,
+    /// Edge force, N/m.
+    pub edge_force_n_per_m: f64,
+    /// Stall force, N.
+    pub stall_force_n: f64,
+    /// Tangential coefficient.
+    pub tangential_coeff: f64,
+    /// Vibration RMS ratio.
+    pub vibration_rms_ratio: f64,
+    /// Vibration correlation time, s.
+    pub vibration_corr_time_s: f64,
+}
+
+/// Geometry of the rod and blade.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RodGeometry {
+    /// Rod centre in the horizontal plane, world x and y, m.
+    pub center_xy_m: [f64; 2],
+    /// Height of the rod's top face, m.
+    pub top_z_m: f64,
+    /// Height of the clamp (the rod's lowest free point), m.
+    pub bottom_z_m: f64,
+    /// Side of the square cross-section, m.
+    pub thickness_m: f64,
+    /// Blade radius, m.
+    pub blade_radius_m: f64,
+    /// Blade thickness (kerf), m.
+    pub blade_thickness_m: f64,
+}
+
+/// What the contact did in one step.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ContactOutput {
+    /// Force on the blade, world frame, N.
+    pub force_n: [f64; 3],
+    /// Torque on the blade about its centre, world frame, N·m.
+    pub torque_nm: [f64; 3],
+    /// Normal (feed-resisting) force magnitude before vibration, N.
+    pub normal_force_n: f64,
+    /// Engaged edge width, m (0 = not in the wood).
+    pub engaged_width_m: f64,
+    /// Whether the Dremel is bogged down (force above the stall force).
+    pub stalled: bool,
+}
+
+/// The state of one cut: the cut front, the vibration process, whether the slice is severed.
+#[derive(Clone, Debug)]
+pub struct Cut {
+    /// Parameters.
+    pub params: ContactSample,
+    /// Geometry.
+    pub rod: RodGeometry,
+    /// Cut front `x_r` (disc-centre feed coordinate of the kerf envelope), m.
+    pub front_m: f64,
+    /// Cut-front speed of the last step, m/s.
+    pub front_speed_m_per_s: f64,
+    /// Vibration state ξ.
+    pub vibration: f64,
+    /// True once the kerf crosses the whole rod.
+    pub severed: bool,
+}
+
+impl Cut {
+    /// A fresh rod.
+    pub fn new(params: ContactSample, rod: RodGeometry) -> Cut {
+        let front_m = -0.5 * rod.thickness_m - rod.blade_radius_m;
+        Cut { params, rod, front_m, front_speed_m_per_s: 0.0, vibration: 0.0, severed: false }
+    }
+
+    /// Fraction of the cut done, 0..1 (by the front's progress through the rod).
+    pub fn progress(&self) -> f64 {
+        let t = self.rod.thickness_m;
+        let start = -0.5 * t - self.rod.blade_radius_m;
+        ((self.front_m - start) / (t + self.rod.blade_radius_m)).clamp(0.0, 1.0)
+    }
+
+    /// Does the (tilted) disc at `center` with axis `axis` overlap the rod volume (parry3d)?
+    pub fn overlaps(&self, center: [f64; 3], axis: [f64; 3]) -> bool {
+        let r = &self.rod;
+        let half_h = 0.5 * (r.top_z_m - r.bottom_z_m);
+        let rod_shape = Cuboid::new(Vector::new((0.5 * r.thickness_m) as f32, (0.5 * r.thickness_m) as f32, half_h as f32));
+        let rod_pose = Pose::from_translation(Vector::new(r.center_xy_m[0] as f32, r.center_xy_m[1] as f32, (r.bottom_z_m + half_h) as f32));
+        // parry's cylinder axis is local y: rotate y onto the blade axis.
+        let disc = Cylinder::new((0.5 * r.blade_thickness_m) as f32, r.blade_radius_m as f32);
+        let a = Vector::new(axis[0] as f32, axis[1] as f32, axis[2] as f32).normalize_or(Vector::Y);
+        let rot = parry3d::math::Rotation::from_rotation_arc(Vector::Y, a);
+        let disc_pose = Pose::from_parts(Vector::new(center[0] as f32, center[1] as f32, center[2] as f32), rot);
+        query::intersection_test(&disc_pose, &disc, &rod_pose, &rod_shape).map(|r| r.intersecting).unwrap_or(false)
+    }
+
+    /// Advances the contact by `dt_s` with the blade centre at `center` (world, m) moving at
+    /// `velocity` (m/s), blade axis `axis`; returns the force to apply on the blade.
+    pub fn step<R: Rng + ?Sized>(&mut self, center: [f64; 3], velocity: [f64; 3], axis: [f64; 3], dt_s: f64, rng: &mut R) -> ContactOutput {
+        let p = self.params.clone();
+        // Vibration: unit-variance Ornstein–Uhlenbeck, exact discretisation.
+        let tau = p.vibration_corr_time_s.max(1e-6);
+        let a = (-dt_s / tau).exp();
+        let xi: f64 = StandardNormal.sample(rng);
+        self.vibration = a * self.vibration + (1.0 - a * a).sqrt() * xi;
+        if self.severed || !self.overlaps(center, axis) {
+            self.front_speed_m_per_s = 0.0;
+            return ContactOutput::default();
+        }
+        let r = &self.rod;
+        let t = r.thickness_m;
+        let radius = r.blade_radius_m;
+        let feed = -(center[1] - r.center_xy_m[1]);
+        let feed_speed = -velocity[1];
+        let ub = center[0] - r.center_xy_m[0];
+        let du = t / STRIPS as f64;
+        let rel = feed_speed - self.front_speed_m_per_s;
+        let (mut fx, mut fy, mut tz) = (0.0, 0.0, 0.0);
+        let mut normal = 0.0;
+        let mut width = 0.0;
+        let mut all_cut = true;
+        for i in 0..STRIPS {
+            let u = -0.5 * t + (i as f64 + 0.5) * du;
+            let lat = u - ub;
+            if lat.abs() >= radius {
+                all_cut = false;
+                continue;
+            }
+            let s = (radius * radius - lat * lat).sqrt();
+            let remaining_from = (-0.5 * t).max(self.front_m + s);
+            if remaining_from >= 0.5 * t {
+                continue;
+            }
+            all_cut = false;
+            let delta = feed + s - remaining_from;
+            if delta <= 0.0 {
+                continue;
+            }
+            let f = (p.kp_n_per_m2 * delta + p.kd_n_s_per_m2 * rel).max(0.0) * du;
+            // Outward rim normal in world (x, y): lateral (lat/R) along +x, feed (s/R) along −y.
+            let (nx, ny) = (lat / radius, -s / radius);
+            fx -= f * nx;
+            fy -= f * ny;
+            // Torque about the disc centre of the normal force is zero (radial); the
+            // tangential part is added below.
+            normal += f;
+            width += du;
+        }
+        if all_cut {
+            self.severed = true;
+        }
+        let stalled = normal > p.stall_force_n;
+        // Cut-front advance from the mean normal force (soft stall: capped at the stall force).
+        let f_eff = normal.min(p.stall_force_n);
+        self.front_speed_m_per_s = if width > 0.0 {
+            ((f_eff / width - p.edge_force_n_per_m) / p.cutting_resistance_n_s_per_m2).max(0.0)
+        } else {
+            0.0
+        };
+        self.front_m = (self.front_m + self.front_speed_m_per_s * dt_s).min(feed);
+        if width == 0.0 {
+            return ContactOutput { stalled, ..Default::default() };
+        }
+        // Tangential force: the disc spins clockwise seen from above (rotation vector −z), so
+        // at the rim point with outward normal n the rim velocity is (−z) × n; the wood pushes
+        // back against it with μ_t times the normal force, applied at the engaged rim.
+        let (mx, my) = (fx / normal.max(1e-12), fy / normal.max(1e-12)); // −(mean normal direction)
+        let (nx, ny) = (-mx, -my);
+        let (vx, vy) = (ny, -nx); // (−z) × (nx, ny, 0) = (ny, −nx, 0)
+        let ft = p.tangential_coeff * normal;
+        fx -= ft * vx;
+        fy -= ft * vy;
+        // Torque of the tangential force about the centre: r × F with r = R n.
+        tz += radius * (nx * (-ft * vy) - ny * (-ft * vx));
+        let k = (1.0 + p.vibration_rms_ratio * self.vibration).max(0.0);
+        ContactOutput {
+            force_n: [fx * k, fy * k, 0.0],
+            torque_nm: [0.0, 0.0, tz * k],
+            normal_force_n: normal,
+            engaged_width_m: width,
+            stalled,
+        }
+    }
+}

@@ -1,0 +1,142 @@
+//! A Cartesian velocity controller that behaves like the Kinova driver under joystick
+//! teleoperation, measured from the bags (`real_cuts.md` §6): the commanded tool twist is
+//! delayed (dead time ≈ 0.08 s), passed through a first-order lag (0.10–0.15 s) and scaled
+//! (x, y ≈ 0.77; z tracks worse), then mapped to joint velocities with the damped
+//! least-squares inverse of the tool Jacobian, `q̇ = Jᵀ (J Jᵀ + λ² I)⁻¹ v`, scaled down
+//! uniformly to respect the joint velocity limits. Each joint servo integrates its velocity
+//! reference and applies `τ = g(q) + K_p (q_ref − q) + K_d (q̇_ref − q̇)`, with the gravity
+//! feed-forward from the model, clamped to the actuator's peak torque. The `−K_d q̇` part is
+//! integrated implicitly by the physics engine (joint damping), the rest is applied
+//! explicitly, so stiff servos stay stable at a 1 ms step; the reported torque is the sum.
+
+use crate::robot::Kinematics;
+use std::collections::VecDeque;
+
+/// Sampled controller behaviour of one episode.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ControllerSample {
+    /// Per-axis gain from command to motion `[x, y, z, wx, wy, wz]`.
+    pub gain: [f64; 6],
+    /// Dead time, s.
+    pub dead_time_s: f64,
+    /// First-order lag time constant, s.
+    pub lag_s: f64,
+    /// DLS damping λ (m/s per rad/s scale).
+    pub dls_damping: f64,
+    /// Servo natural frequency, Hz.
+    pub servo_bandwidth_hz: f64,
+    /// Servo damping ratio.
+    pub servo_damping_ratio: f64,
+}
+
+/// The controller state.
+#[derive(Debug)]
+pub struct Controller {
+    /// Parameters.
+    pub params: ControllerSample,
+    delay: VecDeque<[f64; 6]>,
+    filtered: [f64; 6],
+    q_ref: [f64; 6],
+    kp: [f64; 6],
+    kd: [f64; 6],
+    velocity_limit: [f64; 6],
+    effort_limit: [f64; 6],
+    /// Joint velocity reference of the last step, rad/s.
+    pub qd_ref: [f64; 6],
+}
+
+/// Solves the 6×6 system `a x = b` by Gaussian elimination with partial pivoting.
+fn solve6(mut a: [[f64; 6]; 6], mut b: [f64; 6]) -> [f64; 6] {
+    for col in 0..6 {
+        let piv = (col..6).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs())).unwrap_or(col);
+        a.swap(col, piv);
+        b.swap(col, piv);
+        let d = a[col][col];
+        if d.abs() < 1e-15 {
+            continue;
+        }
+        for r in col + 1..6 {
+            let f = a[r][col] / d;
+            for c in col..6 {
+                a[r][c] -= f * a[col][c];
+            }
+            b[r] -= f * b[col];
+        }
+    }
+    let mut x = [0.0; 6];
+    for r in (0..6).rev() {
+        let s: f64 = (r + 1..6).map(|c| a[r][c] * x[c]).sum();
+        x[r] = if a[r][r].abs() < 1e-15 { 0.0 } else { (b[r] - s) / a[r][r] };
+    }
+    x
+}
+
+/// Damped least-squares joint velocities for tool twist `v`.
+pub fn dls(j: &[[f64; 6]; 6], v: &[f64; 6], lambda: f64) -> [f64; 6] {
+    let mut jjt = [[0.0; 6]; 6];
+    for r in 0..6 {
+        for c in 0..6 {
+            jjt[r][c] = (0..6).map(|k| j[r][k] * j[c][k]).sum::<f64>() + if r == c { lambda * lambda } else { 0.0 };
+        }
+    }
+    let y = solve6(jjt, *v);
+    let mut qd = [0.0; 6];
+    for (k, o) in qd.iter_mut().enumerate() {
+        *o = (0..6).map(|r| j[r][k] * y[r]).sum();
+    }
+    qd
+}
+
+impl Controller {
+    /// A controller holding `q0`, with servo gains sized from the joint inertia `inertia`.
+    pub fn new(params: ControllerSample, q0: [f64; 6], inertia: [f64; 6], velocity_limit: [f64; 6], effort_limit: [f64; 6], dt_s: f64) -> Controller {
+        let wn = 2.0 * std::f64::consts::PI * params.servo_bandwidth_hz;
+        let kp = inertia.map(|i| i * wn * wn);
+        let kd = inertia.map(|i| 2.0 * params.servo_damping_ratio * wn * i);
+        let delay_steps = (params.dead_time_s / dt_s).round() as usize;
+        Controller {
+            params,
+            delay: std::iter::repeat([0.0; 6]).take(delay_steps).collect(),
+            filtered: [0.0; 6],
+            q_ref: q0,
+            kp,
+            kd,
+            velocity_limit,
+            effort_limit,
+            qd_ref: [0.0; 6],
+        }
+    }
+
+    /// The servo damping `K_d` per joint (to be integrated implicitly by the plant).
+    pub fn damping(&self) -> [f64; 6] {
+        self.kd
+    }
+
+    /// One control step. Returns `(explicit, total)`: the torque to apply explicitly (the
+    /// plant adds `−K_d q̇` implicitly) and the total actuator torque `τ` (what the joint
+    /// torque sensor measures), for command `cmd` given the measured `q`, `qd`.
+    pub fn step(&mut self, kin: &Kinematics, gravity_model: [f64; 6], cmd: [f64; 6], q: [f64; 6], qd: [f64; 6], dt_s: f64) -> ([f64; 6], [f64; 6]) {
+        self.delay.push_back(cmd);
+        let delayed = self.delay.pop_front().unwrap_or(cmd);
+        let a = if self.params.lag_s > 0.0 { 1.0 - (-dt_s / self.params.lag_s).exp() } else { 1.0 };
+        for k in 0..6 {
+            self.filtered[k] += a * (self.params.gain[k] * delayed[k] - self.filtered[k]);
+        }
+        let j = kin.tool_jacobian(&q);
+        let mut qd_ref = dls(&j, &self.filtered, self.params.dls_damping);
+        let worst = (0..6).map(|i| qd_ref[i].abs() / self.velocity_limit[i]).fold(0.0, f64::max);
+        if worst > 1.0 {
+            qd_ref.iter_mut().for_each(|v| *v /= worst);
+        }
+        let mut total = [0.0; 6];
+        let mut explicit = [0.0; 6];
+        for i in 0..6 {
+            self.q_ref[i] += qd_ref[i] * dt_s;
+            total[i] = (gravity_model[i] + self.kp[i] * (self.q_ref[i] - q[i]) + self.kd[i] * (qd_ref[i] - qd[i]))
+                .clamp(-self.effort_limit[i], self.effort_limit[i]);
+            explicit[i] = total[i] + self.kd[i] * qd[i];
+        }
+        self.qd_ref = qd_ref;
+        (explicit, total)
+    }
+}

@@ -1,0 +1,175 @@
+//! One synthetic cut: the operator drives the simulated arm through approach, cut (with
+//! retract-and-retry passes when the saw stalls) and retract, at the physics step; joint
+//! states are sampled at the output rate, then labelled and trimmed exactly like the real
+//! export ([`crate::dataset::heuristic`]).
+
+use super::contact::{ContactOutput, Cut};
+use super::controller::Controller;
+use super::operator::{Operator, Perception, Phase};
+use super::scenario::{EpisodeParams, Scenario};
+use super::sensor::Sensors;
+use crate::dataset::heuristic::{cutting_flag, kept_rows};
+use crate::robot::{Arm, Kinematics, RobotModel};
+use serde::{Deserialize, Serialize};
+
+/// One sampled row (before trimming).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Row {
+    /// Time since the episode start, s.
+    pub time_s: f64,
+    /// Joint positions, rad.
+    pub position_rad: [f64; 6],
+    /// Reported joint velocities, rad/s.
+    pub velocity_rad_per_s: [f64; 6],
+    /// Reported joint torques, N·m.
+    pub torque_nm: [f64; 6],
+    /// Ground truth: the blade was in the wood at any step since the previous row.
+    pub contact: bool,
+    /// Mean normal contact force since the previous row (before vibration), N.
+    pub contact_force_n: f64,
+}
+
+/// What happened in an episode.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeSummary {
+    /// Simulated duration, s.
+    pub duration_s: f64,
+    /// Rows kept after trimming.
+    pub rows: usize,
+    /// Passes (contact events started by the operator).
+    pub passes: usize,
+    /// Retract-and-retry events.
+    pub retries: usize,
+    /// Whether the slice came off.
+    pub severed: bool,
+    /// Fraction of kept rows with ground-truth contact.
+    pub contact_fraction: f64,
+    /// Fraction of kept rows flagged by the heuristic.
+    pub flag_fraction: f64,
+    /// Physics steps simulated.
+    pub steps: usize,
+}
+
+/// A simulated, labelled, trimmed episode.
+#[derive(Clone, Debug)]
+pub struct Episode {
+    /// The parameters it was run with.
+    pub params: EpisodeParams,
+    /// Kept rows, time re-based to the first kept row.
+    pub rows: Vec<Row>,
+    /// The heuristic flag of each kept row.
+    pub flag: Vec<bool>,
+    /// Summary.
+    pub summary: EpisodeSummary,
+}
+
+/// Places the start pose and rod for `params` (fills `start_q_rad`, `start_tool_m`, `rod`).
+pub fn place(params: &mut EpisodeParams, kin: &Kinematics) {
+    let q0 = params.start_q_rad;
+    let nominal = kin.tool(&q0).position;
+    let target = [nominal[0] + params.start_tool_m[0], nominal[1] + params.start_tool_m[1], nominal[2] + params.start_tool_m[2]];
+    if let Some(q) = kin.ik_tool_position(&q0, target) {
+        params.start_q_rad = q;
+    }
+    params.start_tool_m = kin.tool(&params.start_q_rad).position;
+    let blade = kin.blade(&params.start_q_rad).position;
+    let r = &mut params.rod;
+    let near_face_y = blade[1] - r.blade_radius_m - params.contact_distance_m;
+    r.center_xy_m = [blade[0] + params.lateral_offset_m, near_face_y - 0.5 * r.thickness_m];
+    r.top_z_m = blade[2] + 0.0;
+    r.bottom_z_m = blade[2];
+}
+
+/// Runs one episode of `scenario` with `params` (already [`place`]d) on `model`.
+pub fn run(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut params: EpisodeParams) -> Episode {
+    let dt = scenario.physics.dt_s;
+    let rod_cfg = &scenario.rod;
+    params.rod.top_z_m = params.rod.bottom_z_m + rod_cfg.slice_height_m;
+    params.rod.bottom_z_m -= rod_cfg.clamp_depth_m;
+    let mut rng = crate::seed::rng(params.seed, "episode");
+    let mut arm = Arm::new(model, &params.start_q_rad, dt);
+    // One settling step so rapier's mass properties are in place, then hold the start pose.
+    arm.step(&[0.0; 6], [0.0; 3], [0.0; 3]);
+    arm.set_q(&params.start_q_rad);
+    let inertia = arm.joint_inertia();
+    let mut ctrl = Controller::new(params.controller.clone(), params.start_q_rad, inertia, model.velocity_limit_rad_per_s, model.effort_limit_nm, dt);
+    arm.set_joint_damping(&ctrl.damping());
+    let mut sensors = Sensors::new(params.sensor.clone());
+    let mut cut = Cut::new(params.contact.clone(), params.rod.clone());
+    let mut operator = Operator::new(params.operator.clone());
+    let control_every = ((1.0 / scenario.physics.control_rate_hz) / dt).round().max(1.0) as usize;
+    let sample_every = ((1.0 / scenario.physics.sample_rate_hz) / dt).round().max(1.0) as usize;
+    let max_steps = (scenario.physics.max_duration_s / dt).ceil() as usize;
+    let mut cmd = [0.0; 6];
+    let mut last = ContactOutput::default();
+    let mut rows = Vec::new();
+    let (mut contact_since_row, mut force_sum, mut force_n) = (false, 0.0, 0usize);
+    let mut step = 0;
+    while step < max_steps && operator.phase != Phase::Done {
+        let t = step as f64 * dt;
+        let (center, axis) = arm.blade_frame();
+        if step % control_every == 0 {
+            let gap = -(center[1] - params.rod.center_xy_m[1]) - (-0.5 * params.rod.thickness_m) + params.rod.blade_radius_m;
+            let perception = Perception {
+                time_s: t,
+                gap_m: gap,
+                engaged: last.engaged_width_m > 0.0,
+                stalled: last.stalled,
+                severed: cut.severed,
+                tool_y_m: center[1],
+            };
+            cmd = operator.command(&perception);
+        }
+        let q = arm.q();
+        let qd = arm.qd();
+        let gravity = arm.gravity_torque();
+        let (explicit, tau) = ctrl.step(kin, gravity, cmd, q, qd, dt);
+        last = cut.step(center, arm.blade_velocity(), axis, dt, &mut rng);
+        contact_since_row |= last.engaged_width_m > 0.0;
+        force_sum += last.normal_force_n;
+        force_n += 1;
+        sensors.update(&tau, dt, &mut rng);
+        arm.step(&explicit, last.force_n, last.torque_nm);
+        step += 1;
+        if step % sample_every == 0 {
+            rows.push(Row {
+                time_s: step as f64 * dt,
+                position_rad: arm.q(),
+                velocity_rad_per_s: sensors.read_velocity(&arm.qd()),
+                torque_nm: sensors.read_torque(&mut rng),
+                contact: contact_since_row,
+                contact_force_n: force_sum / force_n.max(1) as f64,
+            });
+            contact_since_row = false;
+            force_sum = 0.0;
+            force_n = 0;
+        }
+    }
+    let duration_s = step as f64 * dt;
+    let keep = kept_rows(&rows.iter().map(|r| r.velocity_rad_per_s).collect::<Vec<_>>());
+    // The flag is computed on the series from the first moving row, before still rows are
+    // dropped (see crate::dataset::heuristic).
+    let first = keep.first().copied().unwrap_or(0);
+    let full_flag = cutting_flag(&rows[first..].iter().map(|r| r.torque_nm).collect::<Vec<_>>());
+    let t0 = rows.get(first).map(|r| r.time_s).unwrap_or(0.0);
+    let mut kept = Vec::with_capacity(keep.len());
+    let mut flag = Vec::with_capacity(keep.len());
+    for &i in &keep {
+        let mut r = rows[i].clone();
+        r.time_s -= t0;
+        kept.push(r);
+        flag.push(full_flag[i - first]);
+    }
+    let n = kept.len().max(1) as f64;
+    let summary = EpisodeSummary {
+        duration_s,
+        rows: kept.len(),
+        passes: operator.passes,
+        retries: operator.retries,
+        severed: cut.severed,
+        contact_fraction: kept.iter().filter(|r| r.contact).count() as f64 / n,
+        flag_fraction: flag.iter().filter(|&&f| f).count() as f64 / n,
+        steps: step,
+    };
+    Episode { params, rows: kept, flag, summary }
+}

@@ -1,0 +1,273 @@
+//! `cutbench generate`: runs every episode of a scenario headlessly, in parallel, and writes
+//! `OUT/data/cut_C/cut_C_R/joint_J.csv` in the real dataset's layout (7 columns, the export's
+//! labelling and trimming), `cut_C_R/contact.csv` (ground-truth contact per row),
+//! `cut_C_R/episode.json` (every sampled parameter and the outcome), and `OUT/manifest.json`.
+//!
+//! Same seed → byte-identical output whatever the thread count or sharding: every episode
+//! draws from its own seeded streams and nothing depends on scheduling. Each cut is written
+//! into a temporary folder and renamed into place, so an interrupted run leaves no
+//! half-written cut, and a rerun into the same folder only simulates the missing episodes.
+
+use super::episode::{self, Episode, EpisodeSummary};
+use super::scenario::{EpisodeParams, Scenario, ScenarioError};
+use super::specimen::{Catalogue, Specimen};
+use crate::robot::{Kinematics, RobotError, RobotModel};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// What to generate.
+#[derive(Clone, Debug)]
+pub struct GenerateArgs {
+    /// Scenario file.
+    pub scenario: PathBuf,
+    /// Output root.
+    pub out: PathBuf,
+    /// Override of the scenario's seed.
+    pub seed: Option<u64>,
+    /// Worker threads (default: all cores).
+    pub threads: Option<usize>,
+    /// Shard `(k, n)`: run episodes `i` with `i % n == k − 1`.
+    pub shard: Option<(usize, usize)>,
+    /// Draw a progress bar.
+    pub progress: bool,
+}
+
+/// Why generation failed.
+#[derive(Debug, thiserror::Error)]
+pub enum GenerateError {
+    /// Bad scenario or specimen files.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// Bad robot description.
+    #[error(transparent)]
+    Robot(#[from] RobotError),
+    /// Writing failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file or folder.
+        path: PathBuf,
+        /// The error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// Bad --shard or --threads.
+    #[error("{0}")]
+    Args(String),
+}
+
+/// A manifest entry.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeRecord {
+    /// Sampled parameters.
+    pub params: EpisodeParams,
+    /// Outcome.
+    pub summary: EpisodeSummary,
+}
+
+/// `OUT/manifest.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    /// The scenario as read (after the seed override).
+    pub scenario: Scenario,
+    /// Scenario file.
+    pub scenario_path: String,
+    /// Seed used.
+    pub seed: u64,
+    /// cutbench version and git commit of the build.
+    pub code_version: String,
+    /// Episodes present, by specimen and repetition.
+    pub episodes: Vec<EpisodeRecord>,
+    /// Episodes of the scenario not (yet) generated in this folder.
+    pub missing: Vec<String>,
+}
+
+/// Outcome of a run.
+#[derive(Clone, Debug)]
+pub struct GenerateReport {
+    /// Episodes simulated by this run.
+    pub simulated: usize,
+    /// Episodes skipped because they were already complete.
+    pub skipped: usize,
+    /// The manifest written.
+    pub manifest: Manifest,
+}
+
+/// The code version recorded in manifests.
+pub fn code_version() -> String {
+    format!("cutbench {} ({})", env!("CARGO_PKG_VERSION"), option_env!("CUTBENCH_GIT_COMMIT").unwrap_or("unknown commit"))
+}
+
+fn cut_dir(out: &Path, specimen: u32, repetition: u32) -> PathBuf {
+    out.join("data").join(format!("cut_{specimen}")).join(format!("cut_{specimen}_{repetition}"))
+}
+
+fn complete(dir: &Path) -> bool {
+    (1..=6).all(|j| dir.join(format!("joint_{j}.csv")).is_file()) && dir.join("contact.csv").is_file() && dir.join("episode.json").is_file()
+}
+
+fn fmt_label(v: usize) -> String {
+    format!("{v}.0")
+}
+
+/// The files of one episode: `(name, content)`.
+pub fn episode_files(ep: &Episode) -> Vec<(String, String)> {
+    let mut files = Vec::new();
+    for j in 0..6 {
+        let mut s = String::new();
+        for (r, f) in ep.rows.iter().zip(&ep.flag) {
+            let _ = writeln!(
+                s,
+                "{},{},{},{},{},{},{}",
+                r.position_rad[j],
+                r.velocity_rad_per_s[j],
+                r.torque_nm[j],
+                r.time_s,
+                if *f { "1.0" } else { "0.0" },
+                fmt_label(ep.params.material_label),
+                fmt_label(ep.params.thickness_label)
+            );
+        }
+        files.push((format!("joint_{}.csv", j + 1), s));
+    }
+    let mut c = String::from("time_s,contact,contact_force_n\n");
+    for r in &ep.rows {
+        let _ = writeln!(c, "{},{},{}", r.time_s, r.contact as u8, r.contact_force_n);
+    }
+    files.push(("contact.csv".into(), c));
+    let record = EpisodeRecord { params: ep.params.clone(), summary: ep.summary.clone() };
+    files.push(("episode.json".into(), serde_json::to_string_pretty(&record).expect("serialisable")));
+    files
+}
+
+fn write_episode(out: &Path, ep: &Episode) -> Result<(), GenerateError> {
+    let dir = cut_dir(out, ep.params.specimen, ep.params.repetition);
+    let parent = dir.parent().expect("cut dir has a parent");
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| GenerateError::Io { path, source }
+    };
+    std::fs::create_dir_all(parent).map_err(io(parent))?;
+    let tmp = parent.join(format!(".{}.tmp{}", dir.file_name().expect("named").to_string_lossy(), std::process::id()));
+    if tmp.exists() {
+        std::fs::remove_dir_all(&tmp).map_err(io(&tmp))?;
+    }
+    std::fs::create_dir_all(&tmp).map_err(io(&tmp))?;
+    for (name, content) in episode_files(ep) {
+        let p = tmp.join(name);
+        std::fs::write(&p, content).map_err(io(&p))?;
+    }
+    if dir.exists() {
+        std::fs::remove_dir_all(&dir).map_err(io(&dir))?;
+    }
+    std::fs::rename(&tmp, &dir).map_err(io(&dir))
+}
+
+/// A loaded scenario with everything it refers to.
+pub struct Plan {
+    /// The scenario.
+    pub scenario: Scenario,
+    /// Its file.
+    pub path: PathBuf,
+    /// Specimen catalogue.
+    pub catalogue: Catalogue,
+    /// Robot model.
+    pub robot: RobotModel,
+    /// Specimens to run.
+    pub specimens: Vec<Specimen>,
+}
+
+impl Plan {
+    /// Loads a scenario and everything it names, checking it all before anything runs.
+    pub fn load(path: &Path, seed: Option<u64>) -> Result<Plan, GenerateError> {
+        let mut scenario = Scenario::from_file(path)?;
+        if let Some(s) = seed {
+            scenario.seed = s;
+        }
+        let base = Scenario::base_dir(path);
+        let catalogue = Catalogue::from_dir(&base.join(&scenario.specimens_dir)).map_err(ScenarioError::from)?;
+        let robot = RobotModel::load(&scenario.robot, &base)?;
+        Kinematics::new(&robot)?;
+        let specimens = scenario.selected_specimens(&catalogue, path)?;
+        Ok(Plan { scenario, path: path.to_path_buf(), catalogue, robot, specimens })
+    }
+
+    /// Every `(specimen, repetition)` of the scenario, in order.
+    pub fn episodes(&self) -> Vec<(Specimen, u32)> {
+        self.specimens.iter().flat_map(|s| (1..=self.scenario.repetitions).map(move |r| (s.clone(), r))).collect()
+    }
+
+    /// Samples, places and simulates one episode.
+    pub fn simulate(&self, specimen: &Specimen, repetition: u32) -> Result<Episode, GenerateError> {
+        let kin = Kinematics::new(&self.robot)?;
+        let mut params = self.scenario.sample_episode(&self.catalogue, specimen, repetition);
+        episode::place(&mut params, &kin);
+        Ok(episode::run(&self.scenario, &self.robot, &kin, params))
+    }
+}
+
+/// Runs the generator.
+pub fn generate(args: &GenerateArgs) -> Result<GenerateReport, GenerateError> {
+    let plan = Plan::load(&args.scenario, args.seed)?;
+    let all = plan.episodes();
+    let (k, n) = args.shard.unwrap_or((1, 1));
+    if n == 0 || k == 0 || k > n {
+        return Err(GenerateError::Args(format!("--shard {k}/{n}: expected K/N with 1 <= K <= N")));
+    }
+    let mine: Vec<&(Specimen, u32)> = all.iter().enumerate().filter(|(i, _)| i % n == k - 1).map(|(_, e)| e).collect();
+    let todo: Vec<&(Specimen, u32)> = mine.iter().copied().filter(|(s, r)| !complete(&cut_dir(&args.out, s.number, *r))).collect();
+    let skipped = mine.len() - todo.len();
+    std::fs::create_dir_all(&args.out).map_err(|source| GenerateError::Io { path: args.out.clone(), source })?;
+    let pb = ProgressBar::with_draw_target(Some(todo.len() as u64), if args.progress { ProgressDrawTarget::stderr() } else { ProgressDrawTarget::hidden() });
+    pb.set_style(ProgressStyle::with_template("generate [{bar:30}] {pos}/{len} episodes ({elapsed}, eta {eta}) {msg}").unwrap_or_else(|_| ProgressStyle::default_bar()));
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads.unwrap_or(0))
+        .build()
+        .map_err(|e| GenerateError::Args(format!("--threads: {e}")))?;
+    pool.install(|| {
+        todo.par_iter()
+            .map(|(s, r)| {
+                let ep = plan.simulate(s, *r)?;
+                write_episode(&args.out, &ep)?;
+                pb.inc(1);
+                pb.set_message(format!("cut_{}_{}", s.number, r));
+                Ok(())
+            })
+            .collect::<Result<Vec<()>, GenerateError>>()
+    })?;
+    pb.finish_and_clear();
+    let manifest = write_manifest(&plan, &args.out)?;
+    Ok(GenerateReport { simulated: todo.len(), skipped, manifest })
+}
+
+/// Collects every complete episode of the plan under `out` into `out/manifest.json`.
+pub fn write_manifest(plan: &Plan, out: &Path) -> Result<Manifest, GenerateError> {
+    let mut episodes = Vec::new();
+    let mut missing = Vec::new();
+    for (s, r) in plan.episodes() {
+        let dir = cut_dir(out, s.number, r);
+        if complete(&dir) {
+            let p = dir.join("episode.json");
+            let text = std::fs::read_to_string(&p).map_err(|source| GenerateError::Io { path: p.clone(), source })?;
+            let rec: EpisodeRecord = serde_json::from_str(&text)
+                .map_err(|e| GenerateError::Io { path: p.clone(), source: std::io::Error::new(std::io::ErrorKind::InvalidData, e) })?;
+            episodes.push(rec);
+        } else {
+            missing.push(format!("cut_{}_{}", s.number, r));
+        }
+    }
+    let manifest = Manifest {
+        scenario: plan.scenario.clone(),
+        scenario_path: plan.path.display().to_string(),
+        seed: plan.scenario.seed,
+        code_version: code_version(),
+        episodes,
+        missing,
+    };
+    let path = out.join("manifest.json");
+    crate::io::write_atomic(&path, serde_json::to_string_pretty(&manifest).expect("serialisable").as_bytes())
+        .map_err(|source| GenerateError::Io { path, source })?;
+    Ok(manifest)
+}

@@ -1,0 +1,12 @@
+//! The simulator: specimens and scenarios as data, the blade contact, the operator, the
+//! controller, the sensors, one episode, and the parallel generator.
+
+pub mod contact;
+pub mod controller;
+pub mod dist;
+pub mod episode;
+pub mod generate;
+pub mod operator;
+pub mod scenario;
+pub mod sensor;
+pub mod specimen;

@@ -1,0 +1,496 @@
+//! Scenarios as data: a TOML file in `scenarios/` naming the specimens and repetitions, the
+//! robot, the physics step and sampling rate, the start poses, the rod geometry, the
+//! controller, the operator, the sensors, which parameter families are randomised, and the
+//! seed. Every parameter is a number or a distribution ([`super::dist`]); unknown fields and
+//! impossible values are errors naming the file and the field.
+//!
+//! Parameter families (for `randomize` and ablations): `contact_stiffness` (Kp),
+//! `contact_damping` (Kd), `removal` (cutting resistance, edge force, stall force),
+//! `vibration` (vibration ratio, tangential coefficient), `operator_speed`,
+//! `operator_timing`, `controller`, `sensor_noise`, `geometry`. A family left out of
+//! `randomize` is fixed at the centre of each of its distributions.
+
+use super::contact::{ContactSample, RodGeometry};
+use super::controller::ControllerSample;
+use super::dist::Param;
+use super::operator::OperatorSample;
+use super::sensor::SensorSample;
+use super::specimen::{Catalogue, Specimen, SpecimenError};
+use crate::robot::RobotSpec;
+use rand::rngs::StdRng;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+
+/// All parameter families.
+pub const FAMILIES: [&str; 9] = [
+    "contact_stiffness",
+    "contact_damping",
+    "removal",
+    "vibration",
+    "operator_speed",
+    "operator_timing",
+    "controller",
+    "sensor_noise",
+    "geometry",
+];
+
+/// Which specimens a scenario runs.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum SpecimenSelection {
+    /// `"real"` (the 12 of the real dataset) or `"all"` (all 25).
+    Named(String),
+    /// Explicit specimen numbers.
+    List(Vec<u32>),
+}
+
+/// Physics and sampling.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PhysicsConfig {
+    /// Physics step, s.
+    pub dt_s: f64,
+    /// Joint-state sampling rate of the output, Hz (the dataset: 10).
+    pub sample_rate_hz: f64,
+    /// Operator command rate, Hz (the joystick stream: 100).
+    pub control_rate_hz: f64,
+    /// Longest episode, s.
+    pub max_duration_s: f64,
+}
+
+/// Start poses.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StartConfig {
+    /// Nominal start joint positions, rad (driver convention).
+    pub joint_positions_rad: [f64; 6],
+    /// Random offset of the start tool position, m, per base axis.
+    pub tool_offset_m: [Param; 3],
+    /// Each further repetition of a specimen cuts this much lower, m.
+    pub slice_step_m: f64,
+    /// Slices per rod before a fresh rod (the height resets).
+    pub slices_per_rod: u32,
+}
+
+/// Rod and blade geometry.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RodConfig {
+    /// Feed distance from the start pose to first contact, m.
+    pub contact_distance_m: Param,
+    /// Lateral (x) offset of the rod centre from the blade path, m.
+    pub lateral_offset_m: Param,
+    /// Blade radius, m.
+    pub blade_radius_m: f64,
+    /// Blade thickness, m.
+    pub blade_thickness_m: f64,
+    /// Rod length above the blade plane (the slice), m.
+    pub slice_height_m: f64,
+    /// Free rod length below the blade plane down to the clamp, m.
+    pub clamp_depth_m: f64,
+}
+
+/// Controller settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerConfig {
+    /// Command-to-motion gain in x and y.
+    pub gain_xy: Param,
+    /// Command-to-motion gain in z.
+    pub gain_z: Param,
+    /// Command-to-motion gain of angular commands.
+    pub gain_angular: Param,
+    /// Dead time, s.
+    pub dead_time_s: Param,
+    /// First-order lag, s.
+    pub lag_s: Param,
+    /// DLS damping.
+    pub dls_damping: f64,
+    /// Joint servo bandwidth, Hz.
+    pub servo_bandwidth_hz: f64,
+    /// Joint servo damping ratio.
+    pub servo_damping_ratio: f64,
+}
+
+/// Operator settings (the speeds come from the specimen's `[feed]` table).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OperatorConfig {
+    /// Distance before the rod at which the operator slows to the feed speed, m.
+    pub slow_down_distance_m: Param,
+    /// Sideways (x) component of the feed direction per unit of −y.
+    pub direction_x: Param,
+    /// Vertical (z) component of the feed direction per unit of −y.
+    pub direction_z: Param,
+    /// Longest pass before a retract, s.
+    pub pass_patience_s: Param,
+    /// Reaction time to a stall, s.
+    pub reaction_time_s: Param,
+    /// Retract distance between passes, m.
+    pub retry_back_off_m: Param,
+    /// Retract speed, m/s.
+    pub retract_speed_m_per_s: Param,
+    /// Final retract duration, s.
+    pub retract_duration_s: Param,
+    /// Still time before and after, s.
+    pub idle_s: Param,
+}
+
+/// Sensor settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorConfig {
+    /// White noise std per joint, N·m.
+    pub torque_noise_nm: [f64; 6],
+    /// Multiplier of the noise std.
+    pub torque_noise_scale: Param,
+    /// Bias per joint, N·m.
+    pub torque_bias_nm: [Param; 6],
+    /// Model-error std per joint, N·m.
+    pub torque_drift_nm: [f64; 6],
+    /// Model-error correlation time, s.
+    pub torque_drift_corr_s: f64,
+    /// Quantisation, N·m.
+    pub torque_quantization_nm: f64,
+    /// Torque low-pass cut-off, Hz.
+    pub torque_filter_hz: f64,
+    /// Reported / true velocity.
+    pub velocity_scale: Param,
+}
+
+/// A scenario file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Name.
+    pub name: String,
+    /// What it is for.
+    pub description: String,
+    /// Seed of every random draw.
+    pub seed: u64,
+    /// Specimens to run.
+    pub specimens: SpecimenSelection,
+    /// Repetitions per specimen.
+    pub repetitions: u32,
+    /// Folder of specimen files, relative to the project root.
+    #[serde(default = "default_specimens_dir")]
+    pub specimens_dir: PathBuf,
+    /// Randomised parameter families (default: all).
+    #[serde(default = "all_families")]
+    pub randomize: Vec<String>,
+    /// Robot model.
+    #[serde(default)]
+    pub robot: RobotSpec,
+    /// Physics.
+    pub physics: PhysicsConfig,
+    /// Start poses.
+    pub start: StartConfig,
+    /// Rod geometry.
+    pub rod: RodConfig,
+    /// Controller.
+    pub controller: ControllerConfig,
+    /// Operator.
+    pub operator: OperatorConfig,
+    /// Sensors.
+    pub sensor: SensorConfig,
+}
+
+fn default_specimens_dir() -> PathBuf {
+    PathBuf::from("specimens")
+}
+
+fn all_families() -> Vec<String> {
+    FAMILIES.iter().map(|s| s.to_string()).collect()
+}
+
+/// A scenario that cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// Read failure.
+    #[error("{path}: cannot read: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// Malformed TOML or unknown field.
+    #[error("{path}: {message}")]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// toml's message.
+        message: String,
+    },
+    /// Out-of-range value.
+    #[error("{path}: field `{field}`: {problem}")]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// Dotted field.
+        field: String,
+        /// What is wrong.
+        problem: String,
+    },
+    /// The specimen catalogue failed.
+    #[error(transparent)]
+    Specimen(#[from] SpecimenError),
+}
+
+/// Everything sampled for one episode (recorded in the manifest).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeParams {
+    /// Specimen number.
+    pub specimen: u32,
+    /// Repetition number.
+    pub repetition: u32,
+    /// Material name.
+    pub material: String,
+    /// Material label.
+    pub material_label: usize,
+    /// Thickness label.
+    pub thickness_label: usize,
+    /// Seed of the episode's own random streams.
+    pub seed: u64,
+    /// Start joint positions, rad (after IK).
+    pub start_q_rad: [f64; 6],
+    /// Start tool position target, m.
+    pub start_tool_m: [f64; 3],
+    /// Contact parameters.
+    pub contact: ContactSample,
+    /// Rod geometry.
+    pub rod: RodGeometry,
+    /// Rod lateral offset, m (recorded for ablations).
+    pub lateral_offset_m: f64,
+    /// Feed distance to first contact, m.
+    pub contact_distance_m: f64,
+    /// Controller.
+    pub controller: ControllerSample,
+    /// Operator.
+    pub operator: OperatorSample,
+    /// Sensors.
+    pub sensor: SensorSample,
+}
+
+impl Scenario {
+    /// Parses and validates scenario text; `path` names it in errors.
+    pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
+        let s: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse { path: path.to_path_buf(), message: e.to_string() })?;
+        s.validate(path)?;
+        Ok(s)
+    }
+
+    /// Reads and validates a scenario file.
+    pub fn from_file(path: &Path) -> Result<Scenario, ScenarioError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io { path: path.to_path_buf(), source })?;
+        Self::parse(&text, path)
+    }
+
+    fn validate(&self, path: &Path) -> Result<(), ScenarioError> {
+        let bad = |field: &str, problem: String| Err(ScenarioError::Invalid { path: path.to_path_buf(), field: field.into(), problem });
+        for f in &self.randomize {
+            if !FAMILIES.contains(&f.as_str()) {
+                return bad("randomize", format!("unknown family `{f}`, expected one of {FAMILIES:?}"));
+            }
+        }
+        if let SpecimenSelection::Named(n) = &self.specimens {
+            if n != "real" && n != "all" {
+                return bad("specimens", format!("`{n}`: expected \"real\", \"all\" or a list of specimen numbers"));
+            }
+        }
+        if self.repetitions == 0 {
+            return bad("repetitions", "0: expected at least 1".into());
+        }
+        let p = &self.physics;
+        if !(p.dt_s > 0.0 && p.dt_s <= 0.01) {
+            return bad("physics.dt_s", format!("{} s: expected 0 < dt_s <= 0.01", p.dt_s));
+        }
+        if !(p.sample_rate_hz > 0.0 && 1.0 / p.sample_rate_hz >= p.dt_s) {
+            return bad("physics.sample_rate_hz", format!("{}: expected > 0 and no faster than the physics step", p.sample_rate_hz));
+        }
+        if !(p.control_rate_hz > 0.0 && 1.0 / p.control_rate_hz >= p.dt_s) {
+            return bad("physics.control_rate_hz", format!("{}: expected > 0 and no faster than the physics step", p.control_rate_hz));
+        }
+        if !(p.max_duration_s > 0.0) {
+            return bad("physics.max_duration_s", format!("{}: expected > 0", p.max_duration_s));
+        }
+        let r = &self.rod;
+        for (f, v) in [("rod.blade_radius_m", r.blade_radius_m), ("rod.blade_thickness_m", r.blade_thickness_m), ("rod.slice_height_m", r.slice_height_m), ("rod.clamp_depth_m", r.clamp_depth_m)] {
+            if !(v > 0.0) {
+                return bad(f, format!("{v}: expected > 0"));
+            }
+        }
+        let c = &self.controller;
+        if !(c.servo_bandwidth_hz > 0.0 && c.servo_damping_ratio > 0.0 && c.dls_damping >= 0.0) {
+            return bad("controller", "servo_bandwidth_hz and servo_damping_ratio must be > 0, dls_damping >= 0".into());
+        }
+        if !(self.sensor.torque_filter_hz > 0.0 && self.sensor.torque_drift_corr_s > 0.0 && self.sensor.torque_quantization_nm >= 0.0) {
+            return bad("sensor", "torque_filter_hz and torque_drift_corr_s must be > 0, torque_quantization_nm >= 0".into());
+        }
+        if self.sensor.torque_noise_nm.iter().chain(&self.sensor.torque_drift_nm).any(|v| !(*v >= 0.0)) {
+            return bad("sensor.torque_noise_nm", "noise and drift levels must be >= 0".into());
+        }
+        let params: Vec<(&str, &Param, f64)> = vec![
+            ("rod.contact_distance_m", &r.contact_distance_m, 0.0),
+            ("controller.gain_xy", &c.gain_xy, 0.0),
+            ("controller.gain_z", &c.gain_z, 0.0),
+            ("controller.gain_angular", &c.gain_angular, 0.0),
+            ("controller.dead_time_s", &c.dead_time_s, -1e-300),
+            ("controller.lag_s", &c.lag_s, -1e-300),
+            ("operator.pass_patience_s", &self.operator.pass_patience_s, 0.0),
+            ("operator.reaction_time_s", &self.operator.reaction_time_s, -1e-300),
+            ("operator.retry_back_off_m", &self.operator.retry_back_off_m, 0.0),
+            ("operator.retract_speed_m_per_s", &self.operator.retract_speed_m_per_s, 0.0),
+            ("operator.retract_duration_s", &self.operator.retract_duration_s, -1e-300),
+            ("operator.idle_s", &self.operator.idle_s, -1e-300),
+            ("operator.slow_down_distance_m", &self.operator.slow_down_distance_m, -1e-300),
+            ("sensor.torque_noise_scale", &self.sensor.torque_noise_scale, -1e-300),
+            ("sensor.velocity_scale", &self.sensor.velocity_scale, 0.0),
+        ];
+        for (field, param, min_exclusive) in params {
+            if let Some(problem) = param.problem() {
+                return bad(field, problem);
+            }
+            let lo = param.support().0;
+            if !(lo > min_exclusive) {
+                return bad(field, format!("can take the value {lo}, expected {}", if min_exclusive < 0.0 { ">= 0" } else { "> 0" }));
+            }
+        }
+        for (i, b) in self.sensor.torque_bias_nm.iter().enumerate() {
+            if let Some(problem) = b.problem() {
+                return bad(&format!("sensor.torque_bias_nm[{i}]"), problem);
+            }
+        }
+        Ok(())
+    }
+
+    /// The project root a scenario's relative paths refer to: the parent of its folder
+    /// (`scenarios/x.toml` → `.`).
+    pub fn base_dir(path: &Path) -> PathBuf {
+        path.parent().and_then(|p| p.parent()).map(Path::to_path_buf).filter(|p| !p.as_os_str().is_empty()).unwrap_or_else(|| PathBuf::from("."))
+    }
+
+    /// The specimens this scenario runs, from `catalogue`.
+    pub fn selected_specimens(&self, catalogue: &Catalogue, path: &Path) -> Result<Vec<Specimen>, ScenarioError> {
+        let all = catalogue.specimens();
+        Ok(match &self.specimens {
+            SpecimenSelection::Named(n) if n == "real" => all.into_iter().filter(|s| s.in_real_dataset).collect(),
+            SpecimenSelection::Named(_) => all,
+            SpecimenSelection::List(numbers) => {
+                let mut out = Vec::new();
+                for n in numbers {
+                    match all.iter().find(|s| s.number == *n) {
+                        Some(s) => out.push(s.clone()),
+                        None => {
+                            return Err(ScenarioError::Invalid {
+                                path: path.to_path_buf(),
+                                field: "specimens".into(),
+                                problem: format!("specimen {n} is in no file of the specimen folder"),
+                            })
+                        }
+                    }
+                }
+                out
+            }
+        })
+    }
+
+    /// Draws one value of `p`, or its centre if `family` is not randomised.
+    fn draw(&self, p: &Param, family: &str, set: &BTreeSet<&str>, rng: &mut StdRng) -> f64 {
+        if set.contains(family) {
+            p.sample(rng)
+        } else {
+            p.center()
+        }
+    }
+
+    /// Samples the parameters of one episode (everything but the start IK, filled by the caller).
+    pub fn sample_episode(&self, catalogue: &Catalogue, specimen: &Specimen, repetition: u32) -> EpisodeParams {
+        let set: BTreeSet<&str> = self.randomize.iter().map(String::as_str).collect();
+        let seed = crate::seed::derive_seed(self.seed, &format!("episode/{}/{}", specimen.number, repetition));
+        let mut rng = crate::seed::rng(seed, "parameters");
+        let m = &catalogue.materials[specimen.material];
+        let c = &m.contact;
+        let mut d = |p: &Param, fam: &str| self.draw(p, fam, &set, &mut rng);
+        let contact = ContactSample {
+            kp_n_per_m2: d(&c.kp_n_per_m2, "contact_stiffness"),
+            kd_n_s_per_m2: d(&c.kd_n_s_per_m2, "contact_damping"),
+            cutting_resistance_n_s_per_m2: d(&c.cutting_resistance_n_s_per_m2, "removal"),
+            edge_force_n_per_m: d(&c.edge_force_n_per_m, "removal"),
+            stall_force_n: d(&c.stall_force_n, "removal"),
+            tangential_coeff: d(&c.tangential_coeff, "vibration"),
+            vibration_rms_ratio: d(&c.vibration_rms_ratio, "vibration"),
+            vibration_corr_time_s: d(&c.vibration_corr_time_s, "vibration"),
+        };
+        let o = &self.operator;
+        let f = &m.feed;
+        let operator = OperatorSample {
+            joystick_max_m_per_s: d(&f.joystick_max_m_per_s, "operator_speed"),
+            approach_speed_m_per_s: d(&f.approach_speed_m_per_s, "operator_speed"),
+            feed_speed_m_per_s: d(&f.feed_speed_m_per_s, "operator_speed"),
+            slow_down_distance_m: d(&o.slow_down_distance_m, "operator_timing"),
+            direction_xz: [d(&o.direction_x, "operator_timing"), d(&o.direction_z, "operator_timing")],
+            pass_patience_s: d(&o.pass_patience_s, "operator_timing"),
+            reaction_time_s: d(&o.reaction_time_s, "operator_timing"),
+            retry_back_off_m: d(&o.retry_back_off_m, "operator_timing"),
+            retract_speed_m_per_s: d(&o.retract_speed_m_per_s, "operator_speed"),
+            retract_duration_s: d(&o.retract_duration_s, "operator_timing"),
+            idle_s: d(&o.idle_s, "operator_timing"),
+        };
+        let k = &self.controller;
+        let (gxy, gz, ga) = (d(&k.gain_xy, "controller"), d(&k.gain_z, "controller"), d(&k.gain_angular, "controller"));
+        let controller = ControllerSample {
+            gain: [gxy, gxy, gz, ga, ga, ga],
+            dead_time_s: d(&k.dead_time_s, "controller"),
+            lag_s: d(&k.lag_s, "controller"),
+            dls_damping: k.dls_damping,
+            servo_bandwidth_hz: k.servo_bandwidth_hz,
+            servo_damping_ratio: k.servo_damping_ratio,
+        };
+        let s = &self.sensor;
+        let scale = d(&s.torque_noise_scale, "sensor_noise");
+        let mut bias = [0.0; 6];
+        for (b, p) in bias.iter_mut().zip(&s.torque_bias_nm) {
+            *b = d(p, "sensor_noise");
+        }
+        let sensor = SensorSample {
+            torque_noise_nm: s.torque_noise_nm.map(|v| v * scale),
+            torque_bias_nm: bias,
+            torque_drift_nm: s.torque_drift_nm,
+            torque_drift_corr_s: s.torque_drift_corr_s,
+            torque_quantization_nm: s.torque_quantization_nm,
+            torque_filter_hz: s.torque_filter_hz,
+            velocity_scale: d(&s.velocity_scale, "sensor_noise"),
+        };
+        let offset = [d(&self.start.tool_offset_m[0], "geometry"), d(&self.start.tool_offset_m[1], "geometry"), d(&self.start.tool_offset_m[2], "geometry")];
+        let lateral = d(&self.rod.lateral_offset_m, "geometry");
+        let contact_distance = d(&self.rod.contact_distance_m, "geometry");
+        let slice = (repetition.saturating_sub(1) % self.start.slices_per_rod.max(1)) as f64;
+        EpisodeParams {
+            specimen: specimen.number,
+            repetition,
+            material: specimen.material_name.clone(),
+            material_label: specimen.material_label,
+            thickness_label: specimen.thickness_label,
+            seed,
+            start_q_rad: self.start.joint_positions_rad,
+            start_tool_m: [offset[0], offset[1], offset[2] - slice * self.start.slice_step_m],
+            contact,
+            rod: RodGeometry {
+                center_xy_m: [0.0, 0.0],
+                top_z_m: 0.0,
+                bottom_z_m: 0.0,
+                thickness_m: specimen.thickness_m,
+                blade_radius_m: self.rod.blade_radius_m,
+                blade_thickness_m: self.rod.blade_thickness_m,
+            },
+            lateral_offset_m: lateral,
+            contact_distance_m: contact_distance,
+            controller,
+            operator,
+            sensor,
+        }
+    }
+}

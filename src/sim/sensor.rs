@@ -1,0 +1,75 @@
+//! The joint sensors as the real arm reports them: the torque each actuator applies, low-pass
+//! filtered, plus a per-episode bias, a slowly drifting model error and white noise, quantised;
+//! joint velocities scaled like the driver's (`real_cuts.md` §4: 1.04–1.10 × dq/dt). Noise
+//! levels come from the real data's parked periods (std per joint, N·m: 0.034, 0.051, 0.044,
+//! 0.017, 0.015, 0.020).
+
+use rand::Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+/// Sampled sensor behaviour of one episode.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SensorSample {
+    /// White noise std per joint, N·m.
+    pub torque_noise_nm: [f64; 6],
+    /// Constant bias per joint, N·m.
+    pub torque_bias_nm: [f64; 6],
+    /// Std of the slowly varying model error per joint, N·m.
+    pub torque_drift_nm: [f64; 6],
+    /// Correlation time of the model error, s.
+    pub torque_drift_corr_s: f64,
+    /// Quantisation step of the torque reading, N·m (0 = none).
+    pub torque_quantization_nm: f64,
+    /// Cut-off of the torque sensor's first-order low-pass, Hz.
+    pub torque_filter_hz: f64,
+    /// Reported velocity / true velocity.
+    pub velocity_scale: f64,
+}
+
+/// Sensor state.
+#[derive(Clone, Debug)]
+pub struct Sensors {
+    /// Parameters.
+    pub params: SensorSample,
+    filtered: Option<[f64; 6]>,
+    drift: [f64; 6],
+}
+
+impl Sensors {
+    /// Fresh sensors.
+    pub fn new(params: SensorSample) -> Sensors {
+        Sensors { params, filtered: None, drift: [0.0; 6] }
+    }
+
+    /// Feeds the applied torque of one physics step.
+    pub fn update<R: Rng + ?Sized>(&mut self, tau_nm: &[f64; 6], dt_s: f64, rng: &mut R) {
+        let a = 1.0 - (-2.0 * std::f64::consts::PI * self.params.torque_filter_hz * dt_s).exp();
+        let f = self.filtered.get_or_insert(*tau_nm);
+        for i in 0..6 {
+            f[i] += a * (tau_nm[i] - f[i]);
+        }
+        let b = (-dt_s / self.params.torque_drift_corr_s.max(1e-6)).exp();
+        for i in 0..6 {
+            let xi: f64 = StandardNormal.sample(rng);
+            self.drift[i] = b * self.drift[i] + (1.0 - b * b).sqrt() * xi;
+        }
+    }
+
+    /// One torque reading, N·m.
+    pub fn read_torque<R: Rng + ?Sized>(&self, rng: &mut R) -> [f64; 6] {
+        let p = &self.params;
+        let f = self.filtered.unwrap_or([0.0; 6]);
+        let mut out = [0.0; 6];
+        for i in 0..6 {
+            let xi: f64 = StandardNormal.sample(rng);
+            let v = f[i] + p.torque_bias_nm[i] + p.torque_drift_nm[i] * self.drift[i] + p.torque_noise_nm[i] * xi;
+            out[i] = if p.torque_quantization_nm > 0.0 { (v / p.torque_quantization_nm).round() * p.torque_quantization_nm } else { v };
+        }
+        out
+    }
+
+    /// One velocity reading, rad/s.
+    pub fn read_velocity(&self, qd: &[f64; 6]) -> [f64; 6] {
+        qd.map(|v| v * self.params.velocity_scale)
+    }
+}

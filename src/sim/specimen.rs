@@ -1,0 +1,279 @@
+//! Specimens as data: one TOML file per material in `specimens/` (e.g. `specimens/lvl.toml`)
+//! holding the blade-contact parameters of that material (units in the field names, each a
+//! number or a distribution, see [`super::dist`]), the operator's observed feed settings for
+//! it, and the thicknesses it comes in with the dataset specimen number (`cut_C`) of each.
+//! A material × thickness pair is a *specimen*; the real dataset has 12 of the 25.
+//!
+//! Parameters are validated on load: a negative stiffness, zero thickness label out of range,
+//! an empty range or an unknown field is an error naming the file and the field.
+
+use super::dist::Param;
+use crate::dataset::labels::{N_MATERIALS, N_THICKNESSES, THICKNESS_M, THICKNESS_NAMES};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Blade–wood contact parameters of a material (see [`super::contact`] for the model).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactParams {
+    /// Kp: contact stiffness per metre of engaged blade edge, N/m per m (N/m²).
+    pub kp_n_per_m2: Param,
+    /// Kd: contact damping per metre of engaged edge, N·s/m per m (N·s/m²).
+    pub kd_n_s_per_m2: Param,
+    /// Cutting resistance: force per metre of engaged edge per m/s of cut-front advance, N·s/m².
+    pub cutting_resistance_n_s_per_m2: Param,
+    /// Edge (rubbing) force per metre of engaged edge below which the cut front does not advance, N/m.
+    pub edge_force_n_per_m: Param,
+    /// Normal force above which the Dremel bogs down and stops removing material, N.
+    pub stall_force_n: Param,
+    /// Tangential (blade-spin) force as a fraction of the normal force.
+    pub tangential_coeff: Param,
+    /// RMS of the blade vibration as a fraction of the mean contact force.
+    pub vibration_rms_ratio: Param,
+    /// Correlation time of the vibration (Ornstein–Uhlenbeck process), s.
+    pub vibration_corr_time_s: Param,
+}
+
+/// How the operator fed this material in the real recordings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FeedParams {
+    /// Joystick scaling: the largest commanded speed per axis, m/s.
+    pub joystick_max_m_per_s: Param,
+    /// Commanded approach speed, m/s.
+    pub approach_speed_m_per_s: Param,
+    /// Commanded feed speed while cutting, m/s.
+    pub feed_speed_m_per_s: Param,
+}
+
+/// One thickness a material comes in.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ThicknessEntry {
+    /// Thickness label (0 = 3/16 in … 4 = 7/16 in).
+    pub label: usize,
+    /// Dataset specimen number (`cut_C`): the real numbering for the 12 real specimens.
+    pub specimen: u32,
+    /// Whether the real dataset holds this specimen.
+    pub in_real_dataset: bool,
+}
+
+/// A material file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Material {
+    /// Material name, e.g. "LVL".
+    pub name: String,
+    /// Dataset material label (0 LVL … 4 Hardwood).
+    pub material_label: usize,
+    /// Wood density, kg/m³ (documentation; the rod is clamped, so it does not enter the dynamics).
+    pub density_kg_per_m3: f64,
+    /// Where the values come from.
+    pub calibration: String,
+    /// Contact model parameters.
+    pub contact: ContactParams,
+    /// Operator feed settings observed for this material.
+    pub feed: FeedParams,
+    /// Thicknesses.
+    pub thickness: Vec<ThicknessEntry>,
+}
+
+/// A material × thickness pair.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Specimen {
+    /// Dataset specimen number.
+    pub number: u32,
+    /// Material index into the catalogue.
+    pub material: usize,
+    /// Material label.
+    pub material_label: usize,
+    /// Material name.
+    pub material_name: String,
+    /// Thickness label.
+    pub thickness_label: usize,
+    /// Rod thickness (square cross-section side), m.
+    pub thickness_m: f64,
+    /// Whether the real dataset holds it.
+    pub in_real_dataset: bool,
+}
+
+impl Specimen {
+    /// e.g. "LVL 3/8 in (cut_4)".
+    pub fn describe(&self) -> String {
+        format!("{} {} (cut_{})", self.material_name, THICKNESS_NAMES[self.thickness_label], self.number)
+    }
+}
+
+/// Every material file of a folder.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Catalogue {
+    /// Materials sorted by label.
+    pub materials: Vec<Material>,
+    /// Where each was read from.
+    pub paths: Vec<PathBuf>,
+}
+
+/// A specimen file or folder that cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum SpecimenError {
+    /// Read failure.
+    #[error("{path}: cannot read: {source}")]
+    Io {
+        /// The file or folder.
+        path: PathBuf,
+        /// The error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// Malformed TOML or unknown field.
+    #[error("{path}: {message}")]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// toml's message (names the line and field).
+        message: String,
+    },
+    /// A value out of its physical range.
+    #[error("{path}: field `{field}`: {problem}")]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// Dotted field name.
+        field: String,
+        /// What is wrong.
+        problem: String,
+    },
+    /// A specimen number used twice.
+    #[error("{path}: specimen number {number} is also used in {other}")]
+    DuplicateSpecimen {
+        /// This file.
+        path: PathBuf,
+        /// The number.
+        number: u32,
+        /// The other file.
+        other: PathBuf,
+    },
+    /// No material files.
+    #[error("{path}: no specimen files (*.toml)")]
+    Empty {
+        /// The folder.
+        path: PathBuf,
+    },
+}
+
+fn check(path: &Path, field: &str, p: &Param, min_exclusive: Option<f64>, min_inclusive: Option<f64>) -> Result<(), SpecimenError> {
+    let invalid = |problem: String| SpecimenError::Invalid { path: path.to_path_buf(), field: field.to_string(), problem };
+    if let Some(problem) = p.problem() {
+        return Err(invalid(problem));
+    }
+    let (lo, _) = p.support();
+    if let Some(m) = min_exclusive {
+        if !(lo > m) {
+            return Err(invalid(format!("can take the value {lo}, expected > {m}")));
+        }
+    }
+    if let Some(m) = min_inclusive {
+        if lo < m {
+            return Err(invalid(format!("can take the value {lo}, expected >= {m}")));
+        }
+    }
+    Ok(())
+}
+
+impl Material {
+    /// Parses and validates a material file's text.
+    pub fn parse(text: &str, path: &Path) -> Result<Material, SpecimenError> {
+        let m: Material = toml::from_str(text).map_err(|e| SpecimenError::Parse { path: path.to_path_buf(), message: e.to_string() })?;
+        let c = &m.contact;
+        check(path, "contact.kp_n_per_m2", &c.kp_n_per_m2, Some(0.0), None)?;
+        check(path, "contact.kd_n_s_per_m2", &c.kd_n_s_per_m2, None, Some(0.0))?;
+        check(path, "contact.cutting_resistance_n_s_per_m2", &c.cutting_resistance_n_s_per_m2, Some(0.0), None)?;
+        check(path, "contact.edge_force_n_per_m", &c.edge_force_n_per_m, None, Some(0.0))?;
+        check(path, "contact.stall_force_n", &c.stall_force_n, Some(0.0), None)?;
+        check(path, "contact.tangential_coeff", &c.tangential_coeff, None, Some(0.0))?;
+        check(path, "contact.vibration_rms_ratio", &c.vibration_rms_ratio, None, Some(0.0))?;
+        check(path, "contact.vibration_corr_time_s", &c.vibration_corr_time_s, Some(0.0), None)?;
+        check(path, "feed.joystick_max_m_per_s", &m.feed.joystick_max_m_per_s, Some(0.0), None)?;
+        check(path, "feed.approach_speed_m_per_s", &m.feed.approach_speed_m_per_s, Some(0.0), None)?;
+        check(path, "feed.feed_speed_m_per_s", &m.feed.feed_speed_m_per_s, Some(0.0), None)?;
+        let invalid = |field: &str, problem: String| SpecimenError::Invalid { path: path.to_path_buf(), field: field.into(), problem };
+        if m.material_label >= N_MATERIALS {
+            return Err(invalid("material_label", format!("{} is not a material label (0..={})", m.material_label, N_MATERIALS - 1)));
+        }
+        if !(m.density_kg_per_m3 > 0.0) {
+            return Err(invalid("density_kg_per_m3", format!("{} must be > 0", m.density_kg_per_m3)));
+        }
+        if m.thickness.is_empty() {
+            return Err(invalid("thickness", "no thicknesses listed".into()));
+        }
+        for (i, t) in m.thickness.iter().enumerate() {
+            if t.label >= N_THICKNESSES {
+                return Err(invalid(&format!("thickness[{i}].label"), format!("{} is not a thickness label (0..={}); a zero or missing thickness is not a specimen", t.label, N_THICKNESSES - 1)));
+            }
+            if t.specimen == 0 {
+                return Err(invalid(&format!("thickness[{i}].specimen"), "specimen numbers start at 1".into()));
+            }
+        }
+        Ok(m)
+    }
+
+    /// Reads and validates a material file.
+    pub fn from_file(path: &Path) -> Result<Material, SpecimenError> {
+        let text = std::fs::read_to_string(path).map_err(|source| SpecimenError::Io { path: path.to_path_buf(), source })?;
+        Self::parse(&text, path)
+    }
+}
+
+impl Catalogue {
+    /// Reads every `*.toml` of `dir`, sorted by material label.
+    pub fn from_dir(dir: &Path) -> Result<Catalogue, SpecimenError> {
+        let io = |source| SpecimenError::Io { path: dir.to_path_buf(), source };
+        let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+            .map_err(io)?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+            .collect();
+        files.sort();
+        if files.is_empty() {
+            return Err(SpecimenError::Empty { path: dir.to_path_buf() });
+        }
+        let mut pairs = Vec::new();
+        for f in files {
+            pairs.push((Material::from_file(&f)?, f));
+        }
+        pairs.sort_by_key(|(m, _)| m.material_label);
+        let mut seen: Vec<(u32, PathBuf)> = Vec::new();
+        for (m, p) in &pairs {
+            for t in &m.thickness {
+                if let Some((_, other)) = seen.iter().find(|(n, _)| *n == t.specimen) {
+                    return Err(SpecimenError::DuplicateSpecimen { path: p.clone(), number: t.specimen, other: other.clone() });
+                }
+                seen.push((t.specimen, p.clone()));
+            }
+        }
+        let (materials, paths) = pairs.into_iter().unzip();
+        Ok(Catalogue { materials, paths })
+    }
+
+    /// Every specimen, sorted by specimen number.
+    pub fn specimens(&self) -> Vec<Specimen> {
+        let mut out: Vec<Specimen> = self
+            .materials
+            .iter()
+            .enumerate()
+            .flat_map(|(mi, m)| {
+                m.thickness.iter().map(move |t| Specimen {
+                    number: t.specimen,
+                    material: mi,
+                    material_label: m.material_label,
+                    material_name: m.name.clone(),
+                    thickness_label: t.label,
+                    thickness_m: THICKNESS_M[t.label],
+                    in_real_dataset: t.in_real_dataset,
+                })
+            })
+            .collect();
+        out.sort_by_key(|s| s.number);
+        out
+    }
+}

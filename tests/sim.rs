@@ -1,0 +1,309 @@
+//! The simulator: robot model (FK against the facts sheet, Jacobian against finite
+//! differences, holding still under gravity with the torque sensor reading the gravity
+//! torques), the blade contact (sign, magnitude, thickness scaling, completion, stall), data
+//! files (bad inputs), and the generator (determinism across threads and shards, resume).
+
+use cutbench::robot::{Arm, Kinematics, RobotModel, RobotSpec};
+use cutbench::sim::contact::{ContactSample, Cut, RodGeometry};
+use cutbench::sim::generate::{generate, GenerateArgs};
+use cutbench::sim::scenario::Scenario;
+use cutbench::sim::specimen::{Catalogue, Material};
+use std::path::{Path, PathBuf};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn model() -> RobotModel {
+    RobotModel::load(&RobotSpec::default(), &root()).unwrap()
+}
+
+/// cut_1_1 row 0 of the real data.
+const Q_START: [f64; 6] = [4.336656, 3.368865, 2.313884, 5.291665, 2.561576, -1.065482];
+/// The SRDF "Home" pose.
+const Q_HOME: [f64; 6] = [4.8047, 2.9248, 1.0020, 4.2032, 1.4458, 1.3233];
+
+fn close3(a: [f64; 3], b: [f64; 3], tol: f64) -> bool {
+    (0..3).all(|i| (a[i] - b[i]).abs() <= tol)
+}
+
+#[test]
+fn forward_kinematics_matches_the_facts_sheet() {
+    // ../shared/reference/jaco2_j2n6s300.md §3.1 and §3.3 (which match the robot's own tool_pose).
+    let kin = Kinematics::new(&model()).unwrap();
+    let tool = kin.tool(&Q_START).position;
+    assert!(close3(tool, [0.112, -0.389, 0.564], 0.002), "start tool point {tool:?}");
+    let home = kin.tool(&Q_HOME).position;
+    assert!(close3(home, [0.213, -0.257, 0.507], 0.003), "home tool point {home:?}");
+    let candle = kin.tool(&[std::f64::consts::PI; 6]).position;
+    assert!(close3(candle, [0.0, 0.259, 0.877], 0.002), "all-180° tool point {candle:?}");
+    // The tool axis at the start pose points almost straight down: (0.012, −0.133, −0.991).
+    let z = kin.tool(&Q_START).z_axis();
+    assert!(close3(z, [0.012, -0.133, -0.991], 0.01), "tool z axis {z:?}");
+}
+
+#[test]
+fn rapier_plant_and_k_model_agree_on_the_blade_pose() {
+    let m = model();
+    let kin = Kinematics::new(&m).unwrap();
+    for q in [Q_START, Q_HOME, [4.0, 3.0, 2.0, 5.0, 2.0, -1.0]] {
+        let arm = Arm::new(&m, &q, 0.001);
+        let (c, _) = arm.blade_frame();
+        let k = kin.blade(&q).position;
+        assert!(close3(c, k, 1e-4), "rapier {c:?} vs k {k:?}");
+        let qa = arm.q();
+        assert!((0..6).all(|i| (qa[i] - q[i]).abs() < 1e-5), "joint coordinates are the URDF angles");
+    }
+}
+
+#[test]
+fn tool_jacobian_matches_finite_differences() {
+    let kin = Kinematics::new(&model()).unwrap();
+    let j = kin.tool_jacobian(&Q_START);
+    let h = 1e-6;
+    for c in 0..6 {
+        let mut qp = Q_START;
+        let mut qm = Q_START;
+        qp[c] += h;
+        qm[c] -= h;
+        let (p, m) = (kin.tool(&qp).position, kin.tool(&qm).position);
+        for r in 0..3 {
+            let fd = (p[r] - m[r]) / (2.0 * h);
+            assert!((fd - j[r][c]).abs() < 1e-6, "J[{r}][{c}] = {} vs finite difference {fd}", j[r][c]);
+        }
+    }
+}
+
+#[test]
+fn the_arm_holds_still_under_gravity_and_reads_the_gravity_torques() {
+    // One episode's controller and plant with a zero command for 1 s: no drift, and the
+    // actuator torque equals the model's gravity torque (the torque sensor's true value).
+    use cutbench::sim::controller::{Controller, ControllerSample};
+    let m = model();
+    let kin = Kinematics::new(&m).unwrap();
+    let dt = 0.001;
+    let mut arm = Arm::new(&m, &Q_START, dt);
+    arm.step(&[0.0; 6], [0.0; 3], [0.0; 3]);
+    arm.set_q(&Q_START);
+    let params = ControllerSample { gain: [0.77; 6], dead_time_s: 0.08, lag_s: 0.12, dls_damping: 0.02, servo_bandwidth_hz: 15.0, servo_damping_ratio: 1.0 };
+    let mut ctrl = Controller::new(params, Q_START, arm.joint_inertia(), m.velocity_limit_rad_per_s, m.effort_limit_nm, dt);
+    arm.set_joint_damping(&ctrl.damping());
+    let mut tau = [0.0; 6];
+    for _ in 0..1000 {
+        let (explicit, total) = ctrl.step(&kin, arm.gravity_torque(), [0.0; 6], arm.q(), arm.qd(), dt);
+        tau = total;
+        arm.step(&explicit, [0.0; 3], [0.0; 3]);
+    }
+    let q = arm.q();
+    for i in 0..6 {
+        assert!((q[i] - Q_START[i]).abs() < 1e-3, "joint {} drifted by {} rad", i + 1, q[i] - Q_START[i]);
+    }
+    let g = arm.gravity_torque();
+    for i in 0..6 {
+        assert!((tau[i] - g[i]).abs() < 0.02, "joint {}: torque {} vs gravity {}", i + 1, tau[i], g[i]);
+    }
+    // And the gravity torques are those of the facts sheet's static check (URDF model at row 0):
+    // (0, −11.27, 7.88, 0.91, −0.09, 0) N·m.
+    let expected = [0.0, -11.27, 7.88, 0.91, -0.09, 0.0];
+    for i in 0..6 {
+        assert!((g[i] - expected[i]).abs() < 0.05, "joint {}: gravity {} vs {}", i + 1, g[i], expected[i]);
+    }
+}
+
+#[test]
+fn the_controller_tracks_a_commanded_twist() {
+    use cutbench::sim::controller::{Controller, ControllerSample};
+    let m = model();
+    let kin = Kinematics::new(&m).unwrap();
+    let dt = 0.001;
+    let mut arm = Arm::new(&m, &Q_START, dt);
+    arm.step(&[0.0; 6], [0.0; 3], [0.0; 3]);
+    arm.set_q(&Q_START);
+    let params = ControllerSample { gain: [0.77, 0.77, 0.31, 0.77, 0.77, 0.77], dead_time_s: 0.08, lag_s: 0.12, dls_damping: 0.02, servo_bandwidth_hz: 15.0, servo_damping_ratio: 1.0 };
+    let mut ctrl = Controller::new(params, Q_START, arm.joint_inertia(), m.velocity_limit_rad_per_s, m.effort_limit_nm, dt);
+    arm.set_joint_damping(&ctrl.damping());
+    let y0 = kin.tool(&arm.q()).position[1];
+    let mut y_at_1s = 0.0;
+    for step in 0..2000 {
+        let (explicit, _) = ctrl.step(&kin, arm.gravity_torque(), [0.0, -0.05, 0.0, 0.0, 0.0, 0.0], arm.q(), arm.qd(), dt);
+        arm.step(&explicit, [0.0; 3], [0.0; 3]);
+        if step == 999 {
+            y_at_1s = kin.tool(&arm.q()).position[1];
+        }
+    }
+    let y2 = kin.tool(&arm.q()).position[1];
+    // Steady state: 0.77 × 0.05 m/s along −y.
+    let v = (y2 - y_at_1s) / 1.0;
+    assert!((v + 0.77 * 0.05).abs() < 0.003, "tool speed {v} m/s, expected {}", -0.77 * 0.05);
+    // The dead time and lag: after 0.08 s + a 0.12 s lag the tool has moved much less than
+    // a perfect tracker would have in the first second.
+    assert!(y0 - y_at_1s < 0.77 * 0.05 * 1.0, "the response lags the command");
+}
+
+fn contact(kp: f64, resistance: f64, stall: f64) -> ContactSample {
+    ContactSample {
+        kp_n_per_m2: kp,
+        kd_n_s_per_m2: 0.0,
+        cutting_resistance_n_s_per_m2: resistance,
+        edge_force_n_per_m: 500.0,
+        stall_force_n: stall,
+        tangential_coeff: 0.3,
+        vibration_rms_ratio: 0.0,
+        vibration_corr_time_s: 0.004,
+    }
+}
+
+fn rod(t: f64) -> RodGeometry {
+    RodGeometry { center_xy_m: [0.0, -0.1], top_z_m: 0.03, bottom_z_m: -0.1, thickness_m: t, blade_radius_m: 0.0159, blade_thickness_m: 0.0007 }
+}
+
+/// Feeds the blade along −y at `v` for `secs`; returns (mean force over the engaged steps, severed).
+fn feed(cut: &mut Cut, v: f64, secs: f64) -> (f64, f64, bool) {
+    let mut rng = cutbench::seed::rng(0, "test");
+    let mut y = -0.1 + 0.5 * cut.rod.thickness_m + cut.rod.blade_radius_m + 0.001;
+    let (mut sum, mut n, mut fy_sign) = (0.0, 0, 0.0);
+    for _ in 0..(secs / 0.001) as usize {
+        let o = cut.step([0.0, y, 0.0], [0.0, -v, 0.0], [0.0, 0.0, 1.0], 0.001, &mut rng);
+        if o.engaged_width_m > 0.0 {
+            sum += o.normal_force_n;
+            n += 1;
+            fy_sign += o.force_n[1];
+        }
+        y -= v * 0.001;
+    }
+    (sum / n.max(1) as f64, fy_sign, cut.severed)
+}
+
+#[test]
+fn contact_force_resists_the_feed_scales_with_thickness_and_the_cut_completes() {
+    let v = 0.04;
+    // Steady flat-top force = w (f_edge + c v) with w = t: for t = 9.525 mm, c = 37,500:
+    // 0.009525 × (500 + 1500) = 19.05 N.
+    let mut thick = Cut::new(contact(3e5, 37_500.0, 1e9), rod(0.009525));
+    let (f_thick, fy, severed) = feed(&mut thick, v, 1.5);
+    assert!(severed, "a steady feed cuts through");
+    assert!(fy > 0.0, "the wood pushes the blade back along +y (against the −y feed)");
+    let mut thin = Cut::new(contact(3e5, 37_500.0, 1e9), rod(0.0047625));
+    let (f_thin, _, _) = feed(&mut thin, v, 1.5);
+    let ratio = f_thick / f_thin;
+    assert!((1.6..2.4).contains(&ratio), "force doubles with thickness, got {f_thick:.2} / {f_thin:.2} N");
+    assert!((10.0..20.5).contains(&f_thick), "mean engaged force {f_thick:.2} N (flat top 19 N after a spring-up)");
+    // A stiffer material (higher cutting resistance) gives a larger force.
+    let mut stiff = Cut::new(contact(3e5, 60_000.0, 1e9), rod(0.009525));
+    assert!(feed(&mut stiff, v, 1.5).0 > f_thick);
+}
+
+#[test]
+fn a_stalled_saw_does_not_cut_through_in_one_short_pass() {
+    // Stall force far below the flat-top force: the front advances only slowly.
+    let mut cut = Cut::new(contact(3e5, 37_500.0, 6.0), rod(0.009525));
+    let (_, _, severed) = feed(&mut cut, 0.04, 0.6);
+    assert!(!severed, "a stalled saw needs more passes");
+    assert!(cut.progress() > 0.0 && cut.progress() < 1.0);
+}
+
+fn scenario_text() -> String {
+    std::fs::read_to_string(root().join("scenarios/smoke.toml")).unwrap()
+}
+
+#[test]
+fn every_shipped_scenario_and_specimen_file_loads() {
+    let cat = Catalogue::from_dir(&root().join("specimens")).unwrap();
+    let all = cat.specimens();
+    assert_eq!(all.len(), 25, "5 materials × 5 thicknesses");
+    assert_eq!(all.iter().filter(|s| s.in_real_dataset).count(), 12);
+    let numbers: Vec<u32> = all.iter().map(|s| s.number).collect();
+    assert_eq!(numbers, (1..=25).collect::<Vec<u32>>());
+    for entry in std::fs::read_dir(root().join("scenarios")).unwrap() {
+        let p = entry.unwrap().path();
+        let name = p.file_name().unwrap().to_string_lossy().to_string();
+        if name.starts_with("reproduce_") {
+            continue;
+        }
+        let s = Scenario::from_file(&p).unwrap_or_else(|e| panic!("{e}"));
+        let sel = s.selected_specimens(&cat, &p).unwrap();
+        match s.name.as_str() {
+            "paper_twin" => assert_eq!((sel.len(), s.repetitions), (12, 15)),
+            "full_grid" => assert_eq!(sel.len(), 25),
+            _ => assert!(!sel.is_empty()),
+        }
+    }
+}
+
+#[test]
+fn bad_data_files_name_the_file_and_field() {
+    let lvl = std::fs::read_to_string(root().join("specimens/lvl.toml")).unwrap();
+    let p = Path::new("specimens/lvl.toml");
+    let negative = lvl.replace("kp_n_per_m2 = { dist = \"lognormal\", median = 3.0e5, sigma = 0.5, min = 5.0e4, max = 3.0e6 }", "kp_n_per_m2 = -2.0e5");
+    let e = Material::parse(&negative, p).unwrap_err().to_string();
+    assert!(e.contains("lvl.toml") && e.contains("contact.kp_n_per_m2") && e.contains("-200000"), "{e}");
+    let empty = lvl.replace("edge_force_n_per_m = { dist = \"uniform\", min = 300.0, max = 700.0 }", "edge_force_n_per_m = { dist = \"uniform\", min = 700.0, max = 300.0 }");
+    let e = Material::parse(&empty, p).unwrap_err().to_string();
+    assert!(e.contains("edge_force_n_per_m") && e.contains("empty range"), "{e}");
+    let unknown = lvl.replace("[contact]", "[contact]\nkp_newton_per_m = 3.0");
+    let e = Material::parse(&unknown, p).unwrap_err().to_string();
+    assert!(e.contains("lvl.toml") && e.contains("kp_newton_per_m"), "{e}");
+    let thickness = lvl.replacen("label = 0 ", "label = 9 ", 1);
+    let e = Material::parse(&thickness, p).unwrap_err().to_string();
+    assert!(e.contains("thickness[0].label"), "{e}");
+    let sp = Path::new("scenarios/smoke.toml");
+    let e = Scenario::parse(&scenario_text().replace("dt_s = 0.001 ", "dt_s = -0.001 "), sp).unwrap_err().to_string();
+    assert!(e.contains("smoke.toml") && e.contains("physics.dt_s"), "{e}");
+    let e = Scenario::parse(&scenario_text().replace("randomize = [\"contact_stiffness\",", "randomize = [\"stiffnes\","), sp).unwrap_err().to_string();
+    assert!(e.contains("stiffnes"), "{e}");
+    let e = Scenario::parse(&scenario_text().replace("[rod]", "[rod]\nradius = 1.0"), sp).unwrap_err().to_string();
+    assert!(e.contains("radius"), "{e}");
+    // A malformed URDF and a URDF without the arm joints.
+    let e = RobotModel::parse("<robot name=\"x\"><link name=", Path::new("robots/bad.urdf"), &RobotSpec::default()).unwrap_err().to_string();
+    assert!(e.contains("bad.urdf") && e.contains("malformed"), "{e}");
+    let e = RobotModel::parse("<robot name=\"x\"><link name=\"a\"/></robot>", Path::new("robots/empty.urdf"), &RobotSpec::default()).unwrap_err().to_string();
+    assert!(e.contains("empty.urdf") && e.contains("j2n6s300_joint_1"), "{e}");
+}
+
+fn run(out: &Path, threads: usize, shard: Option<(usize, usize)>) {
+    generate(&GenerateArgs { scenario: root().join("scenarios/smoke.toml"), out: out.to_path_buf(), seed: None, threads: Some(threads), shard, progress: false }).unwrap();
+}
+
+fn tree(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.push((p.strip_prefix(dir).unwrap().display().to_string(), std::fs::read(&p).unwrap()));
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn generation_is_byte_identical_across_threads_and_shards_and_resumes() {
+    let d = tempfile::tempdir().unwrap();
+    let (a, b, c) = (d.path().join("t1"), d.path().join("t2"), d.path().join("shards"));
+    run(&a, 1, None);
+    run(&b, 2, None);
+    run(&c, 1, Some((2, 2)));
+    run(&c, 2, Some((1, 2)));
+    let ta = tree(&a);
+    assert_eq!(ta.len(), 4 * 8 + 1, "4 cuts × (6 joints + contact + episode) + manifest");
+    assert!(ta == tree(&b), "thread count changed the output");
+    assert!(ta == tree(&c), "sharding changed the output");
+    // The real loader reads the synthetic root, and labels mean the same thing.
+    let ds = cutbench::dataset::load_root(&a).unwrap();
+    assert_eq!(ds.cuts.len(), 4);
+    assert_eq!((ds.cuts[2].material, ds.cuts[2].thickness), (4, 3), "cut_12 = Hardwood 3/8 in");
+    // Resume: delete one cut and a rerun simulates only that one, with the same bytes.
+    std::fs::remove_dir_all(a.join("data/cut_12/cut_12_2")).unwrap();
+    let r = generate(&GenerateArgs { scenario: root().join("scenarios/smoke.toml"), out: a.clone(), seed: None, threads: Some(2), shard: None, progress: false }).unwrap();
+    assert_eq!((r.simulated, r.skipped), (1, 3));
+    assert!(ta == tree(&a));
+    // Cuts touch the wood: ground-truth contact and the heuristic flag both fire somewhere.
+    let m = &r.manifest;
+    assert!(m.episodes.iter().all(|e| e.summary.contact_fraction > 0.0), "every episode reaches the rod");
+    assert!(m.episodes.iter().all(|e| e.summary.rows > 20));
+}
