@@ -25,6 +25,63 @@ enum Command {
     Reproduce(ReproduceCmd),
     /// Generate synthetic cuts of a scenario in the real dataset's layout.
     Generate(GenerateCmd),
+    /// Compare a real and a synthetic dataset root: statistics per specimen and joint, plots.
+    Compare(CompareCmd),
+    /// Plot one synthetic cut next to a real one (positions, velocities, torques per joint).
+    ShowEpisode(ShowEpisodeCmd),
+}
+
+#[derive(Args)]
+struct CompareCmd {
+    /// Real dataset root. Default: $CUTBENCH_REAL_DATA, else ../shared/datasets/aml_robot_cutting_dataset.
+    #[arg(long, env = REAL_DATA_ENV)]
+    real: Option<PathBuf>,
+    /// Synthetic dataset root (written by `cutbench generate`).
+    #[arg(long)]
+    synthetic: PathBuf,
+    /// Output folder for compare.json, compare.md and the plots.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+#[derive(Args)]
+struct ShowEpisodeCmd {
+    /// Real dataset root. Default: $CUTBENCH_REAL_DATA, else ../shared/datasets/aml_robot_cutting_dataset.
+    #[arg(long, env = REAL_DATA_ENV)]
+    real: Option<PathBuf>,
+    /// Synthetic dataset root.
+    #[arg(long)]
+    synthetic: PathBuf,
+    /// Specimen number C (cut_C).
+    #[arg(long)]
+    specimen: u32,
+    /// Repetition R (cut_C_R) of both roots.
+    #[arg(long, default_value_t = 1)]
+    repetition: u32,
+    /// Output PNG (or .svg).
+    #[arg(long)]
+    out: PathBuf,
+}
+
+fn run_compare(cmd: CompareCmd) -> Result<()> {
+    let real = cutbench::dataset::load_root(&real_root(cmd.real))?;
+    let synthetic = cutbench::dataset::load_root(&cmd.synthetic)?;
+    let c = cutbench::sim::compare::compare(&real, &synthetic);
+    let files = cutbench::sim::compare::write(&c, &cmd.out)?;
+    println!("{}", cutbench::sim::compare::markdown(&c));
+    eprintln!("wrote {} files into {}", files.len(), cmd.out.display());
+    Ok(())
+}
+
+fn run_show_episode(cmd: ShowEpisodeCmd) -> Result<()> {
+    use cutbench::dataset::loader::load_cut;
+    let real_dir = real_root(cmd.real).join("data").join(format!("cut_{}", cmd.specimen)).join(format!("cut_{}_{}", cmd.specimen, cmd.repetition));
+    let syn_dir = cmd.synthetic.join("data").join(format!("cut_{}", cmd.specimen)).join(format!("cut_{}_{}", cmd.specimen, cmd.repetition));
+    let real = load_cut(&real_dir, cmd.specimen, cmd.repetition)?;
+    let synthetic = load_cut(&syn_dir, cmd.specimen, cmd.repetition)?;
+    cutbench::sim::compare::show_episode(&real, &synthetic, &cmd.out)?;
+    eprintln!("wrote {}", cmd.out.display());
+    Ok(())
 }
 
 #[derive(Args)]
@@ -155,6 +212,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Reproduce(cmd) => run_reproduce(cmd),
         Command::Generate(cmd) => run_generate(cmd),
+        Command::Compare(cmd) => run_compare(cmd),
+        Command::ShowEpisode(cmd) => run_show_episode(cmd),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -85,7 +85,7 @@ fn the_arm_holds_still_under_gravity_and_reads_the_gravity_torques() {
     let mut arm = Arm::new(&m, &Q_START, dt);
     arm.step(&[0.0; 6], [0.0; 3], [0.0; 3]);
     arm.set_q(&Q_START);
-    let params = ControllerSample { gain: [0.77; 6], dead_time_s: 0.08, lag_s: 0.12, dls_damping: 0.02, servo_bandwidth_hz: 15.0, servo_damping_ratio: 1.0 };
+    let params = ControllerSample { gain: [0.77; 6], dead_time_s: 0.08, lag_s: 0.12, dls_damping: 0.02, servo_bandwidth_hz: 15.0, servo_damping_ratio: 1.0, pose_feedback_per_s: 2.0 };
     let mut ctrl = Controller::new(params, Q_START, arm.joint_inertia(), m.velocity_limit_rad_per_s, m.effort_limit_nm, dt);
     arm.set_joint_damping(&ctrl.damping());
     let mut tau = [0.0; 6];
@@ -119,7 +119,7 @@ fn the_controller_tracks_a_commanded_twist() {
     let mut arm = Arm::new(&m, &Q_START, dt);
     arm.step(&[0.0; 6], [0.0; 3], [0.0; 3]);
     arm.set_q(&Q_START);
-    let params = ControllerSample { gain: [0.77, 0.77, 0.31, 0.77, 0.77, 0.77], dead_time_s: 0.08, lag_s: 0.12, dls_damping: 0.02, servo_bandwidth_hz: 15.0, servo_damping_ratio: 1.0 };
+    let params = ControllerSample { gain: [0.77, 0.77, 0.31, 0.77, 0.77, 0.77], dead_time_s: 0.08, lag_s: 0.12, dls_damping: 0.02, servo_bandwidth_hz: 15.0, servo_damping_ratio: 1.0, pose_feedback_per_s: 2.0 };
     let mut ctrl = Controller::new(params, Q_START, arm.joint_inertia(), m.velocity_limit_rad_per_s, m.effort_limit_nm, dt);
     arm.set_joint_damping(&ctrl.damping());
     let y0 = kin.tool(&arm.q()).position[1];

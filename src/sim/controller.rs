@@ -2,7 +2,9 @@
 //! teleoperation, measured from the bags (`real_cuts.md` §6): the commanded tool twist is
 //! delayed (dead time ≈ 0.08 s), passed through a first-order lag (0.10–0.15 s) and scaled
 //! (x, y ≈ 0.77; z tracks worse), then mapped to joint velocities with the damped
-//! least-squares inverse of the tool Jacobian, `q̇ = Jᵀ (J Jᵀ + λ² I)⁻¹ v`, scaled down
+//! least-squares inverse of the tool Jacobian, `q̇ = Jᵀ (J Jᵀ + λ² I)⁻¹ v`, where `v` is the
+//! filtered twist plus a weak correction towards the tool pose obtained by integrating that
+//! twist (the firmware holds the pose a zero command asks for), scaled down
 //! uniformly to respect the joint velocity limits. Each joint servo integrates its velocity
 //! reference and applies `τ = g(q) + K_p (q_ref − q) + K_d (q̇_ref − q̇)`, with the gravity
 //! feed-forward from the model, clamped to the actuator's peak torque. The `−K_d q̇` part is
@@ -27,6 +29,8 @@ pub struct ControllerSample {
     pub servo_bandwidth_hz: f64,
     /// Servo damping ratio.
     pub servo_damping_ratio: f64,
+    /// Gain of the correction towards the integrated tool pose, 1/s.
+    pub pose_feedback_per_s: f64,
 }
 
 /// The controller state.
@@ -43,6 +47,34 @@ pub struct Controller {
     effort_limit: [f64; 6],
     /// Joint velocity reference of the last step, rad/s.
     pub qd_ref: [f64; 6],
+    /// Reference tool position, m, and rotation (row-major), integrated from the twist.
+    pose_ref: Option<([f64; 3], [[f64; 3]; 3])>,
+}
+
+/// Rotation matrix of `w·dt` (Rodrigues), row-major.
+fn rotation(w: [f64; 3], dt: f64) -> [[f64; 3]; 3] {
+    let th = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt() * dt;
+    if th < 1e-12 {
+        return [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    }
+    let k = [w[0] * dt / th, w[1] * dt / th, w[2] * dt / th];
+    let (s, c) = th.sin_cos();
+    let v = 1.0 - c;
+    [
+        [c + k[0] * k[0] * v, k[0] * k[1] * v - k[2] * s, k[0] * k[2] * v + k[1] * s],
+        [k[1] * k[0] * v + k[2] * s, c + k[1] * k[1] * v, k[1] * k[2] * v - k[0] * s],
+        [k[2] * k[0] * v - k[1] * s, k[2] * k[1] * v + k[0] * s, c + k[2] * k[2] * v],
+    ]
+}
+
+fn matmul(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    let mut o = [[0.0; 3]; 3];
+    for r in 0..3 {
+        for c in 0..3 {
+            o[r][c] = (0..3).map(|k| a[r][k] * b[k][c]).sum();
+        }
+    }
+    o
 }
 
 /// Solves the 6×6 system `a x = b` by Gaussian elimination with partial pivoting.
@@ -104,6 +136,7 @@ impl Controller {
             velocity_limit,
             effort_limit,
             qd_ref: [0.0; 6],
+            pose_ref: None,
         }
     }
 
@@ -122,8 +155,30 @@ impl Controller {
         for k in 0..6 {
             self.filtered[k] += a * (self.params.gain[k] * delayed[k] - self.filtered[k]);
         }
+        let tool = kin.tool(&q);
+        let (mut p_ref, mut r_ref) = self.pose_ref.unwrap_or((tool.position, tool.rotation));
+        for k in 0..3 {
+            p_ref[k] += self.filtered[k] * dt_s;
+        }
+        r_ref = matmul(&rotation([self.filtered[3], self.filtered[4], self.filtered[5]], dt_s), &r_ref);
+        self.pose_ref = Some((p_ref, r_ref));
+        // Orientation error ½ Σ_i r_i × r_ref,i over the frame's axes (columns).
+        let mut e_rot = [0.0; 3];
+        for c in 0..3 {
+            let a = [tool.rotation[0][c], tool.rotation[1][c], tool.rotation[2][c]];
+            let b = [r_ref[0][c], r_ref[1][c], r_ref[2][c]];
+            e_rot[0] += 0.5 * (a[1] * b[2] - a[2] * b[1]);
+            e_rot[1] += 0.5 * (a[2] * b[0] - a[0] * b[2]);
+            e_rot[2] += 0.5 * (a[0] * b[1] - a[1] * b[0]);
+        }
+        let kf = self.params.pose_feedback_per_s;
+        let mut v = self.filtered;
+        for k in 0..3 {
+            v[k] += kf * (p_ref[k] - tool.position[k]);
+            v[3 + k] += kf * e_rot[k];
+        }
         let j = kin.tool_jacobian(&q);
-        let mut qd_ref = dls(&j, &self.filtered, self.params.dls_damping);
+        let mut qd_ref = dls(&j, &v, self.params.dls_damping);
         let worst = (0..6).map(|i| qd_ref[i].abs() / self.velocity_limit[i]).fold(0.0, f64::max);
         if worst > 1.0 {
             qd_ref.iter_mut().for_each(|v| *v /= worst);

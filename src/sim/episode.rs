@@ -42,6 +42,8 @@ pub struct EpisodeSummary {
     pub retries: usize,
     /// Whether the slice came off.
     pub severed: bool,
+    /// Whether the operator gave up an approach that never reached the wood.
+    pub missed: bool,
     /// Fraction of kept rows with ground-truth contact.
     pub contact_fraction: f64,
     /// Fraction of kept rows flagged by the heuristic.
@@ -117,6 +119,7 @@ pub fn run(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut params
                 stalled: last.stalled,
                 severed: cut.severed,
                 tool_y_m: center[1],
+                pass_width_m: params.rod.thickness_m + 2.0 * params.rod.blade_radius_m,
             };
             cmd = operator.command(&perception);
         }
@@ -167,6 +170,7 @@ pub fn run(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut params
         passes: operator.passes,
         retries: operator.retries,
         severed: cut.severed,
+        missed: operator.missed,
         contact_fraction: kept.iter().filter(|r| r.contact).count() as f64 / n,
         flag_fraction: flag.iter().filter(|&&f| f).count() as f64 / n,
         steps: step,

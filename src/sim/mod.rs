@@ -1,6 +1,7 @@
 //! The simulator: specimens and scenarios as data, the blade contact, the operator, the
 //! controller, the sensors, one episode, and the parallel generator.
 
+pub mod compare;
 pub mod contact;
 pub mod controller;
 pub mod dist;

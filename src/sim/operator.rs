@@ -30,6 +30,8 @@ pub struct OperatorSample {
     pub retract_duration_s: f64,
     /// Still time before the first command and after the last, s.
     pub idle_s: f64,
+    /// Passes after which the operator gives up and retracts.
+    pub max_passes: usize,
 }
 
 /// Operator phase.
@@ -66,6 +68,8 @@ pub struct Perception {
     pub severed: bool,
     /// Tool y position, m.
     pub tool_y_m: f64,
+    /// How far past the near face the blade centre can go while still in the rod, m.
+    pub pass_width_m: f64,
 }
 
 /// The operator's state machine.
@@ -82,12 +86,14 @@ pub struct Operator {
     pub passes: usize,
     /// Retract-and-retry events.
     pub retries: usize,
+    /// True when the operator gave up on an approach that never reached the wood.
+    pub missed: bool,
 }
 
 impl Operator {
     /// A new operator, idle.
     pub fn new(params: OperatorSample) -> Operator {
-        Operator { params, phase: Phase::IdleBefore, phase_start_s: 0.0, stall_since_s: None, back_off_from_y: 0.0, passes: 0, retries: 0 }
+        Operator { params, phase: Phase::IdleBefore, phase_start_s: 0.0, stall_since_s: None, back_off_from_y: 0.0, passes: 0, retries: 0, missed: false }
     }
 
     fn enter(&mut self, phase: Phase, t: f64) {
@@ -123,6 +129,13 @@ impl Operator {
                         self.enter(Phase::Feed, t);
                         continue;
                     }
+                    // The blade went past the rod without touching it, or the approach takes far
+                    // longer than any real one (30 s): give up and retract.
+                    if s.gap_m > s.pass_width_m || elapsed > 30.0 {
+                        self.missed = true;
+                        self.enter(Phase::Retract, t);
+                        continue;
+                    }
                     let speed = if s.gap_m > -p.slow_down_distance_m { p.feed_speed_m_per_s } else { p.approach_speed_m_per_s };
                     return self.linear(speed, 1.0);
                 }
@@ -133,8 +146,14 @@ impl Operator {
                     }
                     if s.stalled {
                         self.stall_since_s.get_or_insert(t);
+                    } else {
+                        self.stall_since_s = None;
                     }
                     let stalled_long = self.stall_since_s.is_some_and(|t0| t - t0 >= p.reaction_time_s);
+                    if (stalled_long || t - self.phase_start_s >= p.pass_patience_s) && self.passes >= p.max_passes {
+                        self.enter(Phase::Retract, t);
+                        continue;
+                    }
                     if stalled_long || t - self.phase_start_s >= p.pass_patience_s {
                         self.retries += 1;
                         self.back_off_from_y = s.tool_y_m;

@@ -111,6 +111,8 @@ pub struct ControllerConfig {
     pub servo_bandwidth_hz: f64,
     /// Joint servo damping ratio.
     pub servo_damping_ratio: f64,
+    /// Gain of the correction towards the integrated tool pose, 1/s.
+    pub pose_feedback_per_s: f64,
 }
 
 /// Operator settings (the speeds come from the specimen's `[feed]` table).
@@ -135,6 +137,8 @@ pub struct OperatorConfig {
     pub retract_duration_s: Param,
     /// Still time before and after, s.
     pub idle_s: Param,
+    /// Passes after which the operator gives up and retracts (the real data's maximum: 7).
+    pub max_passes: usize,
 }
 
 /// Sensor settings.
@@ -438,6 +442,7 @@ impl Scenario {
             retract_speed_m_per_s: d(&o.retract_speed_m_per_s, "operator_speed"),
             retract_duration_s: d(&o.retract_duration_s, "operator_timing"),
             idle_s: d(&o.idle_s, "operator_timing"),
+            max_passes: o.max_passes,
         };
         let k = &self.controller;
         let (gxy, gz, ga) = (d(&k.gain_xy, "controller"), d(&k.gain_z, "controller"), d(&k.gain_angular, "controller"));
@@ -448,6 +453,7 @@ impl Scenario {
             dls_damping: k.dls_damping,
             servo_bandwidth_hz: k.servo_bandwidth_hz,
             servo_damping_ratio: k.servo_damping_ratio,
+            pose_feedback_per_s: k.pose_feedback_per_s,
         };
         let s = &self.sensor;
         let scale = d(&s.torque_noise_scale, "sensor_noise");

@@ -1,0 +1,253 @@
+//! `cutbench compare`: statistics of a real and a synthetic dataset root side by side, per
+//! specimen and per joint — episode lengths, cutting fractions, joint position ranges,
+//! velocity magnitudes and torque levels in free motion and while flagged cutting — as
+//! `compare.json`, `compare.md` and bar-chart overlays.
+
+use crate::dataset::{Cut, Dataset, N_JOINTS};
+use crate::plot::{bar_chart, BarGroup, PlotError};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Statistics of one group of cuts (a specimen, or everything).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct GroupStats {
+    /// Cuts.
+    pub cuts: usize,
+    /// Mean rows per cut.
+    pub rows_mean: f64,
+    /// Std of rows per cut.
+    pub rows_std: f64,
+    /// Fraction of rows flagged cutting.
+    pub cutting_fraction: f64,
+    /// Minimum joint position, rad.
+    pub position_min_rad: [f64; N_JOINTS],
+    /// Maximum joint position, rad.
+    pub position_max_rad: [f64; N_JOINTS],
+    /// Mean |velocity|, rad/s.
+    pub speed_mean_rad_per_s: [f64; N_JOINTS],
+    /// Mean torque over rows not flagged cutting, N·m.
+    pub torque_free_nm: [f64; N_JOINTS],
+    /// Mean torque over rows flagged cutting, N·m (NaN if none).
+    pub torque_cutting_nm: [f64; N_JOINTS],
+    /// Mean |τ − per-cut median| over flagged rows, N·m: the cutting torque signature.
+    pub torque_dev_cutting_nm: [f64; N_JOINTS],
+    /// The same over unflagged rows.
+    pub torque_dev_free_nm: [f64; N_JOINTS],
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+}
+
+/// Statistics of `cuts`.
+pub fn group_stats(cuts: &[&Cut]) -> GroupStats {
+    let mut s = GroupStats { cuts: cuts.len(), ..Default::default() };
+    if cuts.is_empty() {
+        return s;
+    }
+    let rows: Vec<f64> = cuts.iter().map(|c| c.len() as f64).collect();
+    s.rows_mean = rows.iter().sum::<f64>() / rows.len() as f64;
+    s.rows_std = (rows.iter().map(|r| (r - s.rows_mean).powi(2)).sum::<f64>() / rows.len() as f64).sqrt();
+    let total: usize = cuts.iter().map(|c| c.len()).sum();
+    s.cutting_fraction = cuts.iter().flat_map(|c| &c.cutting).filter(|&&f| f).count() as f64 / total.max(1) as f64;
+    for j in 0..N_JOINTS {
+        let pos = cuts.iter().flat_map(|c| c.position_rad.iter().map(move |p| p[j]));
+        s.position_min_rad[j] = pos.clone().fold(f64::INFINITY, f64::min);
+        s.position_max_rad[j] = pos.fold(f64::NEG_INFINITY, f64::max);
+        s.speed_mean_rad_per_s[j] = cuts.iter().flat_map(|c| c.velocity_rad_per_s.iter().map(move |v| v[j].abs())).sum::<f64>() / total as f64;
+        let (mut free, mut cut, mut dfree, mut dcut) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for c in cuts {
+            let med = median(c.torque_nm.iter().map(|t| t[j]).collect());
+            for (t, &f) in c.torque_nm.iter().zip(&c.cutting) {
+                if f {
+                    cut.push(t[j]);
+                    dcut.push((t[j] - med).abs());
+                } else {
+                    free.push(t[j]);
+                    dfree.push((t[j] - med).abs());
+                }
+            }
+        }
+        let mean = |v: &[f64]| if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
+        s.torque_free_nm[j] = mean(&free);
+        s.torque_cutting_nm[j] = mean(&cut);
+        s.torque_dev_free_nm[j] = mean(&dfree);
+        s.torque_dev_cutting_nm[j] = mean(&dcut);
+    }
+    s
+}
+
+/// Per-specimen and overall statistics of a root.
+pub fn dataset_stats(ds: &Dataset) -> (BTreeMap<u32, GroupStats>, GroupStats) {
+    let mut per = BTreeMap::new();
+    for spec in ds.specimens() {
+        let cuts: Vec<&Cut> = ds.cuts.iter().filter(|c| c.specimen == spec).collect();
+        per.insert(spec, group_stats(&cuts));
+    }
+    let all: Vec<&Cut> = ds.cuts.iter().collect();
+    (per, group_stats(&all))
+}
+
+/// The comparison of two roots.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Comparison {
+    /// Real root.
+    pub real: String,
+    /// Synthetic root.
+    pub synthetic: String,
+    /// Per specimen: (real, synthetic); a side is missing when the root lacks that specimen.
+    pub specimens: BTreeMap<u32, (Option<GroupStats>, Option<GroupStats>)>,
+    /// Over all cuts.
+    pub overall: (GroupStats, GroupStats),
+}
+
+/// Compares two loaded roots.
+pub fn compare(real: &Dataset, synthetic: &Dataset) -> Comparison {
+    let (rp, ra) = dataset_stats(real);
+    let (sp, sa) = dataset_stats(synthetic);
+    let mut specimens = BTreeMap::new();
+    for k in rp.keys().chain(sp.keys()) {
+        specimens.insert(*k, (rp.get(k).cloned(), sp.get(k).cloned()));
+    }
+    Comparison { real: real.root.display().to_string(), synthetic: synthetic.root.display().to_string(), specimens, overall: (ra, sa) }
+}
+
+fn j6(v: &[f64; N_JOINTS], prec: usize) -> String {
+    v.iter().map(|x| format!("{x:.prec$}")).collect::<Vec<_>>().join(" / ")
+}
+
+/// The comparison as Markdown tables.
+pub fn markdown(c: &Comparison) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# Real vs synthetic\n\nReal: `{}`; synthetic: `{}`.\n", c.real, c.synthetic);
+    let _ = writeln!(s, "## Per specimen\n\n| specimen | cuts real / syn | rows per cut real / syn | cutting fraction real / syn |\n|---|---|---|---|");
+    for (k, (r, y)) in &c.specimens {
+        let f = |g: &Option<GroupStats>, w: &dyn Fn(&GroupStats) -> String| g.as_ref().map(w).unwrap_or_else(|| "—".into());
+        let _ = writeln!(
+            s,
+            "| {k} | {} / {} | {} / {} | {} / {} |",
+            f(r, &|g| g.cuts.to_string()),
+            f(y, &|g| g.cuts.to_string()),
+            f(r, &|g| format!("{:.1} ± {:.1}", g.rows_mean, g.rows_std)),
+            f(y, &|g| format!("{:.1} ± {:.1}", g.rows_mean, g.rows_std)),
+            f(r, &|g| format!("{:.3}", g.cutting_fraction)),
+            f(y, &|g| format!("{:.3}", g.cutting_fraction)),
+        );
+    }
+    let (r, y) = &c.overall;
+    let _ = writeln!(s, "\n## Per joint, all cuts (j1 / … / j6)\n\n| statistic | real | synthetic |\n|---|---|---|");
+    let rows: [(&str, &dyn Fn(&GroupStats) -> String); 7] = [
+        ("position min (rad)", &|g| j6(&g.position_min_rad, 2)),
+        ("position max (rad)", &|g| j6(&g.position_max_rad, 2)),
+        ("mean speed (rad/s)", &|g| j6(&g.speed_mean_rad_per_s, 3)),
+        ("mean torque, free (N·m)", &|g| j6(&g.torque_free_nm, 2)),
+        ("mean torque, cutting (N·m)", &|g| j6(&g.torque_cutting_nm, 2)),
+        ("|τ − median|, free (N·m)", &|g| j6(&g.torque_dev_free_nm, 2)),
+        ("|τ − median|, cutting (N·m)", &|g| j6(&g.torque_dev_cutting_nm, 2)),
+    ];
+    for (name, f) in rows {
+        let _ = writeln!(s, "| {name} | {} | {} |", f(r), f(y));
+    }
+    let _ = writeln!(s, "\nRows per cut overall: real {:.1} ± {:.1}, synthetic {:.1} ± {:.1}; cutting fraction real {:.3}, synthetic {:.3}.", r.rows_mean, r.rows_std, y.rows_mean, y.rows_std, r.cutting_fraction, y.cutting_fraction);
+    s
+}
+
+/// Writes `compare.json`, `compare.md` and the overlay plots into `out`.
+pub fn write(c: &Comparison, out: &Path) -> Result<Vec<PathBuf>, CompareError> {
+    std::fs::create_dir_all(out).map_err(|source| CompareError::Io { path: out.to_path_buf(), source })?;
+    let mut written = Vec::new();
+    for (name, bytes) in [("compare.json", serde_json::to_string_pretty(c).expect("serialisable").into_bytes()), ("compare.md", markdown(c).into_bytes())] {
+        let p = out.join(name);
+        crate::io::write_atomic(&p, &bytes).map_err(|source| CompareError::Io { path: p.clone(), source })?;
+        written.push(p);
+    }
+    let names = vec!["real".to_string(), "synthetic".to_string()];
+    let spec_groups = |f: &dyn Fn(&GroupStats) -> f64| -> Vec<BarGroup> {
+        c.specimens
+            .iter()
+            .map(|(k, (r, y))| BarGroup {
+                category: format!("cut_{k}"),
+                values: vec![r.as_ref().map(f).unwrap_or(f64::NAN), y.as_ref().map(f).unwrap_or(f64::NAN)],
+            })
+            .collect()
+    };
+    let joint_groups = |f: &dyn Fn(&GroupStats) -> [f64; N_JOINTS]| -> Vec<BarGroup> {
+        (0..N_JOINTS).map(|j| BarGroup { category: format!("j{}", j + 1), values: vec![f(&c.overall.0)[j], f(&c.overall.1)[j]] }).collect()
+    };
+    let plots: Vec<(&str, &str, &str, Vec<BarGroup>)> = vec![
+        ("compare_rows_per_cut.png", "Rows per cut (10 Hz, after trimming)", "rows", spec_groups(&|g| g.rows_mean)),
+        ("compare_cutting_fraction.png", "Fraction of rows flagged cutting", "fraction", spec_groups(&|g| g.cutting_fraction)),
+        ("compare_speed.png", "Mean joint speed, all cuts", "rad/s", joint_groups(&|g| g.speed_mean_rad_per_s)),
+        ("compare_torque_signature.png", "Cutting torque signature: mean |τ − median| while flagged", "N·m", joint_groups(&|g| g.torque_dev_cutting_nm)),
+        ("compare_torque_free.png", "Mean torque in free motion", "N·m", joint_groups(&|g| g.torque_free_nm)),
+    ];
+    for (file, title, y, groups) in plots {
+        let p = out.join(file);
+        bar_chart(&p, title, y, &names, &groups)?;
+        written.push(p);
+    }
+    Ok(written)
+}
+
+/// A comparison that cannot be written.
+#[derive(Debug, thiserror::Error)]
+pub enum CompareError {
+    /// File system error.
+    #[error("{path}: {source}")]
+    Io {
+        /// The path.
+        path: PathBuf,
+        /// The error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// Plotting failed.
+    #[error(transparent)]
+    Plot(#[from] PlotError),
+}
+
+/// Intervals `[t0, t1)` of rows flagged cutting.
+fn flagged_spans(c: &Cut) -> Vec<(f64, f64)> {
+    let mut spans = Vec::new();
+    let mut start = None;
+    for (i, &f) in c.cutting.iter().enumerate() {
+        match (f, start) {
+            (true, None) => start = Some(c.time_s[i]),
+            (false, Some(t0)) => {
+                spans.push((t0, c.time_s[i]));
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    if let (Some(t0), Some(&t1)) = (start, c.time_s.last()) {
+        spans.push((t0, t1 + 0.1));
+    }
+    spans
+}
+
+/// Draws `synthetic` next to `real`: positions, velocities and torques of the six joints
+/// (3 × 6 panels), with the synthetic cut's flagged rows shaded.
+pub fn show_episode(real: &Cut, synthetic: &Cut, out: &Path) -> Result<(), PlotError> {
+    use crate::plot::{time_series_grid, Panel, Trace};
+    let mut panels = Vec::new();
+    let channels: [(&str, &str, fn(&Cut, usize, usize) -> f64); 3] = [
+        ("position", "rad", |c, r, j| c.position_rad[r][j]),
+        ("velocity", "rad/s", |c, r, j| c.velocity_rad_per_s[r][j]),
+        ("torque", "N·m", |c, r, j| c.torque_nm[r][j]),
+    ];
+    for (name, unit, get) in channels {
+        for j in 0..N_JOINTS {
+            let trace = |label: &str, c: &Cut| Trace { name: label.to_string(), t_s: c.time_s.clone(), values: (0..c.len()).map(|r| get(c, r, j)).collect() };
+            panels.push(Panel { title: format!("j{} {name}", j + 1), y_label: unit.into(), traces: vec![trace(&format!("real {}", real.name()), real), trace(&format!("synthetic {}", synthetic.name()), synthetic)] });
+        }
+    }
+    time_series_grid(out, &format!("{} (real) vs {} (synthetic); shaded: synthetic rows flagged cutting", real.name(), synthetic.name()), &panels, N_JOINTS, &flagged_spans(synthetic))
+}
