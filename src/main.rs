@@ -66,7 +66,7 @@ struct ShowEpisodeCmd {
 fn run_compare(cmd: CompareCmd) -> Result<()> {
     let real = cutbench::dataset::load_root(&real_root(cmd.real))?;
     let synthetic = cutbench::dataset::load_root(&cmd.synthetic)?;
-    let c = cutbench::sim::compare::compare(&real, &synthetic);
+    let c = cutbench::sim::compare::compare(&real, &synthetic)?;
     let files = cutbench::sim::compare::write(&c, &cmd.out)?;
     println!("{}", cutbench::sim::compare::markdown(&c));
     eprintln!("wrote {} files into {}", files.len(), cmd.out.display());
@@ -170,6 +170,9 @@ struct ReproduceCmd {
     /// Override the scenario's seed.
     #[arg(long)]
     seed: Option<u64>,
+    /// Override the scenario's window length H (rows).
+    #[arg(long)]
+    history_steps: Option<usize>,
     /// Do not draw progress bars.
     #[arg(long)]
     no_progress: bool,
@@ -187,6 +190,10 @@ fn run_reproduce(cmd: ReproduceCmd) -> Result<()> {
     };
     if let Some(seed) = cmd.seed {
         cfg.seed = seed;
+    }
+    if let Some(h) = cmd.history_steps {
+        anyhow::ensure!(h >= 1, "--history-steps {h}: expected at least 1");
+        cfg.window.history_steps = h;
     }
     let args = ReproduceArgs {
         real: real_root(cmd.real),

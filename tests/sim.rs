@@ -307,3 +307,64 @@ fn generation_is_byte_identical_across_threads_and_shards_and_resumes() {
     assert!(m.episodes.iter().all(|e| e.summary.contact_fraction > 0.0), "every episode reaches the rod");
     assert!(m.episodes.iter().all(|e| e.summary.rows > 20));
 }
+
+#[test]
+fn thicker_rods_give_larger_cutting_torques() {
+    // Same scenario, randomisation off, 3/16 in vs 7/16 in LVL: the j1 and j4 torque signature
+    // (mean |τ − median| over rows in ground-truth contact) grows with thickness.
+    let d = tempfile::tempdir().unwrap();
+    let text = scenario_text()
+        .replace("specimens = [1, 12]", "specimens = [1, 5]")
+        .replace("repetitions = 2", "repetitions = 3")
+        .replace(
+            "randomize = [\"contact_stiffness\", \"contact_damping\", \"removal\", \"vibration\", \"operator_speed\", \"operator_timing\", \"controller\", \"sensor_noise\", \"geometry\"]",
+            "randomize = []",
+        );
+    let scenarios = d.path().join("scenarios");
+    std::fs::create_dir_all(&scenarios).unwrap();
+    for sub in ["specimens", "robots"] {
+        let src = root().join(sub);
+        let dst = d.path().join(sub);
+        copy_dir(&src, &dst);
+    }
+    let path = scenarios.join("thick_thin.toml");
+    std::fs::write(&path, text).unwrap();
+    let out = d.path().join("out");
+    generate(&GenerateArgs { scenario: path, out: out.clone(), seed: None, threads: Some(2), shard: None, progress: false }).unwrap();
+    let ds = cutbench::dataset::load_root(&out).unwrap();
+    let signature = |spec: u32, j: usize| -> f64 {
+        let (mut s, mut n) = (0.0, 0);
+        for c in ds.cuts.iter().filter(|c| c.specimen == spec) {
+            let contact = std::fs::read_to_string(c.path.join("contact.csv")).unwrap();
+            let flags: Vec<bool> = contact.lines().skip(1).map(|l| l.split(',').nth(1) == Some("1")).collect();
+            let mut t: Vec<f64> = c.torque_nm.iter().map(|r| r[j]).collect();
+            t.sort_by(f64::total_cmp);
+            let med = t[t.len() / 2];
+            for (row, &f) in c.torque_nm.iter().zip(&flags) {
+                if f {
+                    s += (row[j] - med).abs();
+                    n += 1;
+                }
+            }
+        }
+        assert!(n > 0, "specimen {spec} never touched the wood");
+        s / n as f64
+    };
+    for j in [0, 3] {
+        let (thin, thick) = (signature(1, j), signature(5, j));
+        assert!(thick > 1.2 * thin, "joint {}: thin {thin:.3} N·m, thick {thick:.3} N·m", j + 1);
+    }
+}
+
+fn copy_dir(src: &Path, dst: &Path) {
+    std::fs::create_dir_all(dst).unwrap();
+    for e in std::fs::read_dir(src).unwrap() {
+        let p = e.unwrap().path();
+        let to = dst.join(p.file_name().unwrap());
+        if p.is_dir() {
+            copy_dir(&p, &to);
+        } else {
+            std::fs::copy(&p, &to).unwrap();
+        }
+    }
+}

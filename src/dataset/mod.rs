@@ -2,6 +2,7 @@
 //! splitting and normalising them.
 
 pub mod error;
+pub mod ft;
 pub mod heuristic;
 pub mod labels;
 pub mod loader;

@@ -95,6 +95,63 @@ pub fn dataset_stats(ds: &Dataset) -> (BTreeMap<u32, GroupStats>, GroupStats) {
     (per, group_stats(&all))
 }
 
+/// Blade-contact statistics of one specimen (means over episodes with contact).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ContactStats {
+    /// Episodes with contact.
+    pub episodes: usize,
+    /// Mean |F| while in contact, N.
+    pub force_mean_n: f64,
+    /// The same per mm of thickness, N/mm.
+    pub force_per_mm_n: f64,
+    /// Blade vibration, RMS about the 0.1 s mean, N.
+    pub vibration_rms_n: f64,
+    /// Contact time per episode, s.
+    pub contact_time_s: f64,
+}
+
+fn contact_stats(eps: &[(f64, f64, f64)], thickness_m: f64) -> ContactStats {
+    let n = eps.len().max(1) as f64;
+    let f = eps.iter().map(|e| e.0).sum::<f64>() / n;
+    ContactStats {
+        episodes: eps.len(),
+        force_mean_n: f,
+        force_per_mm_n: f / (thickness_m * 1000.0),
+        vibration_rms_n: eps.iter().map(|e| e.1).sum::<f64>() / n,
+        contact_time_s: eps.iter().map(|e| e.2).sum::<f64>() / n,
+    }
+}
+
+/// Contact force statistics per specimen: the real fixture's F/T files (LVL only) against the
+/// synthetic episodes' force on the blade (`episode.json`).
+pub fn contact_comparison(real: &Dataset, synthetic: &Dataset) -> Result<BTreeMap<u32, (Option<ContactStats>, Option<ContactStats>)>, crate::dataset::DatasetError> {
+    let thickness = |ds: &Dataset, spec: u32| {
+        ds.cuts.iter().find(|c| c.specimen == spec).map(|c| crate::dataset::labels::THICKNESS_M[c.thickness])
+    };
+    let mut out: BTreeMap<u32, (Option<ContactStats>, Option<ContactStats>)> = BTreeMap::new();
+    for (spec, eps) in crate::dataset::ft::ft_stats(&real.root)? {
+        if let (false, Some(t)) = (eps.is_empty(), thickness(real, spec)) {
+            let e: Vec<(f64, f64, f64)> = eps.iter().map(|e| (e.force_mean_n, e.vibration_rms_n, e.contact_time_s)).collect();
+            out.entry(spec).or_default().0 = Some(contact_stats(&e, t));
+        }
+    }
+    for spec in synthetic.specimens() {
+        let mut e = Vec::new();
+        for c in synthetic.cuts.iter().filter(|c| c.specimen == spec) {
+            let p = c.path.join("episode.json");
+            let Ok(text) = std::fs::read_to_string(&p) else { continue };
+            let Ok(rec) = serde_json::from_str::<super::generate::EpisodeRecord>(&text) else { continue };
+            if rec.summary.contact_time_s > 0.0 {
+                e.push((rec.summary.engaged_force_mean_n, rec.summary.engaged_vibration_rms_n, rec.summary.contact_time_s));
+            }
+        }
+        if let (false, Some(t)) = (e.is_empty(), thickness(synthetic, spec)) {
+            out.entry(spec).or_default().1 = Some(contact_stats(&e, t));
+        }
+    }
+    Ok(out)
+}
+
 /// The comparison of two roots.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Comparison {
@@ -106,17 +163,20 @@ pub struct Comparison {
     pub specimens: BTreeMap<u32, (Option<GroupStats>, Option<GroupStats>)>,
     /// Over all cuts.
     pub overall: (GroupStats, GroupStats),
+    /// Blade contact per specimen: (real F/T, synthetic).
+    pub contact: BTreeMap<u32, (Option<ContactStats>, Option<ContactStats>)>,
 }
 
 /// Compares two loaded roots.
-pub fn compare(real: &Dataset, synthetic: &Dataset) -> Comparison {
+pub fn compare(real: &Dataset, synthetic: &Dataset) -> Result<Comparison, crate::dataset::DatasetError> {
     let (rp, ra) = dataset_stats(real);
     let (sp, sa) = dataset_stats(synthetic);
     let mut specimens = BTreeMap::new();
     for k in rp.keys().chain(sp.keys()) {
         specimens.insert(*k, (rp.get(k).cloned(), sp.get(k).cloned()));
     }
-    Comparison { real: real.root.display().to_string(), synthetic: synthetic.root.display().to_string(), specimens, overall: (ra, sa) }
+    let contact = contact_comparison(real, synthetic)?;
+    Ok(Comparison { real: real.root.display().to_string(), synthetic: synthetic.root.display().to_string(), specimens, overall: (ra, sa), contact })
 }
 
 fn j6(v: &[f64; N_JOINTS], prec: usize) -> String {
@@ -154,6 +214,24 @@ pub fn markdown(c: &Comparison) -> String {
     ];
     for (name, f) in rows {
         let _ = writeln!(s, "| {name} | {} | {} |", f(r), f(y));
+    }
+    let _ = writeln!(s, "\n## Blade contact force per specimen (real: fixture F/T, LVL only; synthetic: force on the blade)\n\n| specimen | episodes real / syn | mean \\|F\\| in contact (N) real / syn | per mm (N/mm) real / syn | vibration RMS (N) real / syn | contact time (s) real / syn |\n|---|---|---|---|---|---|");
+    for (k, (r, y)) in &c.contact {
+        let f = |g: &Option<ContactStats>, w: &dyn Fn(&ContactStats) -> String| g.as_ref().map(w).unwrap_or_else(|| "—".into());
+        let _ = writeln!(
+            s,
+            "| {k} | {} / {} | {} / {} | {} / {} | {} / {} | {} / {} |",
+            f(r, &|g| g.episodes.to_string()),
+            f(y, &|g| g.episodes.to_string()),
+            f(r, &|g| format!("{:.1}", g.force_mean_n)),
+            f(y, &|g| format!("{:.1}", g.force_mean_n)),
+            f(r, &|g| format!("{:.2}", g.force_per_mm_n)),
+            f(y, &|g| format!("{:.2}", g.force_per_mm_n)),
+            f(r, &|g| format!("{:.1}", g.vibration_rms_n)),
+            f(y, &|g| format!("{:.1}", g.vibration_rms_n)),
+            f(r, &|g| format!("{:.2}", g.contact_time_s)),
+            f(y, &|g| format!("{:.2}", g.contact_time_s)),
+        );
     }
     let _ = writeln!(s, "\nRows per cut overall: real {:.1} ± {:.1}, synthetic {:.1} ± {:.1}; cutting fraction real {:.3}, synthetic {:.3}.", r.rows_mean, r.rows_std, y.rows_mean, y.rows_std, r.cutting_fraction, y.cutting_fraction);
     s

@@ -50,6 +50,14 @@ pub struct EpisodeSummary {
     pub flag_fraction: f64,
     /// Physics steps simulated.
     pub steps: usize,
+    /// Mean |F| on the blade over 0.1 s contact windows, by the real F/T estimator, N.
+    pub engaged_force_mean_n: f64,
+    /// Mean vibration (norm of the per-axis std within 0.1 s) over those windows, N.
+    pub engaged_vibration_rms_n: f64,
+    /// Time in contact by that estimator (0.1 s per window), s.
+    pub contact_time_s: f64,
+    /// Time the blade was in the wood (ground truth), s.
+    pub engaged_time_s: f64,
 }
 
 /// A simulated, labelled, trimmed episode.
@@ -77,7 +85,10 @@ pub fn place(params: &mut EpisodeParams, kin: &Kinematics) {
     let blade = kin.blade(&params.start_q_rad).position;
     let r = &mut params.rod;
     let near_face_y = blade[1] - r.blade_radius_m - params.contact_distance_m;
-    r.center_xy_m = [blade[0] + params.lateral_offset_m, near_face_y - 0.5 * r.thickness_m];
+    // The operator aims along their feed direction: the rod sits beside where the blade will
+    // be when it arrives, not where it starts.
+    let drift_x = params.operator.direction_xz[0] * params.contact_distance_m;
+    r.center_xy_m = [blade[0] + drift_x + params.lateral_offset_m, near_face_y - 0.5 * r.thickness_m];
     r.top_z_m = blade[2] + 0.0;
     r.bottom_z_m = blade[2];
 }
@@ -106,6 +117,10 @@ pub fn run(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut params
     let mut last = ContactOutput::default();
     let mut rows = Vec::new();
     let (mut contact_since_row, mut force_sum, mut force_n) = (false, 0.0, 0usize);
+    // F/T-equivalent force statistics over engaged steps: |F| on the blade (the reaction the
+    // fixture's sensor would read), and its spread about each row's (0.1 s) mean.
+    let (mut row_f, mut row_f2, mut row_engaged) = ([0.0; 3], [0.0; 3], 0usize);
+    let (mut engaged_f_sum, mut engaged_steps, mut var_sum, mut var_rows) = (0.0, 0usize, 0.0, 0usize);
     let mut step = 0;
     while step < max_steps && operator.phase != Phase::Done {
         let t = step as f64 * dt;
@@ -129,6 +144,14 @@ pub fn run(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut params
         let (explicit, tau) = ctrl.step(kin, gravity, cmd, q, qd, dt);
         last = cut.step(center, arm.blade_velocity(), axis, dt, &mut rng);
         contact_since_row |= last.engaged_width_m > 0.0;
+        for k in 0..3 {
+            row_f[k] += last.force_n[k];
+            row_f2[k] += last.force_n[k] * last.force_n[k];
+        }
+        row_engaged += 1;
+        if last.engaged_width_m > 0.0 {
+            engaged_steps += 1;
+        }
         force_sum += last.normal_force_n;
         force_n += 1;
         sensors.update(&tau, dt, &mut rng);
@@ -143,6 +166,18 @@ pub fn run(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut params
                 contact: contact_since_row,
                 contact_force_n: force_sum / force_n.max(1) as f64,
             });
+            // The real F/T estimator (crate::dataset::ft): a 0.1 s window is contact when its
+            // mean force exceeds 3 N and its vibration (norm of per-axis std) 1.5 N.
+            let n = row_engaged.max(1) as f64;
+            let mean: Vec<f64> = row_f.iter().map(|s| s / n).collect();
+            let var: f64 = (0..3).map(|k| (row_f2[k] / n - mean[k] * mean[k]).max(0.0)).sum();
+            let m = (mean[0] * mean[0] + mean[1] * mean[1] + mean[2] * mean[2]).sqrt();
+            if m > 3.0 && var.sqrt() > 1.5 {
+                engaged_f_sum += m;
+                var_sum += var.sqrt();
+                var_rows += 1;
+            }
+            (row_f, row_f2, row_engaged) = ([0.0; 3], [0.0; 3], 0);
             contact_since_row = false;
             force_sum = 0.0;
             force_n = 0;
@@ -174,6 +209,10 @@ pub fn run(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut params
         contact_fraction: kept.iter().filter(|r| r.contact).count() as f64 / n,
         flag_fraction: flag.iter().filter(|&&f| f).count() as f64 / n,
         steps: step,
+        engaged_force_mean_n: if var_rows > 0 { engaged_f_sum / var_rows as f64 } else { 0.0 },
+        engaged_vibration_rms_n: if var_rows > 0 { var_sum / var_rows as f64 } else { 0.0 },
+        contact_time_s: var_rows as f64 * sample_every as f64 * dt,
+        engaged_time_s: engaged_steps as f64 * dt,
     };
     Episode { params, rows: kept, flag, summary }
 }

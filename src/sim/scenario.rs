@@ -79,8 +79,10 @@ pub struct StartConfig {
 pub struct RodConfig {
     /// Feed distance from the start pose to first contact, m.
     pub contact_distance_m: Param,
-    /// Lateral (x) offset of the rod centre from the blade path, m.
-    pub lateral_offset_m: Param,
+    /// Lateral distance from the rod's far side to the blade rim, m: the rod is clamped
+    /// beside the blade's path so the rim sweeps across it (the real cuts travel 17–24 mm in
+    /// contact for 5–11 mm rods). The rod centre sits at `R − t/2 − margin` on the −x side.
+    pub rim_margin_m: Param,
     /// Blade radius, m.
     pub blade_radius_m: f64,
     /// Blade thickness, m.
@@ -266,8 +268,10 @@ pub struct EpisodeParams {
     pub contact: ContactSample,
     /// Rod geometry.
     pub rod: RodGeometry,
-    /// Rod lateral offset, m (recorded for ablations).
+    /// Rod lateral offset of its centre from the blade path, m.
     pub lateral_offset_m: f64,
+    /// Distance from the rod's far side to the blade rim, m.
+    pub rim_margin_m: f64,
     /// Feed distance to first contact, m.
     pub contact_distance_m: f64,
     /// Controller.
@@ -338,6 +342,7 @@ impl Scenario {
         }
         let params: Vec<(&str, &Param, f64)> = vec![
             ("rod.contact_distance_m", &r.contact_distance_m, 0.0),
+            ("rod.rim_margin_m", &r.rim_margin_m, -1e-300),
             ("controller.gain_xy", &c.gain_xy, 0.0),
             ("controller.gain_z", &c.gain_z, 0.0),
             ("controller.gain_angular", &c.gain_angular, 0.0),
@@ -471,7 +476,10 @@ impl Scenario {
             velocity_scale: d(&s.velocity_scale, "sensor_noise"),
         };
         let offset = [d(&self.start.tool_offset_m[0], "geometry"), d(&self.start.tool_offset_m[1], "geometry"), d(&self.start.tool_offset_m[2], "geometry")];
-        let lateral = d(&self.rod.lateral_offset_m, "geometry");
+        let margin = d(&self.rod.rim_margin_m, "geometry");
+        // The rod stands on the −x side of the blade path (as the sign of the real j1 cutting
+        // torque indicates).
+        let lateral = -(self.rod.blade_radius_m - 0.5 * specimen.thickness_m - margin).max(0.0);
         let contact_distance = d(&self.rod.contact_distance_m, "geometry");
         let slice = (repetition.saturating_sub(1) % self.start.slices_per_rod.max(1)) as f64;
         EpisodeParams {
@@ -493,6 +501,7 @@ impl Scenario {
                 blade_thickness_m: self.rod.blade_thickness_m,
             },
             lateral_offset_m: lateral,
+            rim_margin_m: margin,
             contact_distance_m: contact_distance,
             controller,
             operator,

@@ -1,0 +1,55 @@
+//! Physics benchmark (not a test): simulation steps per second and real-time factor of the
+//! generator, single-threaded and with all cores, against a peer measured in the same run —
+//! the bare rapier3d multibody step of the same arm with no controller, contact or sensors.
+//!
+//! Run: `cargo bench --bench physics`.
+
+use cutbench::robot::{Arm, RobotModel, RobotSpec};
+use cutbench::sim::generate::Plan;
+use rayon::prelude::*;
+use std::path::Path;
+use std::time::Instant;
+
+fn main() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let plan = Plan::load(&root.join("scenarios/paper_twin.toml"), None).unwrap_or_else(|e| panic!("{e}"));
+    // 24 episodes spread over the 12 specimens.
+    let episodes: Vec<_> = plan.episodes().into_iter().filter(|(_, r)| *r <= 2).collect();
+    let dt = plan.scenario.physics.dt_s;
+
+    // Peer: the bare plant, holding its start pose with gravity torques, single thread.
+    let model = RobotModel::load(&RobotSpec::default(), root).unwrap();
+    let q0 = plan.scenario.start.joint_positions_rad;
+    let mut arm = Arm::new(&model, &q0, dt);
+    arm.step(&[0.0; 6], [0.0; 3], [0.0; 3]);
+    let n_bare = 20_000;
+    let t0 = Instant::now();
+    for _ in 0..n_bare {
+        let g = arm.gravity_torque();
+        arm.step(&g, [0.0; 3], [0.0; 3]);
+    }
+    let bare = n_bare as f64 / t0.elapsed().as_secs_f64();
+
+    let run = |parallel: bool| -> (usize, f64, f64) {
+        let t0 = Instant::now();
+        let sims: Vec<(usize, f64)> = if parallel {
+            episodes.par_iter().map(|(s, r)| plan.simulate(s, *r).map(|e| (e.summary.steps, e.summary.duration_s)).unwrap()).collect()
+        } else {
+            episodes.iter().map(|(s, r)| plan.simulate(s, *r).map(|e| (e.summary.steps, e.summary.duration_s)).unwrap()).collect()
+        };
+        let wall = t0.elapsed().as_secs_f64();
+        let steps: usize = sims.iter().map(|s| s.0).sum();
+        let sim_s: f64 = sims.iter().map(|s| s.1).sum();
+        (steps, steps as f64 / wall, sim_s / wall)
+    };
+    let single = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap().install(|| run(false));
+    let all = run(true);
+    let threads = rayon::current_num_threads();
+    println!("cutbench physics benchmark — {} episodes of paper_twin, dt = {dt} s", episodes.len());
+    println!("| configuration | steps/s | real-time factor | ratio to bare plant |");
+    println!("|---|---|---|---|");
+    println!("| bare rapier multibody step (peer, 1 thread) | {bare:.0} | {:.1} | 1.00 |", bare * dt);
+    println!("| generator, 1 thread | {:.0} | {:.1} | {:.2} |", single.1, single.2, single.1 / bare);
+    println!("| generator, {threads} threads | {:.0} | {:.1} | {:.2} |", all.1, all.2, all.1 / bare);
+    println!("\n{} physics steps per run; speed-up with {threads} threads: {:.2}×", single.0, all.1 / single.1);
+}
