@@ -8,6 +8,7 @@
 //! [`reproduce`] (the paper's sweeps and report).
 #![warn(missing_docs)]
 
+pub mod data_file;
 pub mod dataset;
 pub mod eval;
 pub mod io;

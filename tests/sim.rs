@@ -74,10 +74,9 @@ fn tool_jacobian_matches_finite_differences() {
     }
 }
 
-#[test]
-fn the_arm_holds_still_under_gravity_and_reads_the_gravity_torques() {
-    // One episode's controller and plant with a zero command for 1 s: no drift, and the
-    // actuator torque equals the model's gravity torque (the torque sensor's true value).
+/// The plant at the real start pose (masses settled by one step) and the controller of an
+/// episode with the given command gains, at dt = 1 ms.
+fn arm_and_controller(gain: [f64; 6]) -> (Kinematics, Arm, cutbench::sim::controller::Controller, f64) {
     use cutbench::sim::controller::{Controller, ControllerSample};
     let m = model();
     let kin = Kinematics::new(&m).unwrap();
@@ -85,9 +84,17 @@ fn the_arm_holds_still_under_gravity_and_reads_the_gravity_torques() {
     let mut arm = Arm::new(&m, &Q_START, dt);
     arm.step(&[0.0; 6], [0.0; 3], [0.0; 3]);
     arm.set_q(&Q_START);
-    let params = ControllerSample { gain: [0.77; 6], dead_time_s: 0.08, lag_s: 0.12, dls_damping: 0.02, servo_bandwidth_hz: 15.0, servo_damping_ratio: 1.0, pose_feedback_per_s: 2.0 };
-    let mut ctrl = Controller::new(params, Q_START, arm.joint_inertia(), m.velocity_limit_rad_per_s, m.effort_limit_nm, dt);
+    let params = ControllerSample { gain, dead_time_s: 0.08, lag_s: 0.12, dls_damping: 0.02, servo_bandwidth_hz: 15.0, servo_damping_ratio: 1.0, pose_feedback_per_s: 2.0 };
+    let ctrl = Controller::new(params, Q_START, arm.joint_inertia(), m.velocity_limit_rad_per_s, m.effort_limit_nm, dt);
     arm.set_joint_damping(&ctrl.damping());
+    (kin, arm, ctrl, dt)
+}
+
+#[test]
+fn the_arm_holds_still_under_gravity_and_reads_the_gravity_torques() {
+    // One episode's controller and plant with a zero command for 1 s: no drift, and the
+    // actuator torque equals the model's gravity torque (the torque sensor's true value).
+    let (kin, mut arm, mut ctrl, dt) = arm_and_controller([0.77; 6]);
     let mut tau = [0.0; 6];
     for _ in 0..1000 {
         let (explicit, total) = ctrl.step(&kin, arm.gravity_torque(), [0.0; 6], arm.q(), arm.qd(), dt);
@@ -112,16 +119,7 @@ fn the_arm_holds_still_under_gravity_and_reads_the_gravity_torques() {
 
 #[test]
 fn the_controller_tracks_a_commanded_twist() {
-    use cutbench::sim::controller::{Controller, ControllerSample};
-    let m = model();
-    let kin = Kinematics::new(&m).unwrap();
-    let dt = 0.001;
-    let mut arm = Arm::new(&m, &Q_START, dt);
-    arm.step(&[0.0; 6], [0.0; 3], [0.0; 3]);
-    arm.set_q(&Q_START);
-    let params = ControllerSample { gain: [0.77, 0.77, 0.31, 0.77, 0.77, 0.77], dead_time_s: 0.08, lag_s: 0.12, dls_damping: 0.02, servo_bandwidth_hz: 15.0, servo_damping_ratio: 1.0, pose_feedback_per_s: 2.0 };
-    let mut ctrl = Controller::new(params, Q_START, arm.joint_inertia(), m.velocity_limit_rad_per_s, m.effort_limit_nm, dt);
-    arm.set_joint_damping(&ctrl.damping());
+    let (kin, mut arm, mut ctrl, dt) = arm_and_controller([0.77, 0.77, 0.31, 0.77, 0.77, 0.77]);
     let y0 = kin.tool(&arm.q()).position[1];
     let mut y_at_1s = 0.0;
     for step in 0..2000 {

@@ -5,6 +5,7 @@
 //! `(batch, 12)` (see [`crate::dataset::normalize`]).
 
 pub mod checkpoint;
+pub mod heads;
 pub mod init;
 pub mod lstm;
 pub mod mlp;

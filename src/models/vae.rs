@@ -12,6 +12,7 @@
 //!
 //! Shapes: input `(batch, input_dim)`, latent `(batch, latent_dim)`.
 
+use super::heads::Heads;
 use super::mlp::Mlp;
 use super::{Decoder, Loss};
 use candle_core::{Result, Tensor, D};
@@ -48,8 +49,7 @@ pub struct Vae {
     encoder: Mlp,
     mu: Linear,
     logvar: Linear,
-    reconstruction: Option<Mlp>,
-    prediction: Option<Mlp>,
+    heads: Heads,
     cfg: VaeConfig,
 }
 
@@ -61,17 +61,8 @@ impl Vae {
         let encoder = Mlp::new(cfg.input_dim, enc_hidden, last, vb.pp("encoder"))?;
         let mu = linear(last, cfg.latent_dim, vb.pp("mu"))?;
         let logvar = linear(last, cfg.latent_dim, vb.pp("logvar"))?;
-        let reconstruction = if cfg.decoder.reconstructs() {
-            Some(Mlp::new(cfg.latent_dim, &cfg.hidden, cfg.input_dim, vb.pp("reconstruction"))?)
-        } else {
-            None
-        };
-        let prediction = if cfg.decoder.predicts() {
-            Some(Mlp::new(cfg.latent_dim, &cfg.hidden, cfg.target_dim, vb.pp("prediction"))?)
-        } else {
-            None
-        };
-        Ok(Self { encoder, mu, logvar, reconstruction, prediction, cfg: cfg.clone() })
+        let heads = Heads::new(cfg.decoder, cfg.latent_dim, &cfg.hidden, cfg.input_dim, cfg.target_dim, vb)?;
+        Ok(Self { encoder, mu, logvar, heads, cfg: cfg.clone() })
     }
 
     /// The configuration.
@@ -92,18 +83,12 @@ impl Vae {
 
     /// Predicted normalised deltas from the latent mean, if the model has a prediction head.
     pub fn predict(&self, x: &Tensor) -> Result<Option<Tensor>> {
-        match &self.prediction {
-            Some(p) => Ok(Some(p.forward(&self.latent(x)?)?)),
-            None => Ok(None),
-        }
+        self.heads.predict(&self.latent(x)?)
     }
 
     /// Reconstruction from the latent mean, if the model has a reconstruction head.
     pub fn reconstruct(&self, x: &Tensor) -> Result<Option<Tensor>> {
-        match &self.reconstruction {
-            Some(r) => Ok(Some(r.forward(&self.latent(x)?)?)),
-            None => Ok(None),
-        }
+        self.heads.reconstruct(&self.latent(x)?)
     }
 
     /// Loss on a batch. `eps` (same shape as the latent) samples `z = μ + σ·ε`; `None` uses `z = μ`.
@@ -113,18 +98,7 @@ impl Vae {
             Some(e) => (&mu + (logvar.affine(0.5, 0.0)?.exp()? * e)?)?,
             None => mu.clone(),
         };
-        let mut parts = Vec::new();
-        let mut total = Tensor::zeros((), x.dtype(), x.device())?;
-        if let Some(r) = &self.reconstruction {
-            let l = candle_nn::loss::mse(&r.forward(&z)?, x)?;
-            total = (total + &l)?;
-            parts.push(("reconstruction", l));
-        }
-        if let Some(p) = &self.prediction {
-            let l = candle_nn::loss::mse(&p.forward(&z)?, y)?;
-            total = (total + &l)?;
-            parts.push(("prediction", l));
-        }
+        let (mut total, mut parts) = self.heads.losses(&z, x, y)?;
         // KL(q(z|x) || N(0, I)) summed over latent dims, mean over batch.
         let kl = ((mu.sqr()? + logvar.exp()? - &logvar)?.affine(0.5, -0.5)?.sum(D::Minus1)?).mean_all()?;
         total = (total + kl.affine(self.cfg.beta, 0.0)?)?;

@@ -14,6 +14,7 @@
 //!
 //! Shapes: input `(batch, input_dim)`, latent (the quantised codes) `(batch, M·D)`.
 
+use super::heads::Heads;
 use super::mlp::Mlp;
 use super::{Decoder, Loss};
 use candle_core::{Result, Tensor, Var, D};
@@ -85,8 +86,7 @@ struct EmaState {
 pub struct VqVae {
     encoder: Mlp,
     codebook: Var,
-    reconstruction: Option<Mlp>,
-    prediction: Option<Mlp>,
+    heads: Heads,
     ema: Mutex<EmaState>,
     cfg: VqVaeConfig,
 }
@@ -100,17 +100,8 @@ impl VqVae {
         let encoder = Mlp::new(cfg.input_dim, &cfg.hidden, latent, vb.pp("encoder"))?;
         let cb = vb.get_with_hints((cfg.n_codes, cfg.code_dim), "codebook", candle_nn::Init::Const(0.0))?;
         let codebook = Var::from_tensor(&cb)?;
-        let reconstruction = if cfg.decoder.reconstructs() {
-            Some(Mlp::new(latent, &cfg.hidden, cfg.input_dim, vb.pp("reconstruction"))?)
-        } else {
-            None
-        };
-        let prediction = if cfg.decoder.predicts() {
-            Some(Mlp::new(latent, &cfg.hidden, cfg.target_dim, vb.pp("prediction"))?)
-        } else {
-            None
-        };
-        Ok(Self { encoder, codebook, reconstruction, prediction, ema: Mutex::new(EmaState::default()), cfg: cfg.clone() })
+        let heads = Heads::new(cfg.decoder, latent, &cfg.hidden, cfg.input_dim, cfg.target_dim, vb)?;
+        Ok(Self { encoder, codebook, heads, ema: Mutex::new(EmaState::default()), cfg: cfg.clone() })
     }
 
     /// The configuration.
@@ -164,18 +155,12 @@ impl VqVae {
 
     /// Predicted normalised deltas, if the model has a prediction head.
     pub fn predict(&self, x: &Tensor) -> Result<Option<Tensor>> {
-        match &self.prediction {
-            Some(p) => Ok(Some(p.forward(&self.latent(x)?)?)),
-            None => Ok(None),
-        }
+        self.heads.predict(&self.latent(x)?)
     }
 
     /// Reconstruction, if the model has a reconstruction head.
     pub fn reconstruct(&self, x: &Tensor) -> Result<Option<Tensor>> {
-        match &self.reconstruction {
-            Some(r) => Ok(Some(r.forward(&self.latent(x)?)?)),
-            None => Ok(None),
-        }
+        self.heads.reconstruct(&self.latent(x)?)
     }
 
     /// Loss on a batch; with `train`, remembers the assignment for [`VqVae::ema_update`].
@@ -185,18 +170,7 @@ impl VqVae {
         let idx = self.nearest(&ze)?;
         let zq = self.codebook.as_tensor().index_select(&idx, 0)?;
         let z = (&ze + (&zq - &ze)?.detach())?.reshape((b, self.cfg.latent_dim()))?;
-        let mut parts = Vec::new();
-        let mut total = Tensor::zeros((), x.dtype(), x.device())?;
-        if let Some(r) = &self.reconstruction {
-            let l = candle_nn::loss::mse(&r.forward(&z)?, x)?;
-            total = (total + &l)?;
-            parts.push(("reconstruction", l));
-        }
-        if let Some(p) = &self.prediction {
-            let l = candle_nn::loss::mse(&p.forward(&z)?, y)?;
-            total = (total + &l)?;
-            parts.push(("prediction", l));
-        }
+        let (mut total, mut parts) = self.heads.losses(&z, x, y)?;
         let commit = candle_nn::loss::mse(&ze, &zq.detach())?;
         total = (total + commit.affine(self.cfg.commitment, 0.0)?)?;
         parts.push(("commitment", commit));

@@ -6,7 +6,7 @@ use crate::dataset::WindowConfig;
 use crate::models::train::TrainConfig;
 use crate::models::Decoder;
 use serde::{Deserialize, Serialize};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// The built-in full sweep (`scenarios/reproduce_paper.toml`).
 pub const PAPER: &str = include_str!("../../scenarios/reproduce_paper.toml");
@@ -107,56 +107,23 @@ pub struct ReproduceConfig {
 }
 
 /// A reproduction file that cannot be used.
-#[derive(Debug, thiserror::Error)]
-pub enum ConfigError {
-    /// The file cannot be read.
-    #[error("{path}: cannot read: {source}")]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// The error.
-        #[source]
-        source: std::io::Error,
-    },
-    /// The TOML is malformed or has unknown fields.
-    #[error("{path}: {message}")]
-    Parse {
-        /// The file.
-        path: PathBuf,
-        /// toml's message (names the line and field).
-        message: String,
-    },
-    /// A value is out of range.
-    #[error("{path}: field `{field}` is {value}, expected {expected}")]
-    Invalid {
-        /// The file.
-        path: PathBuf,
-        /// Dotted field name.
-        field: &'static str,
-        /// The value found.
-        value: String,
-        /// What is allowed.
-        expected: &'static str,
-    },
-}
+pub type ConfigError = crate::data_file::DataFileError;
 
 impl ReproduceConfig {
     /// Parses and validates TOML `text`; `path` names the source in errors.
     pub fn parse(text: &str, path: &Path) -> Result<Self, ConfigError> {
-        let cfg: ReproduceConfig =
-            toml::from_str(text).map_err(|e| ConfigError::Parse { path: path.to_path_buf(), message: e.to_string() })?;
+        let cfg: ReproduceConfig = crate::data_file::parse_toml(text, path)?;
         cfg.validate(path)?;
         Ok(cfg)
     }
 
     /// Reads and validates a file.
     pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io { path: path.to_path_buf(), source })?;
-        Self::parse(&text, path)
+        Self::parse(&crate::data_file::read(path)?, path)
     }
 
     fn validate(&self, path: &Path) -> Result<(), ConfigError> {
-        let bad = |field, value: String, expected| Err(ConfigError::Invalid { path: path.to_path_buf(), field, value, expected });
+        let bad = |field: &str, value: String, expected: &str| Err(ConfigError::invalid(path, field, format!("is {value}, expected {expected}")));
         if self.window.history_steps == 0 {
             return bad("window.history_steps", "0".into(), "at least 1");
         }

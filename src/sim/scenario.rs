@@ -16,6 +16,7 @@ use super::dist::Param;
 use super::operator::OperatorSample;
 use super::sensor::SensorSample;
 use super::specimen::{Catalogue, Specimen, SpecimenError};
+use crate::data_file::{self, DataFileError};
 use crate::robot::RobotSpec;
 use rand::rngs::StdRng;
 use serde::{Deserialize, Serialize};
@@ -213,33 +214,9 @@ fn all_families() -> Vec<String> {
 /// A scenario that cannot be used.
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
-    /// Read failure.
-    #[error("{path}: cannot read: {source}")]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// The error.
-        #[source]
-        source: std::io::Error,
-    },
-    /// Malformed TOML or unknown field.
-    #[error("{path}: {message}")]
-    Parse {
-        /// The file.
-        path: PathBuf,
-        /// toml's message.
-        message: String,
-    },
-    /// Out-of-range value.
-    #[error("{path}: field `{field}`: {problem}")]
-    Invalid {
-        /// The file.
-        path: PathBuf,
-        /// Dotted field.
-        field: String,
-        /// What is wrong.
-        problem: String,
-    },
+    /// Unreadable, malformed, or out-of-range file.
+    #[error(transparent)]
+    File(#[from] DataFileError),
     /// The specimen catalogue failed.
     #[error(transparent)]
     Specimen(#[from] SpecimenError),
@@ -285,19 +262,18 @@ pub struct EpisodeParams {
 impl Scenario {
     /// Parses and validates scenario text; `path` names it in errors.
     pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
-        let s: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse { path: path.to_path_buf(), message: e.to_string() })?;
+        let s: Scenario = data_file::parse_toml(text, path)?;
         s.validate(path)?;
         Ok(s)
     }
 
     /// Reads and validates a scenario file.
     pub fn from_file(path: &Path) -> Result<Scenario, ScenarioError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io { path: path.to_path_buf(), source })?;
-        Self::parse(&text, path)
+        Self::parse(&data_file::read(path)?, path)
     }
 
     fn validate(&self, path: &Path) -> Result<(), ScenarioError> {
-        let bad = |field: &str, problem: String| Err(ScenarioError::Invalid { path: path.to_path_buf(), field: field.into(), problem });
+        let bad = |field: &str, problem: String| Err(ScenarioError::from(DataFileError::invalid(path, field, problem)));
         for f in &self.randomize {
             if !FAMILIES.contains(&f.as_str()) {
                 return bad("randomize", format!("unknown family `{f}`, expected one of {FAMILIES:?}"));
@@ -393,11 +369,7 @@ impl Scenario {
                     match all.iter().find(|s| s.number == *n) {
                         Some(s) => out.push(s.clone()),
                         None => {
-                            return Err(ScenarioError::Invalid {
-                                path: path.to_path_buf(),
-                                field: "specimens".into(),
-                                problem: format!("specimen {n} is in no file of the specimen folder"),
-                            })
+                            return Err(DataFileError::invalid(path, "specimens", format!("specimen {n} is in no file of the specimen folder")).into())
                         }
                     }
                 }

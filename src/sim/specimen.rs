@@ -8,6 +8,7 @@
 //! an empty range or an unknown field is an error naming the file and the field.
 
 use super::dist::Param;
+use crate::data_file::{self, DataFileError};
 use crate::dataset::labels::{N_MATERIALS, N_THICKNESSES, THICKNESS_M, THICKNESS_NAMES};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -116,33 +117,9 @@ pub struct Catalogue {
 /// A specimen file or folder that cannot be used.
 #[derive(Debug, thiserror::Error)]
 pub enum SpecimenError {
-    /// Read failure.
-    #[error("{path}: cannot read: {source}")]
-    Io {
-        /// The file or folder.
-        path: PathBuf,
-        /// The error.
-        #[source]
-        source: std::io::Error,
-    },
-    /// Malformed TOML or unknown field.
-    #[error("{path}: {message}")]
-    Parse {
-        /// The file.
-        path: PathBuf,
-        /// toml's message (names the line and field).
-        message: String,
-    },
-    /// A value out of its physical range.
-    #[error("{path}: field `{field}`: {problem}")]
-    Invalid {
-        /// The file.
-        path: PathBuf,
-        /// Dotted field name.
-        field: String,
-        /// What is wrong.
-        problem: String,
-    },
+    /// Unreadable, malformed, or out-of-range file.
+    #[error(transparent)]
+    File(#[from] DataFileError),
     /// A specimen number used twice.
     #[error("{path}: specimen number {number} is also used in {other}")]
     DuplicateSpecimen {
@@ -162,7 +139,7 @@ pub enum SpecimenError {
 }
 
 fn check(path: &Path, field: &str, p: &Param, min_exclusive: Option<f64>, min_inclusive: Option<f64>) -> Result<(), SpecimenError> {
-    let invalid = |problem: String| SpecimenError::Invalid { path: path.to_path_buf(), field: field.to_string(), problem };
+    let invalid = |problem: String| SpecimenError::from(DataFileError::invalid(path, field, problem));
     if let Some(problem) = p.problem() {
         return Err(invalid(problem));
     }
@@ -183,7 +160,7 @@ fn check(path: &Path, field: &str, p: &Param, min_exclusive: Option<f64>, min_in
 impl Material {
     /// Parses and validates a material file's text.
     pub fn parse(text: &str, path: &Path) -> Result<Material, SpecimenError> {
-        let m: Material = toml::from_str(text).map_err(|e| SpecimenError::Parse { path: path.to_path_buf(), message: e.to_string() })?;
+        let m: Material = data_file::parse_toml(text, path)?;
         let c = &m.contact;
         check(path, "contact.kp_n_per_m2", &c.kp_n_per_m2, Some(0.0), None)?;
         check(path, "contact.kd_n_s_per_m2", &c.kd_n_s_per_m2, None, Some(0.0))?;
@@ -196,7 +173,7 @@ impl Material {
         check(path, "feed.joystick_max_m_per_s", &m.feed.joystick_max_m_per_s, Some(0.0), None)?;
         check(path, "feed.approach_speed_m_per_s", &m.feed.approach_speed_m_per_s, Some(0.0), None)?;
         check(path, "feed.feed_speed_m_per_s", &m.feed.feed_speed_m_per_s, Some(0.0), None)?;
-        let invalid = |field: &str, problem: String| SpecimenError::Invalid { path: path.to_path_buf(), field: field.into(), problem };
+        let invalid = |field: &str, problem: String| SpecimenError::from(DataFileError::invalid(path, field, problem));
         if m.material_label >= N_MATERIALS {
             return Err(invalid("material_label", format!("{} is not a material label (0..={})", m.material_label, N_MATERIALS - 1)));
         }
@@ -219,15 +196,14 @@ impl Material {
 
     /// Reads and validates a material file.
     pub fn from_file(path: &Path) -> Result<Material, SpecimenError> {
-        let text = std::fs::read_to_string(path).map_err(|source| SpecimenError::Io { path: path.to_path_buf(), source })?;
-        Self::parse(&text, path)
+        Self::parse(&data_file::read(path)?, path)
     }
 }
 
 impl Catalogue {
     /// Reads every `*.toml` of `dir`, sorted by material label.
     pub fn from_dir(dir: &Path) -> Result<Catalogue, SpecimenError> {
-        let io = |source| SpecimenError::Io { path: dir.to_path_buf(), source };
+        let io = |source| SpecimenError::from(DataFileError::Io { path: dir.to_path_buf(), source });
         let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
             .map_err(io)?
             .filter_map(|e| e.ok().map(|e| e.path()))
