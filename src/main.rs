@@ -67,7 +67,7 @@ fn run_compare(cmd: CompareCmd) -> Result<()> {
     let real = cutbench::dataset::load_root(&real_root(cmd.real))?;
     let synthetic = cutbench::dataset::load_root(&cmd.synthetic)?;
     let c = cutbench::sim::compare::compare(&real, &synthetic)?;
-    let files = cutbench::sim::compare::write(&c, &cmd.out)?;
+    let files = cutbench::sim::compare::write_all(&c, &real, &synthetic, &cmd.out)?;
     println!("{}", cutbench::sim::compare::markdown(&c));
     eprintln!("wrote {} files into {}", files.len(), cmd.out.display());
     Ok(())

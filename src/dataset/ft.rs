@@ -28,8 +28,8 @@ pub struct FtEpisode {
     pub contact_time_s: f64,
 }
 
-/// Reads one F/T file and computes its contact statistics (`None`: no contact window).
-pub fn ft_episode(path: &Path) -> Result<Option<FtEpisode>, DatasetError> {
+/// Reads the forces (N) of one F/T file, bias removed (median of the first 2 s).
+pub fn read_forces(path: &Path) -> Result<Vec<[f64; 3]>, DatasetError> {
     let text = std::fs::read_to_string(path).map_err(|source| DatasetError::Io { path: path.to_path_buf(), source })?;
     let mut f: Vec<[f64; 3]> = Vec::new();
     for (i, line) in text.lines().enumerate() {
@@ -57,23 +57,42 @@ pub fn ft_episode(path: &Path) -> Result<Option<FtEpisode>, DatasetError> {
         c.sort_by(f64::total_cmp);
         *b = if c.is_empty() { 0.0 } else { c[c.len() / 2] };
     }
-    let w = (0.1 * FT_RATE_HZ) as usize;
-    let (mut fs, mut vs, mut n) = (0.0, 0.0, 0usize);
-    for chunk in f.chunks_exact(w) {
-        let mut mean = [0.0; 3];
-        for v in chunk {
-            for k in 0..3 {
-                mean[k] += (v[k] - bias[k]) / w as f64;
-            }
-        }
-        let mut var = 0.0;
+    for v in &mut f {
         for k in 0..3 {
-            let s: f64 = chunk.iter().map(|v| (v[k] - bias[k] - mean[k]).powi(2)).sum::<f64>() / (w - 1) as f64;
-            var += s;
+            v[k] -= bias[k];
         }
-        let m = (mean[0] * mean[0] + mean[1] * mean[1] + mean[2] * mean[2]).sqrt();
-        let vib = var.sqrt();
-        if m > 3.0 && vib > 1.5 {
+    }
+    Ok(f)
+}
+
+/// 0.1 s windows of bias-removed forces: `(|mean force|, vibration)` per window, N.
+pub fn windows(forces: &[[f64; 3]]) -> Vec<(f64, f64)> {
+    let w = (0.1 * FT_RATE_HZ) as usize;
+    forces
+        .chunks_exact(w)
+        .map(|chunk| {
+            let mut mean = [0.0; 3];
+            for v in chunk {
+                for k in 0..3 {
+                    mean[k] += v[k] / w as f64;
+                }
+            }
+            let var: f64 = (0..3).map(|k| chunk.iter().map(|v| (v[k] - mean[k]).powi(2)).sum::<f64>() / (w - 1) as f64).sum();
+            ((mean[0] * mean[0] + mean[1] * mean[1] + mean[2] * mean[2]).sqrt(), var.sqrt())
+        })
+        .collect()
+}
+
+/// Whether a 0.1 s window is contact: mean force above 3 N and vibration above 1.5 N.
+pub fn is_contact(mean_n: f64, vibration_n: f64) -> bool {
+    mean_n > 3.0 && vibration_n > 1.5
+}
+
+/// Reads one F/T file and computes its contact statistics (`None`: no contact window).
+pub fn ft_episode(path: &Path) -> Result<Option<FtEpisode>, DatasetError> {
+    let (mut fs, mut vs, mut n) = (0.0, 0.0, 0usize);
+    for (m, vib) in windows(&read_forces(path)?) {
+        if is_contact(m, vib) {
             fs += m;
             vs += vib;
             n += 1;

@@ -274,6 +274,16 @@ pub fn write(c: &Comparison, out: &Path) -> Result<Vec<PathBuf>, CompareError> {
     Ok(written)
 }
 
+/// [`write`] plus the contact-force overlay of [`show_contact`] when the real root has F/T data.
+pub fn write_all(c: &Comparison, real: &Dataset, synthetic: &Dataset, out: &Path) -> Result<Vec<PathBuf>, CompareError> {
+    let mut written = write(c, out)?;
+    if c.contact.values().any(|(r, _)| r.is_some()) {
+        show_contact(real, synthetic, out)?;
+        written.push(out.join("compare_contact_force.png"));
+    }
+    Ok(written)
+}
+
 /// A comparison that cannot be written.
 #[derive(Debug, thiserror::Error)]
 pub enum CompareError {
@@ -328,4 +338,73 @@ pub fn show_episode(real: &Cut, synthetic: &Cut, out: &Path) -> Result<(), PlotE
         }
     }
     time_series_grid(out, &format!("{} (real) vs {} (synthetic); shaded: synthetic rows flagged cutting", real.name(), synthetic.name()), &panels, N_JOINTS, &flagged_spans(synthetic))
+}
+
+/// Aligned mean force trace: 0.1 s samples from 1 s before to 4 s after the first contact
+/// window of each episode, averaged over episodes (NaN where no episode has a sample).
+fn aligned_mean(traces: &[Vec<(f64, f64)>]) -> Vec<f64> {
+    let (before, after) = (10usize, 40usize);
+    let mut sum = vec![0.0; before + after];
+    let mut n = vec![0usize; before + after];
+    for t in traces {
+        let Some(i0) = t.iter().position(|&(m, v)| crate::dataset::ft::is_contact(m, v)) else { continue };
+        for k in 0..before + after {
+            let i = i0 as isize + k as isize - before as isize;
+            if i >= 0 && (i as usize) < t.len() {
+                sum[k] += t[i as usize].0;
+                n[k] += 1;
+            }
+        }
+    }
+    sum.iter().zip(&n).map(|(s, &c)| if c > 0 { s / c as f64 } else { f64::NAN }).collect()
+}
+
+/// Plots, per specimen with F/T data in the real root, the mean contact force (0.1 s means,
+/// aligned at the first contact window) of the real fixture sensor and of the synthetic cuts'
+/// F/T-equivalent force (`contact.csv`): the flat top, its level and its thickness scaling.
+pub fn show_contact(real: &Dataset, synthetic: &Dataset, out: &Path) -> Result<(), CompareError> {
+    use crate::plot::{time_series_grid, Panel, Trace};
+    let ft_dir = real.root.join("ft_sensor_data");
+    let mut panels = Vec::new();
+    for spec in real.specimens() {
+        let dir = ft_dir.join(format!("cut_{spec}"));
+        let Ok(entries) = std::fs::read_dir(&dir) else { continue };
+        let mut files: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.extension().is_some_and(|x| x == "csv")).collect();
+        files.sort();
+        let mut real_traces = Vec::new();
+        for f in files {
+            let forces = crate::dataset::ft::read_forces(&f).map_err(|e| CompareError::Io { path: f.clone(), source: std::io::Error::other(e.to_string()) })?;
+            real_traces.push(crate::dataset::ft::windows(&forces));
+        }
+        let mut syn_traces = Vec::new();
+        for c in synthetic.cuts.iter().filter(|c| c.specimen == spec) {
+            let Ok(text) = std::fs::read_to_string(c.path.join("contact.csv")) else { continue };
+            let t: Vec<(f64, f64)> = text
+                .lines()
+                .skip(1)
+                .filter_map(|l| {
+                    let v: Vec<f64> = l.split(',').filter_map(|x| x.parse().ok()).collect();
+                    (v.len() >= 5).then(|| (v[3], v[4]))
+                })
+                .collect();
+            syn_traces.push(t);
+        }
+        let real_mean = aligned_mean(&real_traces);
+        if real_mean.iter().all(|v| v.is_nan()) {
+            continue;
+        }
+        let t_s: Vec<f64> = (0..real_mean.len()).map(|k| k as f64 * 0.1 - 1.0).collect();
+        let thickness = real.cuts.iter().find(|c| c.specimen == spec).map(|c| crate::dataset::labels::THICKNESS_NAMES[c.thickness]).unwrap_or("");
+        panels.push(Panel {
+            title: format!("cut_{spec} ({thickness}), {} real / {} synthetic cuts", real_traces.len(), syn_traces.len()),
+            y_label: "|F| (N), 0.1 s mean".into(),
+            traces: vec![
+                Trace { name: "real fixture F/T".into(), t_s: t_s.clone(), values: real_mean },
+                Trace { name: "synthetic".into(), t_s, values: aligned_mean(&syn_traces) },
+            ],
+        });
+    }
+    let p = out.join("compare_contact_force.png");
+    time_series_grid(&p, "Contact force aligned at the first contact window, mean over cuts", &panels, panels.len().clamp(1, 5), &[])?;
+    Ok(())
 }

@@ -27,6 +27,11 @@ pub struct Row {
     pub contact: bool,
     /// Mean normal contact force since the previous row (before vibration), N.
     pub contact_force_n: f64,
+    /// |mean force vector| on the blade since the previous row (with vibration): the
+    /// fixture F/T sensor's 0.1 s mean, N.
+    pub ft_force_n: f64,
+    /// Vibration since the previous row (norm of the per-axis std of the force), N.
+    pub ft_vibration_n: f64,
 }
 
 /// What happened in an episode.
@@ -158,6 +163,18 @@ pub fn run(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut params
         arm.step(&explicit, last.force_n, last.torque_nm);
         step += 1;
         if step % sample_every == 0 {
+            // The real F/T estimator (crate::dataset::ft): a 0.1 s window is contact when its
+            // mean force exceeds 3 N and its vibration (norm of per-axis std) 1.5 N.
+            let n = row_engaged.max(1) as f64;
+            let mean: Vec<f64> = row_f.iter().map(|s| s / n).collect();
+            let var: f64 = (0..3).map(|k| (row_f2[k] / n - mean[k] * mean[k]).max(0.0)).sum();
+            let m = (mean[0] * mean[0] + mean[1] * mean[1] + mean[2] * mean[2]).sqrt();
+            if crate::dataset::ft::is_contact(m, var.sqrt()) {
+                engaged_f_sum += m;
+                var_sum += var.sqrt();
+                var_rows += 1;
+            }
+            (row_f, row_f2, row_engaged) = ([0.0; 3], [0.0; 3], 0);
             rows.push(Row {
                 time_s: step as f64 * dt,
                 position_rad: arm.q(),
@@ -165,19 +182,9 @@ pub fn run(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut params
                 torque_nm: sensors.read_torque(&mut rng),
                 contact: contact_since_row,
                 contact_force_n: force_sum / force_n.max(1) as f64,
+                ft_force_n: m,
+                ft_vibration_n: var.sqrt(),
             });
-            // The real F/T estimator (crate::dataset::ft): a 0.1 s window is contact when its
-            // mean force exceeds 3 N and its vibration (norm of per-axis std) 1.5 N.
-            let n = row_engaged.max(1) as f64;
-            let mean: Vec<f64> = row_f.iter().map(|s| s / n).collect();
-            let var: f64 = (0..3).map(|k| (row_f2[k] / n - mean[k] * mean[k]).max(0.0)).sum();
-            let m = (mean[0] * mean[0] + mean[1] * mean[1] + mean[2] * mean[2]).sqrt();
-            if m > 3.0 && var.sqrt() > 1.5 {
-                engaged_f_sum += m;
-                var_sum += var.sqrt();
-                var_rows += 1;
-            }
-            (row_f, row_f2, row_engaged) = ([0.0; 3], [0.0; 3], 0);
             contact_since_row = false;
             force_sum = 0.0;
             force_n = 0;

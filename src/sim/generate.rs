@@ -132,9 +132,9 @@ pub fn episode_files(ep: &Episode) -> Vec<(String, String)> {
         }
         files.push((format!("joint_{}.csv", j + 1), s));
     }
-    let mut c = String::from("time_s,contact,contact_force_n\n");
+    let mut c = String::from("time_s,contact,contact_force_n,ft_force_n,ft_vibration_n\n");
     for r in &ep.rows {
-        let _ = writeln!(c, "{},{},{}", r.time_s, r.contact as u8, r.contact_force_n);
+        let _ = writeln!(c, "{},{},{},{},{}", r.time_s, r.contact as u8, r.contact_force_n, r.ft_force_n, r.ft_vibration_n);
     }
     files.push(("contact.csv".into(), c));
     let record = EpisodeRecord { params: ep.params.clone(), summary: ep.summary.clone() };
