@@ -17,4 +17,5 @@ pub mod plot;
 pub mod reproduce;
 pub mod robot;
 pub mod sim;
+pub mod sim2real;
 pub mod seed;

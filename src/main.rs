@@ -29,6 +29,81 @@ enum Command {
     Compare(CompareCmd),
     /// Plot one synthetic cut next to a real one (positions, velocities, torques per joint).
     ShowEpisode(ShowEpisodeCmd),
+    /// Sim-to-real gap: Wasserstein distances and a classifier two-sample test, with the
+    /// real data's own noise floor (even vs odd repetitions).
+    Gap(GapCmd),
+    /// How well the dataset's heuristic cutting flag agrees with the simulator's ground truth.
+    LabelStudy(LabelStudyCmd),
+}
+
+#[derive(Args)]
+struct GapCmd {
+    /// Real dataset root. Default: $CUTBENCH_REAL_DATA, else ../shared/datasets/aml_robot_cutting_dataset.
+    #[arg(long, env = REAL_DATA_ENV)]
+    real: Option<PathBuf>,
+    /// Synthetic dataset root.
+    #[arg(long)]
+    synthetic: PathBuf,
+    /// Output folder for gap.json, gap.md and gap_w1_torque.png.
+    #[arg(long)]
+    out: PathBuf,
+    /// Seed of the classifier's subsample.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Windows per side for the classifier two-sample test.
+    #[arg(long, default_value_t = 4000)]
+    max_windows: usize,
+}
+
+#[derive(Args)]
+struct LabelStudyCmd {
+    /// Synthetic dataset root (with contact.csv in every cut).
+    #[arg(long)]
+    synthetic: PathBuf,
+    /// Output folder for labels.json and labels.md.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+fn run_gap(cmd: GapCmd) -> Result<()> {
+    use cutbench::sim2real::gap;
+    let real = cutbench::dataset::load_root(&real_root(cmd.real))?;
+    let synthetic = cutbench::dataset::load_root(&cmd.synthetic)?;
+    let syn = gap::gap(&real, &synthetic, cmd.seed, cmd.max_windows)?;
+    let (even, odd) = gap::halves(&real);
+    let floor = gap::gap(&even, &odd, cmd.seed, cmd.max_windows)?;
+    std::fs::create_dir_all(&cmd.out).with_context(|| format!("creating {}", cmd.out.display()))?;
+    let json = serde_json::json!({ "synthetic_vs_real": syn, "real_vs_real": floor });
+    cutbench::io::write_atomic(&cmd.out.join("gap.json"), serde_json::to_string_pretty(&json)?.as_bytes())?;
+    let md = gap::markdown(&syn, &floor);
+    cutbench::io::write_atomic(&cmd.out.join("gap.md"), md.as_bytes())?;
+    let groups: Vec<cutbench::plot::BarGroup> = (0..6)
+        .map(|j| cutbench::plot::BarGroup {
+            category: format!("j{}", j + 1),
+            values: ["free", "contact"]
+                .iter()
+                .flat_map(|ph| [&syn, &floor].map(|g| g.w1.get("torque").and_then(|p| p.get(*ph)).map(|v| v[j]).unwrap_or(f64::NAN)))
+                .collect(),
+        })
+        .collect();
+    let names: Vec<String> = ["free: synthetic vs real", "free: real vs real", "contact: synthetic vs real", "contact: real vs real"].map(String::from).to_vec();
+    cutbench::plot::bar_chart(&cmd.out.join("gap_w1_torque.png"), "Torque W1 per joint (N·m)", "W1 (N·m)", &names, &groups)?;
+    println!("{md}");
+    Ok(())
+}
+
+fn run_label_study(cmd: LabelStudyCmd) -> Result<()> {
+    use cutbench::sim2real::labels;
+    let ds = cutbench::dataset::load_root(&cmd.synthetic)?;
+    let (per, all) = labels::study(&ds);
+    anyhow::ensure!(all.rows > 0, "{}: no cut has a contact.csv with one row per joint-state row", cmd.synthetic.display());
+    std::fs::create_dir_all(&cmd.out).with_context(|| format!("creating {}", cmd.out.display()))?;
+    let json = serde_json::json!({ "per_specimen": per, "all": all });
+    cutbench::io::write_atomic(&cmd.out.join("labels.json"), serde_json::to_string_pretty(&json)?.as_bytes())?;
+    let md = labels::markdown(&per, &all);
+    cutbench::io::write_atomic(&cmd.out.join("labels.md"), md.as_bytes())?;
+    println!("{md}");
+    Ok(())
 }
 
 #[derive(Args)]
@@ -221,6 +296,8 @@ fn main() -> ExitCode {
         Command::Generate(cmd) => run_generate(cmd),
         Command::Compare(cmd) => run_compare(cmd),
         Command::ShowEpisode(cmd) => run_show_episode(cmd),
+        Command::Gap(cmd) => run_gap(cmd),
+        Command::LabelStudy(cmd) => run_label_study(cmd),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,6 @@
+//! Sim-to-real measurements (issue #4, in progress): the distribution gap between a synthetic
+//! and a real root, and the quality of the dataset's heuristic cutting label against the
+//! simulator's ground-truth contact.
+
+pub mod gap;
+pub mod labels;
