@@ -34,6 +34,49 @@ enum Command {
     Gap(GapCmd),
     /// How well the dataset's heuristic cutting flag agrees with the simulator's ground truth.
     LabelStudy(LabelStudyCmd),
+    /// Learning curves on real data: real only, synthetic only, pretrained + fine-tuned.
+    Sim2real(Sim2RealCmd),
+}
+
+#[derive(Args)]
+struct Sim2RealCmd {
+    /// Synthetic dataset root.
+    #[arg(long)]
+    synthetic: PathBuf,
+    /// Real dataset root. Default: $CUTBENCH_REAL_DATA, else ../shared/datasets/aml_robot_cutting_dataset.
+    #[arg(long, env = REAL_DATA_ENV)]
+    real: Option<PathBuf>,
+    /// A separate real root used only for testing.
+    #[arg(long)]
+    test: Option<PathBuf>,
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// Run the built-in quick experiment (scenarios/sim2real_quick.toml).
+    #[arg(long, conflicts_with = "scenario")]
+    quick: bool,
+    /// Experiment file (default: the built-in scenarios/sim2real.toml).
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Do not draw a progress bar.
+    #[arg(long)]
+    no_progress: bool,
+}
+
+fn run_sim2real(cmd: Sim2RealCmd) -> Result<()> {
+    use cutbench::sim2real::curves;
+    let config = match (&cmd.scenario, cmd.quick) {
+        (Some(p), _) => curves::Sim2RealConfig::parse(&cutbench::data_file::read(p)?, p)?,
+        (None, true) => curves::Sim2RealConfig::parse(curves::QUICK, Path::new("scenarios/sim2real_quick.toml (built in)"))?,
+        (None, false) => curves::Sim2RealConfig::parse(curves::DEFAULT, Path::new("scenarios/sim2real.toml (built in)"))?,
+    };
+    let args = curves::Sim2RealArgs { synthetic: cmd.synthetic, real: real_root(cmd.real), test: cmd.test, config, progress: !cmd.no_progress };
+    let start = std::time::Instant::now();
+    let raw = curves::run(&args).map_err(anyhow::Error::msg).context("sim2real")?;
+    curves::write(&cmd.out, &args, &raw).map_err(anyhow::Error::msg)?;
+    println!("{}", std::fs::read_to_string(cmd.out.join("results.md"))?);
+    eprintln!("wrote {} in {:.1} s", cmd.out.display(), start.elapsed().as_secs_f64());
+    Ok(())
 }
 
 #[derive(Args)]
@@ -298,6 +341,7 @@ fn main() -> ExitCode {
         Command::ShowEpisode(cmd) => run_show_episode(cmd),
         Command::Gap(cmd) => run_gap(cmd),
         Command::LabelStudy(cmd) => run_label_study(cmd),
+        Command::Sim2real(cmd) => run_sim2real(cmd),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -53,3 +53,79 @@ fn a_dataset_has_no_gap_to_itself() {
     assert_eq!((even.cuts.len(), odd.cuts.len()), (4, 4));
     assert!(even.cuts.iter().all(|c| c.repetition % 2 == 1), "even positions are repetitions 1, 3");
 }
+
+#[test]
+fn fractions_are_whole_cuts_stratified_seeded_and_nested() {
+    use cutbench::dataset::{load_root, make_windows, split, Fractions, Protocol, WindowConfig};
+    use cutbench::sim2real::curves::fraction_windows;
+    let d = tempfile::tempdir().unwrap();
+    common::write_dataset(d.path(), &[(1, 0, 0), (2, 1, 1), (3, 2, 3)], 10, 20);
+    let ds = load_root(d.path()).unwrap();
+    let w = make_windows(&ds, &WindowConfig::default());
+    let s = split(&w, Protocol::ByCut, Fractions::default(), 0);
+    let cuts_of = |idx: &[usize]| {
+        let mut c: Vec<usize> = idx.iter().map(|&i| w.cut[i]).collect();
+        c.dedup();
+        c.sort_unstable();
+        c.dedup();
+        c
+    };
+    let train_cuts = cuts_of(&s.train).len(); // 8 per specimen
+    assert_eq!(train_cuts, 24);
+    let f25 = fraction_windows(&w, &s.train, 0.25, 7);
+    let f50 = fraction_windows(&w, &s.train, 0.5, 7);
+    let f100 = fraction_windows(&w, &s.train, 1.0, 7);
+    assert_eq!(f100, s.train, "100 % is the whole training split");
+    assert!(fraction_windows(&w, &s.train, 0.0, 7).is_empty());
+    // Whole cuts: every window of a chosen cut is chosen.
+    for &c in &cuts_of(&f25) {
+        let all: Vec<usize> = s.train.iter().copied().filter(|&i| w.cut[i] == c).collect();
+        assert!(all.iter().all(|i| f25.contains(i)));
+    }
+    // Stratified: round(0.25 · 8) = 2 cuts of each specimen.
+    for spec in [1, 2, 3] {
+        let n = cuts_of(&f25).iter().filter(|&&c| ds.cuts[c].specimen == spec).count();
+        assert_eq!(n, 2, "specimen {spec}");
+    }
+    // Nested and seeded.
+    assert!(cuts_of(&f25).iter().all(|c| cuts_of(&f50).contains(c)));
+    assert_eq!(f25, fraction_windows(&w, &s.train, 0.25, 7));
+    assert_ne!(cuts_of(&f25), cuts_of(&fraction_windows(&w, &s.train, 0.25, 8)));
+}
+
+#[test]
+fn sim2real_runs_end_to_end_with_stable_keys() {
+    let d = tempfile::tempdir().unwrap();
+    let (real, syn) = (d.path().join("real"), d.path().join("syn"));
+    common::write_dataset(&real, &[(1, 0, 0), (2, 1, 1)], 6, 30);
+    common::write_dataset(&syn, &[(1, 0, 0), (2, 1, 1), (3, 2, 3)], 5, 30);
+    let scenario = d.path().join("s.toml");
+    std::fs::write(
+        &scenario,
+        "name = \"tiny\"\nseeds = [0, 1]\nfractions = [0.0, 0.5, 1.0]\nvae_latent_dim = 3\nvae_beta = 0.01\nvqvae_code = [2, 4, 1]\nlstm = true\n[train]\nmax_epochs = 2\npatience = 2\n[fine_tune]\nmax_epochs = 2\npatience = 2\n",
+    )
+    .unwrap();
+    let out = d.path().join("out");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_cutbench"))
+        .args(["sim2real", "--no-progress", "--synthetic"])
+        .arg(&syn)
+        .arg("--real")
+        .arg(&real)
+        .arg("--scenario")
+        .arg(&scenario)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+    for task in ["cutting", "material", "thickness", "prediction"] {
+        for regime in ["synthetic_only", "pretrained"] {
+            let m = &json["curves"][task][regime]["0"];
+            assert!(m["mean"].is_number() && m["std"].is_number(), "curves.{task}.{regime}[0] = {m}");
+        }
+        assert!(json["curves"][task]["real_only"]["0.5"]["mean"].is_number());
+        assert!(json["curves"][task]["real_only"].get("0").is_none(), "no real-only model at fraction 0");
+    }
+    assert!(out.join("curves_vae.png").is_file() && out.join("results.md").is_file());
+}

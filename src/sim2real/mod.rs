@@ -2,5 +2,6 @@
 //! and a real root, and the quality of the dataset's heuristic cutting label against the
 //! simulator's ground-truth contact.
 
+pub mod curves;
 pub mod gap;
 pub mod labels;

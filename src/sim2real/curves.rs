@@ -1,0 +1,370 @@
+//! `cutbench sim2real`: how much synthetic data helps on real data. For each model (VAE and
+//! VQ-VAE with the "both" decoder; the LSTM for prediction) and seed, three regimes are trained
+//! at fractions of the real training cuts (whole cuts, stratified by specimen, seeded; each
+//! fraction's cuts contain the smaller fractions' cuts):
+//!
+//! * `real_only` — trained on the real fraction (normalised with its own statistics);
+//! * `synthetic_only` — trained on the synthetic root only (zero-shot encoder); the SVM is fitted
+//!   on the real fraction's latents (on the synthetic latents at fraction 0);
+//! * `pretrained` — the synthetic model fine-tuned on the real fraction. **Normalisation:** the
+//!   synthetic training statistics, kept through fine-tuning, so the pretrained weights see
+//!   inputs on the scale they were trained on.
+//!
+//! Everything is scored on the real test cuts (by-cut split of the real root, or `--test DIR`):
+//! cutting (binary F1), material and thickness (macro F1) from an RBF SVM on the latent, and
+//! prediction RMSE of the next positions and velocities in units of the real training split's
+//! target std (so regimes with different normalisers are comparable). Labels on both sides are
+//! the dataset's heuristic flag.
+
+use crate::dataset::{self, Dataset, Fractions, Normalizer, Protocol, Task, WindowConfig, Windows, TARGET_DIM};
+use crate::eval::classify::headline;
+use crate::eval::metrics::f1_scores;
+use crate::eval::svm::{fit, SvmParams};
+use crate::models::train::{train, Data, TrainConfig};
+use crate::models::{build, map_rows, Decoder, LstmConfig, Model, ModelSpec, VaeConfig, VqVaeConfig};
+use crate::seed::{self, derive_seed};
+use candle_nn::VarMap;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use rand::seq::SliceRandom;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// The built-in experiment (`scenarios/sim2real.toml`).
+pub const DEFAULT: &str = include_str!("../../scenarios/sim2real.toml");
+/// The built-in quick experiment (`scenarios/sim2real_quick.toml`).
+pub const QUICK: &str = include_str!("../../scenarios/sim2real_quick.toml");
+
+/// A sim-to-real experiment file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Sim2RealConfig {
+    /// Name.
+    pub name: String,
+    /// Seeds (fraction sampling, initialisation, training); mean ± std is over them.
+    pub seeds: Vec<u64>,
+    /// Fractions of the real training cuts, in 0..=1.
+    pub fractions: Vec<f64>,
+    /// Window settings.
+    #[serde(default)]
+    pub window: WindowConfig,
+    /// Training from scratch (real-only and synthetic).
+    pub train: TrainConfig,
+    /// Fine-tuning of the pretrained models.
+    pub fine_tune: TrainConfig,
+    /// VAE latent size.
+    pub vae_latent_dim: usize,
+    /// VAE KL weight.
+    pub vae_beta: f64,
+    /// VQ-VAE `[D, K, M]`.
+    pub vqvae_code: [usize; 3],
+    /// Also run the LSTM prediction baseline.
+    pub lstm: bool,
+}
+
+impl Sim2RealConfig {
+    /// Parses and validates TOML; `path` names it in errors.
+    pub fn parse(text: &str, path: &Path) -> Result<Self, crate::data_file::DataFileError> {
+        let c: Self = crate::data_file::parse_toml(text, path)?;
+        let bad = |f: &str, p: String| Err(crate::data_file::DataFileError::invalid(path, f, p));
+        if c.seeds.is_empty() {
+            return bad("seeds", "empty: expected at least one seed".into());
+        }
+        if let Some(f) = c.fractions.iter().find(|f| !(0.0..=1.0).contains(*f)) {
+            return bad("fractions", format!("{f} is outside 0..=1"));
+        }
+        if c.fractions.is_empty() {
+            return bad("fractions", "empty".into());
+        }
+        if c.vae_latent_dim == 0 || c.vqvae_code.contains(&0) {
+            return bad("vae_latent_dim / vqvae_code", "sizes must be >= 1".into());
+        }
+        if c.train.max_epochs == 0 || c.fine_tune.max_epochs == 0 {
+            return bad("train.max_epochs / fine_tune.max_epochs", "must be >= 1".into());
+        }
+        Ok(c)
+    }
+}
+
+/// The windows of whole training cuts making up `fraction` of each specimen's training cuts
+/// (at least one cut per specimen when `fraction > 0`), chosen by a seeded shuffle per
+/// specimen; larger fractions contain the smaller ones' cuts.
+pub fn fraction_windows(w: &Windows, train: &[usize], fraction: f64, seed_value: u64) -> Vec<usize> {
+    if fraction <= 0.0 {
+        return Vec::new();
+    }
+    let mut cuts: BTreeMap<u32, Vec<usize>> = BTreeMap::new();
+    for &i in train {
+        let v = cuts.entry(w.specimen[i]).or_default();
+        if !v.contains(&w.cut[i]) {
+            v.push(w.cut[i]);
+        }
+    }
+    let mut chosen = Vec::new();
+    for (spec, mut c) in cuts {
+        c.sort_unstable();
+        c.shuffle(&mut seed::rng(seed_value, &format!("fraction/{spec}")));
+        let k = ((c.len() as f64 * fraction).round() as usize).clamp(1, c.len());
+        chosen.extend_from_slice(&c[..k]);
+    }
+    let mut idx: Vec<usize> = train.iter().copied().filter(|&i| chosen.contains(&w.cut[i])).collect();
+    idx.sort_unstable();
+    idx
+}
+
+/// Scores of one trained model on the real test windows.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Scores {
+    /// Headline F1 per task (latent models only).
+    pub f1: BTreeMap<String, f64>,
+    /// Prediction RMSE in units of the real training target std.
+    pub rmse: Option<f64>,
+}
+
+struct Ctx<'a> {
+    test: &'a Windows,
+    eval_norm: &'a Normalizer,
+}
+
+fn score(model: &Model, norm: &Normalizer, svm_train: &Windows, ctx: &Ctx) -> Result<Scores, String> {
+    let dim = ctx.test.input_dim();
+    let xte = norm.inputs(ctx.test);
+    let mut s = Scores::default();
+    let e = |e: candle_core::Error| e.to_string();
+    if let (Some((lte, ld)), Some((ltr, _))) = (map_rows(&xte, dim, |t| model.latent(t)).map_err(e)?, map_rows(&norm.inputs(svm_train), dim, |t| model.latent(t)).map_err(e)?) {
+        let (ltr, lte): (Vec<f64>, Vec<f64>) = (ltr.into_iter().map(f64::from).collect(), lte.into_iter().map(f64::from).collect());
+        for task in Task::ALL {
+            let y = svm_train.labels(task);
+            let model = fit(&ltr, ld, &y, &SvmParams::default());
+            let f1 = match model {
+                Ok(m) => headline(task, &f1_scores(&ctx.test.labels(task), &m.predict(&lte), task.n_classes())),
+                // One class only in the SVM's training labels (e.g. a tiny fraction): predict it.
+                Err(_) => headline(task, &f1_scores(&ctx.test.labels(task), &vec![y.first().copied().unwrap_or(0); ctx.test.len()], task.n_classes())),
+            };
+            s.f1.insert(task.name().into(), f1);
+        }
+    }
+    if let Some((pred, _)) = map_rows(&xte, dim, |t| model.predict(t)).map_err(e)? {
+        let phys = norm.predictions_to_physical(ctx.test, &pred);
+        let mut sq = 0.0;
+        for (p, (n, row)) in phys.chunks_exact(TARGET_DIM).zip(ctx.test.next.chunks_exact(TARGET_DIM).enumerate()) {
+            let _ = n;
+            for k in 0..TARGET_DIM {
+                sq += ((p[k] - row[k]) / ctx.eval_norm.target_std[k]).powi(2);
+            }
+        }
+        s.rmse = Some((sq / (ctx.test.len() * TARGET_DIM).max(1) as f64).sqrt());
+    }
+    Ok(s)
+}
+
+fn data<'a>(x: &'a [f32], y: &'a [f32], dim: usize) -> Data<'a> {
+    Data { x, y, input_dim: dim, target_dim: TARGET_DIM }
+}
+
+fn copy_weights(from: &VarMap, to: &VarMap) -> candle_core::Result<()> {
+    let src = from.data().lock().expect("varmap lock");
+    let dst = to.data().lock().expect("varmap lock");
+    for (k, v) in dst.iter() {
+        if let Some(s) = src.get(k) {
+            v.set(&s.as_tensor().copy()?)?;
+        }
+    }
+    Ok(())
+}
+
+/// What to run.
+#[derive(Clone, Debug)]
+pub struct Sim2RealArgs {
+    /// Synthetic root.
+    pub synthetic: PathBuf,
+    /// Real root.
+    pub real: PathBuf,
+    /// Optional separate real test root.
+    pub test: Option<PathBuf>,
+    /// The experiment.
+    pub config: Sim2RealConfig,
+    /// Progress bar.
+    pub progress: bool,
+}
+
+/// `results[model][task][regime][fraction]` = one value per seed.
+pub type Raw = BTreeMap<String, BTreeMap<String, BTreeMap<String, BTreeMap<String, Vec<f64>>>>>;
+
+/// Runs the experiment; returns the raw per-seed values.
+pub fn run(args: &Sim2RealArgs) -> Result<Raw, String> {
+    let cfg = &args.config;
+    let real = dataset::load_root(&args.real).map_err(|e| e.to_string())?;
+    let syn = dataset::load_root(&args.synthetic).map_err(|e| e.to_string())?;
+    let wreal = dataset::make_windows(&real, &cfg.window);
+    let (rtrain, rval, test) = match &args.test {
+        Some(t) => {
+            let s = dataset::split(&wreal, Protocol::ByCut, Fractions { val: 0.1, test: 0.0 }, 0);
+            let td: Dataset = dataset::load_root(t).map_err(|e| e.to_string())?;
+            (s.train, wreal.subset(&s.val), dataset::make_windows(&td, &cfg.window))
+        }
+        None => {
+            let s = dataset::split(&wreal, Protocol::ByCut, Fractions::default(), 0);
+            (s.train, wreal.subset(&s.val), wreal.subset(&s.test))
+        }
+    };
+    let wsyn = dataset::make_windows(&syn, &cfg.window);
+    let ssyn = dataset::split(&wsyn, Protocol::ByCut, Fractions { val: 0.1, test: 0.0 }, 0);
+    let (syn_train, syn_val) = (wsyn.subset(&ssyn.train), wsyn.subset(&ssyn.val));
+    if rtrain.is_empty() || rval.is_empty() || test.is_empty() || syn_train.is_empty() || syn_val.is_empty() {
+        return Err("sim2real needs non-empty real train/validation/test and synthetic train/validation splits".into());
+    }
+    let eval_norm = Normalizer::fit(&wreal.subset(&rtrain)).expect("non-empty");
+    let ctx = Ctx { test: &test, eval_norm: &eval_norm };
+    let dim = wreal.input_dim();
+    let h = cfg.window.history_steps;
+    let mut specs = vec![
+        ("vae", ModelSpec::Vae(VaeConfig { input_dim: dim, latent_dim: cfg.vae_latent_dim, beta: cfg.vae_beta, decoder: Decoder::Both, ..VaeConfig::default() })),
+        ("vqvae", ModelSpec::VqVae(VqVaeConfig { input_dim: dim, code_dim: cfg.vqvae_code[0], n_codes: cfg.vqvae_code[1], codes_per_window: cfg.vqvae_code[2], decoder: Decoder::Both, ..VqVaeConfig::default() })),
+    ];
+    if cfg.lstm {
+        specs.push(("lstm", ModelSpec::Lstm(LstmConfig { history_steps: h, ..LstmConfig::default() })));
+    }
+    let nonzero = cfg.fractions.iter().filter(|&&f| f > 0.0).count();
+    let total = (specs.len() * cfg.seeds.len() * (1 + 2 * nonzero)) as u64;
+    let pb = ProgressBar::with_draw_target(Some(total), if args.progress { ProgressDrawTarget::stderr() } else { ProgressDrawTarget::hidden() });
+    pb.set_style(ProgressStyle::with_template("sim2real [{bar:30}] {pos}/{len} trainings ({elapsed}, eta {eta}) {msg}").unwrap_or_else(|_| ProgressStyle::default_bar()));
+    let syn_norm = Normalizer::fit(&syn_train).expect("non-empty");
+    let (sx, sy, svx, svy) = (syn_norm.inputs(&syn_train), syn_norm.targets(&syn_train), syn_norm.inputs(&syn_val), syn_norm.targets(&syn_val));
+    let mut raw: Raw = BTreeMap::new();
+    let err = |e: candle_core::Error| e.to_string();
+    for (name, spec) in &specs {
+        for &seed_value in &cfg.seeds {
+            let model_seed = derive_seed(seed_value, &format!("sim2real/{name}"));
+            pb.set_message(format!("{name} seed {seed_value}: synthetic"));
+            let (m_syn, vm_syn) = build(spec, model_seed).map_err(err)?;
+            train(&m_syn, &vm_syn, data(&sx, &sy, dim), data(&svx, &svy, dim), &cfg.train, model_seed, &ProgressBar::hidden()).map_err(err)?;
+            pb.inc(1);
+            for &f in &cfg.fractions {
+                let key = format!("{f}");
+                let idx = fraction_windows(&wreal, &rtrain, f, seed_value);
+                let rf = wreal.subset(&idx);
+                let mut put = |regime: &str, s: &Scores| {
+                    let m = raw.entry(name.to_string()).or_default();
+                    for (task, v) in &s.f1 {
+                        m.entry(task.clone()).or_default().entry(regime.into()).or_default().entry(key.clone()).or_default().push(*v);
+                    }
+                    if let Some(r) = s.rmse {
+                        m.entry("prediction".into()).or_default().entry(regime.into()).or_default().entry(key.clone()).or_default().push(r);
+                    }
+                };
+                let zero_shot = score(&m_syn, &syn_norm, if f > 0.0 { &rf } else { &syn_train }, &ctx)?;
+                put("synthetic_only", &zero_shot);
+                if f <= 0.0 {
+                    put("pretrained", &zero_shot);
+                    continue;
+                }
+                // Real only, normalised with the fraction's own statistics.
+                pb.set_message(format!("{name} seed {seed_value}: real only {f}"));
+                let norm_f = Normalizer::fit(&rf).expect("non-empty");
+                let (m_r, vm_r) = build(spec, model_seed).map_err(err)?;
+                let (rx, ry, vx, vy) = (norm_f.inputs(&rf), norm_f.targets(&rf), norm_f.inputs(&rval), norm_f.targets(&rval));
+                train(&m_r, &vm_r, data(&rx, &ry, dim), data(&vx, &vy, dim), &cfg.train, model_seed, &ProgressBar::hidden()).map_err(err)?;
+                pb.inc(1);
+                put("real_only", &score(&m_r, &norm_f, &rf, &ctx)?);
+                // Pretrained on synthetic, fine-tuned on the fraction with the synthetic statistics.
+                pb.set_message(format!("{name} seed {seed_value}: fine-tune {f}"));
+                let (m_p, vm_p) = build(spec, model_seed).map_err(err)?;
+                copy_weights(&vm_syn, &vm_p).map_err(err)?;
+                if let Model::VqVae(m) = &m_p {
+                    m.reset_ema().map_err(err)?;
+                }
+                let (px, py, pvx, pvy) = (syn_norm.inputs(&rf), syn_norm.targets(&rf), syn_norm.inputs(&rval), syn_norm.targets(&rval));
+                train(&m_p, &vm_p, data(&px, &py, dim), data(&pvx, &pvy, dim), &cfg.fine_tune, derive_seed(model_seed, "fine-tune"), &ProgressBar::hidden()).map_err(err)?;
+                pb.inc(1);
+                put("pretrained", &score(&m_p, &syn_norm, &rf, &ctx)?);
+            }
+        }
+    }
+    pb.finish_and_clear();
+    Ok(raw)
+}
+
+/// Mean and std over seeds.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MeanStd {
+    /// Mean.
+    pub mean: f64,
+    /// Population std.
+    pub std: f64,
+}
+
+/// `model → task → regime → fraction → {mean, std}`.
+pub fn summarise(raw: &Raw) -> BTreeMap<String, BTreeMap<String, BTreeMap<String, BTreeMap<String, MeanStd>>>> {
+    raw.iter()
+        .map(|(m, tasks)| {
+            (m.clone(), tasks.iter().map(|(t, regimes)| {
+                (t.clone(), regimes.iter().map(|(r, fr)| {
+                    (r.clone(), fr.iter().map(|(f, v)| {
+                        let mean = v.iter().sum::<f64>() / v.len().max(1) as f64;
+                        let std = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / v.len().max(1) as f64).sqrt();
+                        (f.clone(), MeanStd { mean, std })
+                    }).collect())
+                }).collect())
+            }).collect())
+        })
+        .collect()
+}
+
+/// Writes `results.json` (`curves.<task>.<regime>[<fraction>]`: the VAE for the
+/// classification tasks, the LSTM — or the VAE without it — for prediction; `by_model` for
+/// every model), `results.md` and `curves_<model>.png` into `out`.
+pub fn write(out: &Path, args: &Sim2RealArgs, raw: &Raw) -> Result<(), String> {
+    use crate::plot::{line_chart_grid, LineChart, Series};
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let by_model = summarise(raw);
+    let mut curves = serde_json::Map::new();
+    for task in ["cutting", "material", "thickness"] {
+        if let Some(t) = by_model.get("vae").and_then(|m| m.get(task)) {
+            curves.insert(task.into(), serde_json::to_value(t).expect("serialisable"));
+        }
+    }
+    let pred_model = if by_model.contains_key("lstm") { "lstm" } else { "vae" };
+    if let Some(t) = by_model.get(pred_model).and_then(|m| m.get("prediction")) {
+        curves.insert("prediction".into(), serde_json::to_value(t).expect("serialisable"));
+    }
+    let json = serde_json::json!({
+        "experiment": args.config,
+        "synthetic": args.synthetic.display().to_string(),
+        "real": args.real.display().to_string(),
+        "test_root": args.test.as_ref().map(|p| p.display().to_string()),
+        "metrics": "cutting: binary F1; material, thickness: macro F1 (SVM on the latent, real test cuts); prediction: RMSE of next positions and velocities in units of the real training split's target std",
+        "prediction_model": pred_model,
+        "curves": curves,
+        "by_model": by_model,
+    });
+    let write = |name: &str, bytes: &[u8]| crate::io::write_atomic(&out.join(name), bytes).map_err(|e| format!("{}: {e}", out.join(name).display()));
+    write("results.json", serde_json::to_string_pretty(&json).expect("serialisable").as_bytes())?;
+    let mut md = format!("# sim2real — `{}`\n\nMean ± std over seeds {:?}; fractions of the real training cuts (whole cuts, stratified by specimen). Cutting: binary F1; material, thickness: macro F1; prediction: RMSE in real target-std units (lower is better).\n", args.config.name, args.config.seeds);
+    let regimes = ["real_only", "synthetic_only", "pretrained"];
+    for (model, tasks) in &by_model {
+        md.push_str(&format!("\n## {model}\n\n| task | regime | {} |\n|---|---|{}\n", args.config.fractions.iter().map(|f| format!("{f}")).collect::<Vec<_>>().join(" | "), "---|".repeat(args.config.fractions.len())));
+        for (task, r) in tasks {
+            for regime in regimes {
+                let cells: Vec<String> = args.config.fractions.iter().map(|f| r.get(regime).and_then(|x| x.get(&format!("{f}"))).map(|m| format!("{:.3} ± {:.3}", m.mean, m.std)).unwrap_or_else(|| "—".into())).collect();
+                md.push_str(&format!("| {task} | {regime} | {} |\n", cells.join(" | ")));
+            }
+        }
+        let charts: Vec<LineChart> = tasks
+            .iter()
+            .map(|(task, r)| LineChart {
+                title: task.clone(),
+                x_label: "fraction of real training cuts".into(),
+                y_label: if task == "prediction" { "RMSE (real std units)".into() } else { "test F1".into() },
+                series: regimes
+                    .iter()
+                    .filter_map(|reg| r.get(*reg).map(|x| Series { name: reg.to_string(), points: x.iter().filter_map(|(f, m)| f.parse::<f64>().ok().map(|f| (f, m.mean))).collect() }))
+                    .collect(),
+                log_y: false,
+                y_range: None,
+            })
+            .collect();
+        line_chart_grid(&out.join(format!("curves_{model}.png")), &format!("{model}: real data vs synthetic pretraining"), &charts, charts.len().min(4)).map_err(|e| e.to_string())?;
+    }
+    write("results.md", md.as_bytes())
+}
