@@ -215,7 +215,7 @@ fn every_shipped_scenario_and_specimen_file_loads() {
     for entry in std::fs::read_dir(root().join("scenarios")).unwrap() {
         let p = entry.unwrap().path();
         let name = p.file_name().unwrap().to_string_lossy().to_string();
-        if name.starts_with("reproduce_") {
+        if name.starts_with("reproduce_") || name.starts_with("sim2real") {
             continue;
         }
         let s = Scenario::from_file(&p).unwrap_or_else(|e| panic!("{e}"));
@@ -365,4 +365,14 @@ fn copy_dir(src: &Path, dst: &Path) {
             std::fs::copy(&p, &to).unwrap();
         }
     }
+}
+
+#[test]
+fn a_folder_of_another_seed_is_not_resumed_into() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("g");
+    let args = |seed| GenerateArgs { scenario: root().join("scenarios/smoke.toml"), out: out.clone(), seed, threads: Some(2), shard: Some((1, 4)), progress: false };
+    generate(&args(None)).unwrap();
+    let e = generate(&args(Some(99))).unwrap_err().to_string();
+    assert!(e.contains("manifest.json") && e.contains("seed 99") && e.contains("another --out"), "{e}");
 }

@@ -56,6 +56,20 @@ pub enum GenerateError {
     /// Bad --shard or --threads.
     #[error("{0}")]
     Args(String),
+    /// The output folder holds episodes of another scenario or seed.
+    #[error("{path} holds episodes of scenario `{other}` with seed {other_seed}; resuming would mix them with `{this}` seed {this_seed}: use another --out folder")]
+    Mismatch {
+        /// The manifest found.
+        path: PathBuf,
+        /// Its scenario name.
+        other: String,
+        /// Its seed.
+        other_seed: u64,
+        /// This run's scenario name.
+        this: String,
+        /// This run's seed.
+        this_seed: u64,
+    },
 }
 
 /// A manifest entry.
@@ -220,6 +234,24 @@ pub fn generate(args: &GenerateArgs) -> Result<GenerateReport, GenerateError> {
     let todo: Vec<&(Specimen, u32)> = mine.iter().copied().filter(|(s, r)| !complete(&cut_dir(&args.out, s.number, *r))).collect();
     let skipped = mine.len() - todo.len();
     std::fs::create_dir_all(&args.out).map_err(|source| GenerateError::Io { path: args.out.clone(), source })?;
+    // A folder belongs to one scenario and seed: check an existing manifest, and write one now
+    // so that an interrupted run is recognised by the next one.
+    let manifest_path = args.out.join("manifest.json");
+    if let Ok(text) = std::fs::read_to_string(&manifest_path) {
+        let old: Manifest = serde_json::from_str(&text)
+            .map_err(|e| GenerateError::Io { path: manifest_path.clone(), source: std::io::Error::new(std::io::ErrorKind::InvalidData, e) })?;
+        if old.scenario != plan.scenario || old.seed != plan.scenario.seed {
+            return Err(GenerateError::Mismatch {
+                path: manifest_path,
+                other: old.scenario.name,
+                other_seed: old.seed,
+                this: plan.scenario.name.clone(),
+                this_seed: plan.scenario.seed,
+            });
+        }
+    } else {
+        write_manifest(&plan, &args.out)?;
+    }
     let pb = ProgressBar::with_draw_target(Some(todo.len() as u64), if args.progress { ProgressDrawTarget::stderr() } else { ProgressDrawTarget::hidden() });
     pb.set_style(ProgressStyle::with_template("generate [{bar:30}] {pos}/{len} episodes ({elapsed}, eta {eta}) {msg}").unwrap_or_else(|_| ProgressStyle::default_bar()));
     let pool = rayon::ThreadPoolBuilder::new()
