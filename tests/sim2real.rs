@@ -129,3 +129,25 @@ fn sim2real_runs_end_to_end_with_stable_keys() {
     }
     assert!(out.join("curves_vae.png").is_file() && out.join("results.md").is_file());
 }
+
+#[test]
+fn every_shipped_experiment_file_parses() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let mut n = 0;
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let p = e.unwrap().path();
+        let name = p.file_name().unwrap().to_string_lossy().to_string();
+        let text = std::fs::read_to_string(&p).unwrap();
+        if name.starts_with("sim2real") {
+            cutbench::sim2real::curves::Sim2RealConfig::parse(&text, &p).unwrap_or_else(|e| panic!("{e}"));
+            n += 1;
+        } else if name.starts_with("reproduce_") {
+            cutbench::reproduce::ReproduceConfig::parse(&text, &p).unwrap_or_else(|e| panic!("{e}"));
+            n += 1;
+        }
+    }
+    assert_eq!(n, 5, "reproduce_{{paper,quick,window}} and sim2real{{,_quick}}");
+    let bad = cutbench::sim2real::curves::Sim2RealConfig::parse(&cutbench::sim2real::curves::QUICK.replace("fractions = [0.0, 0.25, 1.0]", "fractions = [0.0, 1.5]"), std::path::Path::new("s.toml"));
+    let e = bad.unwrap_err().to_string();
+    assert!(e.contains("s.toml") && e.contains("fractions") && e.contains("1.5"), "{e}");
+}
