@@ -115,23 +115,8 @@ fn run_gap(cmd: GapCmd) -> Result<()> {
     let syn = gap::gap(&real, &synthetic, cmd.seed, cmd.max_windows)?;
     let (even, odd) = gap::halves(&real);
     let floor = gap::gap(&even, &odd, cmd.seed, cmd.max_windows)?;
-    std::fs::create_dir_all(&cmd.out).with_context(|| format!("creating {}", cmd.out.display()))?;
-    let json = serde_json::json!({ "synthetic_vs_real": syn, "real_vs_real": floor });
-    cutbench::io::write_atomic(&cmd.out.join("gap.json"), serde_json::to_string_pretty(&json)?.as_bytes())?;
-    let md = gap::markdown(&syn, &floor);
-    cutbench::io::write_atomic(&cmd.out.join("gap.md"), md.as_bytes())?;
-    let groups: Vec<cutbench::plot::BarGroup> = (0..6)
-        .map(|j| cutbench::plot::BarGroup {
-            category: format!("j{}", j + 1),
-            values: ["free", "contact"]
-                .iter()
-                .flat_map(|ph| [&syn, &floor].map(|g| g.w1.get("torque").and_then(|p| p.get(*ph)).map(|v| v[j]).unwrap_or(f64::NAN)))
-                .collect(),
-        })
-        .collect();
-    let names: Vec<String> = ["free: synthetic vs real", "free: real vs real", "contact: synthetic vs real", "contact: real vs real"].map(String::from).to_vec();
-    cutbench::plot::bar_chart(&cmd.out.join("gap_w1_torque.png"), "Torque W1 per joint (N·m)", "W1 (N·m)", &names, &groups)?;
-    println!("{md}");
+    gap::write(&cmd.out, &syn, &floor)?;
+    println!("{}", gap::markdown(&syn, &floor));
     Ok(())
 }
 
@@ -140,12 +125,8 @@ fn run_label_study(cmd: LabelStudyCmd) -> Result<()> {
     let ds = cutbench::dataset::load_root(&cmd.synthetic)?;
     let (per, all) = labels::study(&ds);
     anyhow::ensure!(all.rows > 0, "{}: no cut has a contact.csv with one row per joint-state row", cmd.synthetic.display());
-    std::fs::create_dir_all(&cmd.out).with_context(|| format!("creating {}", cmd.out.display()))?;
-    let json = serde_json::json!({ "per_specimen": per, "all": all });
-    cutbench::io::write_atomic(&cmd.out.join("labels.json"), serde_json::to_string_pretty(&json)?.as_bytes())?;
-    let md = labels::markdown(&per, &all);
-    cutbench::io::write_atomic(&cmd.out.join("labels.md"), md.as_bytes())?;
-    println!("{md}");
+    labels::write(&cmd.out, &per, &all).with_context(|| format!("writing into {}", cmd.out.display()))?;
+    println!("{}", labels::markdown(&per, &all));
     Ok(())
 }
 

@@ -173,3 +173,27 @@ pub fn markdown(syn: &Gap, floor: &Gap) -> String {
     let _ = writeln!(s, "| classifier two-sample AUC (held-out cuts) | {} | {} |", a(syn), a(floor));
     s
 }
+
+/// Writes `gap.json` (`synthetic_vs_real`, `real_vs_real`), `gap.md` and `gap_w1_torque.png`.
+pub fn write(out: &std::path::Path, syn: &Gap, floor: &Gap) -> Result<(), crate::sim::compare::CompareError> {
+    use crate::sim::compare::CompareError;
+    let io = |p: std::path::PathBuf| move |source| CompareError::Io { path: p, source };
+    std::fs::create_dir_all(out).map_err(io(out.to_path_buf()))?;
+    let json = serde_json::json!({ "synthetic_vs_real": syn, "real_vs_real": floor });
+    let p = out.join("gap.json");
+    crate::io::write_atomic(&p, serde_json::to_string_pretty(&json).expect("serialisable").as_bytes()).map_err(io(p.clone()))?;
+    let p = out.join("gap.md");
+    crate::io::write_atomic(&p, markdown(syn, floor).as_bytes()).map_err(io(p.clone()))?;
+    let groups: Vec<crate::plot::BarGroup> = (0..N_JOINTS)
+        .map(|j| crate::plot::BarGroup {
+            category: format!("j{}", j + 1),
+            values: ["free", "contact"]
+                .iter()
+                .flat_map(|ph| [syn, floor].map(|g| g.w1.get("torque").and_then(|p| p.get(*ph)).map(|v| v[j]).unwrap_or(f64::NAN)))
+                .collect(),
+        })
+        .collect();
+    let names: Vec<String> = ["free: synthetic vs real", "free: real vs real", "contact: synthetic vs real", "contact: real vs real"].map(String::from).to_vec();
+    crate::plot::bar_chart(&out.join("gap_w1_torque.png"), "Torque W1 per joint (N·m)", "W1 (N·m)", &names, &groups)?;
+    Ok(())
+}

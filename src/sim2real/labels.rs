@@ -97,3 +97,11 @@ pub fn markdown(per: &BTreeMap<u32, Agreement>, all: &Agreement) -> String {
     let _ = writeln!(s);
     s
 }
+
+/// Writes `labels.json` (`per_specimen`, `all`) and `labels.md`.
+pub fn write(out: &std::path::Path, per: &BTreeMap<u32, Agreement>, all: &Agreement) -> std::io::Result<()> {
+    std::fs::create_dir_all(out)?;
+    let json = serde_json::json!({ "per_specimen": per, "all": all });
+    crate::io::write_atomic(&out.join("labels.json"), serde_json::to_string_pretty(&json).expect("serialisable").as_bytes())?;
+    crate::io::write_atomic(&out.join("labels.md"), markdown(per, all).as_bytes())
+}
