@@ -376,3 +376,51 @@ fn a_folder_of_another_seed_is_not_resumed_into() {
     let e = generate(&args(Some(99))).unwrap_err().to_string();
     assert!(e.contains("manifest.json") && e.contains("seed 99") && e.contains("another --out"), "{e}");
 }
+
+#[test]
+fn compare_and_show_episode_write_their_outputs() {
+    use cutbench::sim::compare;
+    let d = tempfile::tempdir().unwrap();
+    let syn = d.path().join("syn");
+    generate(&GenerateArgs { scenario: root().join("scenarios/smoke.toml"), out: syn.clone(), seed: None, threads: Some(2), shard: None, progress: false }).unwrap();
+    let synthetic = cutbench::dataset::load_root(&syn).unwrap();
+    // The synthetic root against itself: identical statistics on both sides.
+    let c = compare::compare(&synthetic, &synthetic).unwrap();
+    assert_eq!(c.specimens.len(), 2);
+    for (r, s) in c.specimens.values() {
+        assert_eq!(r, s);
+    }
+    assert_eq!(c.overall.0.rows_mean, c.overall.1.rows_mean);
+    // Contact statistics come from episode.json on the synthetic side.
+    assert!(c.contact.values().all(|(_, s)| s.as_ref().is_some_and(|s| s.force_mean_n > 0.0)));
+    let out = d.path().join("cmp");
+    let files = compare::write(&c, &out).unwrap();
+    assert!(files.iter().all(|f| f.is_file()), "{files:?}");
+    assert!(std::fs::read_to_string(out.join("compare.md")).unwrap().contains("| 12 |"));
+    let png = d.path().join("ep.png");
+    compare::show_episode(&synthetic.cuts[0], &synthetic.cuts[1], &png).unwrap();
+    assert!(std::fs::read(&png).unwrap().starts_with(b"\x89PNG"));
+}
+
+#[test]
+fn compare_reads_the_real_fixture_force_sensor() {
+    // A 200 Hz F/T file with 0.6 s of a 10 N force with ±4 N vibration in the middle.
+    let d = tempfile::tempdir().unwrap();
+    let dir = d.path().join("ft_sensor_data/cut_1");
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut text = String::new();
+    for i in 0..1200 {
+        let t = i as f64 / 200.0;
+        let fx = if (3.0..3.6).contains(&t) { 10.0 + if i % 2 == 0 { 4.0 } else { -4.0 } } else { 0.0 };
+        text.push_str(&format!("{fx:.3},0.000,0.000,0.000,0.000,0.000,1000.0,1000.0\n"));
+    }
+    std::fs::write(dir.join("cut_1_1.csv"), text).unwrap();
+    let e = cutbench::dataset::ft::ft_episode(&dir.join("cut_1_1.csv")).unwrap().unwrap();
+    assert!((e.force_mean_n - 10.0).abs() < 1e-9, "{e:?}");
+    assert!((e.contact_time_s - 0.6).abs() < 1e-9);
+    // Per-axis std over 20 samples of ±4: 4·√(20/19).
+    assert!((e.vibration_rms_n - 4.0 * (20.0f64 / 19.0).sqrt()).abs() < 1e-9, "{e:?}");
+    std::fs::write(dir.join("cut_1_2.csv"), "0.1,0.2\n").unwrap();
+    let err = cutbench::dataset::ft::ft_stats(d.path()).unwrap_err().to_string();
+    assert!(err.contains("cut_1_2.csv:1"), "{err}");
+}
