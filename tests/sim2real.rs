@@ -151,3 +151,49 @@ fn every_shipped_experiment_file_parses() {
     let e = bad.unwrap_err().to_string();
     assert!(e.contains("s.toml") && e.contains("fractions") && e.contains("1.5"), "{e}");
 }
+
+#[test]
+fn a_bag_written_by_the_test_reads_back() {
+    use cutbench::sim2real::bag::{read_bag, write_bag, Bag, JointState};
+    let d = tempfile::tempdir().unwrap();
+    let bag = Bag {
+        commands: (0..50).map(|i| (100.0 + i as f64 * 0.01, [0.0, -0.05 * (i % 3) as f64, 0.01, 0.0, 0.5, 0.0])).collect(),
+        joint_states: (0..5)
+            .map(|i| JointState {
+                time_s: 100.0 + i as f64 * 0.1,
+                position_rad: [4.3, 3.3, 2.3, 5.2, 2.5, -1.0 + i as f64 * 0.01],
+                velocity_rad_per_s: [0.0, 0.01, -0.02, 0.0, 0.0, 0.1],
+                effort_nm: [-0.4, -10.2, 7.7, -0.3, 0.0, -0.9],
+            })
+            .collect(),
+    };
+    let p = d.path().join("cut.bag");
+    write_bag(&p, &bag).unwrap();
+    let back = read_bag(&p).unwrap();
+    assert_eq!(back.joint_states, bag.joint_states);
+    assert_eq!(back.commands.len(), 50);
+    for ((t0, c0), (t1, c1)) in bag.commands.iter().zip(&back.commands) {
+        assert!((t0 - t1).abs() < 1e-6);
+        for k in 0..6 {
+            assert!((c0[k] - c1[k]).abs() < 1e-7, "f32 round trip");
+        }
+    }
+    std::fs::write(d.path().join("junk.bag"), b"#ROSBAG V1.2\n").unwrap();
+    let e = read_bag(&d.path().join("junk.bag")).unwrap_err().to_string();
+    assert!(e.contains("junk.bag"), "{e}");
+}
+
+#[test]
+fn the_real_bags_hold_commands_and_joint_states_matching_the_csv() {
+    use cutbench::sim2real::bag::read_bag;
+    let root = common::real_root();
+    let bag = read_bag(&root.join("robot_data/cut_1/cut_1_1.bag")).unwrap();
+    // ~100 Hz commands and ~10 Hz joint states over ~23 s (real_cuts.md §1).
+    assert!(bag.commands.len() > 1000, "{} commands", bag.commands.len());
+    assert!((150..300).contains(&bag.joint_states.len()), "{} joint states", bag.joint_states.len());
+    assert!(bag.commands.iter().any(|(_, c)| c[1] < -0.01), "the operator feeds along −y");
+    // The CSV's first row is a joint state of the bag (bit-exact export).
+    let cut = cutbench::dataset::loader::load_cut(&root.join("data/cut_1/cut_1_1"), 1, 1).unwrap();
+    let first = cut.position_rad[0];
+    assert!(bag.joint_states.iter().any(|js| js.position_rad == first), "CSV row 0 not found in the bag");
+}
