@@ -36,6 +36,68 @@ enum Command {
     LabelStudy(LabelStudyCmd),
     /// Learning curves on real data: real only, synthetic only, pretrained + fine-tuned.
     Sim2real(Sim2RealCmd),
+    /// Drive the simulated arm with a real bag's recorded commands and compare joint states.
+    Replay(ReplayCmd),
+}
+
+#[derive(Args)]
+struct ReplayCmd {
+    /// One bag to replay (robot_data/cut_C/cut_C_R.bag).
+    #[arg(long, conflicts_with = "all", required_unless_present = "all")]
+    bag: Option<PathBuf>,
+    /// Specimen number C of --bag.
+    #[arg(long, requires = "bag")]
+    specimen: Option<u32>,
+    /// Replay every bag under --real/robot_data.
+    #[arg(long)]
+    all: bool,
+    /// Real dataset root (for --all). Default: $CUTBENCH_REAL_DATA, else ../shared/datasets/aml_robot_cutting_dataset.
+    #[arg(long, env = REAL_DATA_ENV)]
+    real: Option<PathBuf>,
+    /// Scenario whose controller, contact, sensor and geometry centres are used.
+    #[arg(long, default_value = "scenarios/paper_twin.toml")]
+    scenario: PathBuf,
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// Do not draw a progress bar.
+    #[arg(long)]
+    no_progress: bool,
+}
+
+fn run_replay(cmd: ReplayCmd) -> Result<()> {
+    use cutbench::sim2real::replay;
+    let plan = cutbench::sim::generate::Plan::load(&cmd.scenario, None)?;
+    if cmd.all {
+        let start = std::time::Instant::now();
+        let (pooled, per_cut) = replay::replay_all(&plan, &real_root(cmd.real), !cmd.no_progress)?;
+        replay::write(&cmd.out, &pooled, &per_cut)?;
+        let rmse = pooled.rmse();
+        for ch in replay::CHANNELS {
+            for ph in replay::PHASES {
+                if let Some(v) = rmse.get(ch).and_then(|p| p.get(ph)) {
+                    println!("{ch:8} {ph:7} RMSE j1..j6: {}", v.iter().map(|x| format!("{x:.4}")).collect::<Vec<_>>().join(" "));
+                }
+            }
+        }
+        eprintln!("replayed {} cuts into {} in {:.1} s", per_cut.len(), cmd.out.display(), start.elapsed().as_secs_f64());
+        return Ok(());
+    }
+    let bag_path = cmd.bag.expect("clap requires --bag without --all");
+    let spec_no = cmd.specimen.context("--specimen is needed with --bag")?;
+    let rep: u32 = bag_path.file_stem().and_then(|n| n.to_str()).and_then(|n| n.rsplit('_').next()).and_then(|n| n.parse().ok()).unwrap_or(1);
+    let specimen = plan.catalogue.specimens().into_iter().find(|s| s.number == spec_no).with_context(|| format!("specimen {spec_no} is in no specimen file"))?;
+    let bag = cutbench::sim2real::bag::read_bag(&bag_path)?;
+    let r = replay::replay(&plan, &bag, &specimen, rep, &bag_path).with_context(|| format!("{}: no joint states to replay", bag_path.display()))?;
+    std::fs::create_dir_all(&cmd.out)?;
+    cutbench::sim::compare::show_episode(&r.recorded, &r.simulated, &cmd.out.join(format!("replay_cut_{spec_no}_{rep}.png")))?;
+    replay::write(&cmd.out, &r.errors, &[replay::CutReplay { cut: format!("cut_{spec_no}_{rep}"), rmse: r.errors.rmse(), rows: r.errors.rows.clone() }])?;
+    for (ch, phases) in r.errors.rmse() {
+        for (ph, v) in phases {
+            println!("{ch:8} {ph:7} RMSE j1..j6: {}", v.iter().map(|x| format!("{x:.4}")).collect::<Vec<_>>().join(" "));
+        }
+    }
+    Ok(())
 }
 
 #[derive(Args)]
@@ -323,6 +385,7 @@ fn main() -> ExitCode {
         Command::Gap(cmd) => run_gap(cmd),
         Command::LabelStudy(cmd) => run_label_study(cmd),
         Command::Sim2real(cmd) => run_sim2real(cmd),
+        Command::Replay(cmd) => run_replay(cmd),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

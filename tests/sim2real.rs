@@ -197,3 +197,22 @@ fn the_real_bags_hold_commands_and_joint_states_matching_the_csv() {
     let first = cut.position_rad[0];
     assert!(bag.joint_states.iter().any(|js| js.position_rad == first), "CSV row 0 not found in the bag");
 }
+
+#[test]
+fn replaying_a_real_bag_tracks_the_recorded_arm() {
+    // cut_4_2: measured RMSE (free motion) j1 position 0.009 rad, j2 torque 0.83 N·m; the
+    // bounds leave room for model changes but fail if the replay loses the trajectory.
+    use cutbench::sim2real::{bag::read_bag, replay::replay};
+    let root = common::real_root();
+    let plan = cutbench::sim::generate::Plan::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/paper_twin.toml"), None).unwrap();
+    let path = root.join("robot_data/cut_4/cut_4_2.bag");
+    let bag = read_bag(&path).unwrap();
+    let spec = plan.catalogue.specimens().into_iter().find(|s| s.number == 4).unwrap();
+    let r = replay(&plan, &bag, &spec, 2, &path).unwrap();
+    let rmse = r.errors.rmse();
+    assert!(rmse["position"]["free"][0] < 0.03, "{:?}", rmse["position"]["free"]);
+    assert!(rmse["position"]["free"][1] < 0.03, "{:?}", rmse["position"]["free"]);
+    assert!(rmse["torque"]["free"][1] < 2.0, "{:?}", rmse["torque"]["free"]);
+    assert!(r.errors.rows["contact"] > 5 && r.errors.rows["free"] > 50);
+    assert_eq!(r.recorded.len(), r.simulated.len());
+}

@@ -76,6 +76,8 @@ pub struct Episode {
     pub flag: Vec<bool>,
     /// Summary.
     pub summary: EpisodeSummary,
+    /// Every sampled row before trimming, time from the episode start (replay compares these).
+    pub raw_rows: Vec<Row>,
 }
 
 /// Places the start pose and rod for `params` (fills `start_q_rad`, `start_tool_m`, `rod`).
@@ -98,8 +100,28 @@ pub fn place(params: &mut EpisodeParams, kin: &Kinematics) {
     r.bottom_z_m = blade[2];
 }
 
+/// Who commands the arm.
+#[derive(Clone, Copy, Debug)]
+pub enum Driver<'a> {
+    /// The operator model of the episode's parameters.
+    Operator,
+    /// A recorded command stream `(time since the episode start in s, twist)`, held between
+    /// samples (zero-order hold), for `duration_s`.
+    Recorded {
+        /// The commands, by time.
+        commands: &'a [(f64, [f64; 6])],
+        /// How long to simulate, s.
+        duration_s: f64,
+    },
+}
+
 /// Runs one episode of `scenario` with `params` (already [`place`]d) on `model`.
-pub fn run(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut params: EpisodeParams) -> Episode {
+pub fn run(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, params: EpisodeParams) -> Episode {
+    run_with(scenario, model, kin, params, Driver::Operator)
+}
+
+/// Runs one episode driven by `driver`.
+pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut params: EpisodeParams, driver: Driver) -> Episode {
     let dt = scenario.physics.dt_s;
     let rod_cfg = &scenario.rod;
     params.rod.top_z_m = params.rod.bottom_z_m + rod_cfg.slice_height_m;
@@ -117,7 +139,11 @@ pub fn run(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut params
     let mut operator = Operator::new(params.operator.clone());
     let control_every = ((1.0 / scenario.physics.control_rate_hz) / dt).round().max(1.0) as usize;
     let sample_every = ((1.0 / scenario.physics.sample_rate_hz) / dt).round().max(1.0) as usize;
-    let max_steps = (scenario.physics.max_duration_s / dt).ceil() as usize;
+    let max_steps = match driver {
+        Driver::Operator => (scenario.physics.max_duration_s / dt).ceil() as usize,
+        Driver::Recorded { duration_s, .. } => (duration_s / dt).ceil() as usize,
+    };
+    let mut next_cmd = 0usize;
     let mut cmd = [0.0; 6];
     let mut last = ContactOutput::default();
     let mut rows = Vec::new();
@@ -127,7 +153,7 @@ pub fn run(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut params
     let (mut row_f, mut row_f2, mut row_engaged) = ([0.0; 3], [0.0; 3], 0usize);
     let (mut engaged_f_sum, mut engaged_steps, mut var_sum, mut var_rows) = (0.0, 0usize, 0.0, 0usize);
     let mut step = 0;
-    while step < max_steps && operator.phase != Phase::Done {
+    while step < max_steps && (operator.phase != Phase::Done || !matches!(driver, Driver::Operator)) {
         let t = step as f64 * dt;
         let (center, axis) = arm.blade_frame();
         if step % control_every == 0 {
@@ -141,7 +167,16 @@ pub fn run(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut params
                 tool_y_m: center[1],
                 pass_width_m: params.rod.thickness_m + 2.0 * params.rod.blade_radius_m,
             };
-            cmd = operator.command(&perception);
+            cmd = match driver {
+                Driver::Operator => operator.command(&perception),
+                Driver::Recorded { commands, .. } => {
+                    while next_cmd < commands.len() && commands[next_cmd].0 <= t {
+                        cmd = commands[next_cmd].1;
+                        next_cmd += 1;
+                    }
+                    cmd
+                }
+            };
         }
         let q = arm.q();
         let qd = arm.qd();
@@ -221,5 +256,5 @@ pub fn run(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut params
         contact_time_s: var_rows as f64 * sample_every as f64 * dt,
         engaged_time_s: engaged_steps as f64 * dt,
     };
-    Episode { params, rows: kept, flag, summary }
+    Episode { params, rows: kept, flag, summary, raw_rows: rows }
 }

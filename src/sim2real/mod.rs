@@ -6,3 +6,4 @@ pub mod bag;
 pub mod curves;
 pub mod gap;
 pub mod labels;
+pub mod replay;

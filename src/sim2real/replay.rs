@@ -1,0 +1,215 @@
+//! `cutbench replay`: drive the simulated arm with the operator's recorded Cartesian velocity
+//! commands from the recorded start configuration, and compare the simulated joint states with
+//! the recorded ones — the sharpest test of the controller and contact models.
+//!
+//! The rod is placed where the recorded cut starts: at the blade position (forward kinematics
+//! of the recorded joints) at the first row the export's heuristic flags, beside the blade path
+//! as in the scenarios. Every other parameter is the centre of the scenario's distributions.
+//! Rows compared: those the export keeps (moving rows), at the recorded joint-state times
+//! (nearest simulated 10 Hz sample); phase `contact` = the export's flag, `free` = the rest.
+
+use super::bag::{read_bag, Bag, BagError};
+use crate::dataset::heuristic::{cutting_flag, kept_rows};
+use crate::dataset::{Cut, N_JOINTS};
+use crate::robot::Kinematics;
+use crate::sim::episode::{self, Driver};
+use crate::sim::generate::{GenerateError, Plan};
+use crate::sim::specimen::Specimen;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// Channels compared.
+pub const CHANNELS: [&str; 3] = ["position", "velocity", "torque"];
+/// Phases compared.
+pub const PHASES: [&str; 2] = ["free", "contact"];
+
+/// Squared-error sums per channel, phase and joint, with row counts.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Errors {
+    /// `sq[channel][phase][joint]`.
+    pub sq: BTreeMap<String, BTreeMap<String, [f64; N_JOINTS]>>,
+    /// Rows per phase.
+    pub rows: BTreeMap<String, usize>,
+}
+
+impl Errors {
+    fn add(&mut self, channel: &str, phase: &str, j: usize, e: f64) {
+        self.sq.entry(channel.into()).or_default().entry(phase.into()).or_insert([0.0; N_JOINTS])[j] += e * e;
+    }
+
+    fn merge(&mut self, o: &Errors) {
+        for (c, p) in &o.sq {
+            for (ph, v) in p {
+                let t = self.sq.entry(c.clone()).or_default().entry(ph.clone()).or_insert([0.0; N_JOINTS]);
+                for j in 0..N_JOINTS {
+                    t[j] += v[j];
+                }
+            }
+        }
+        for (ph, n) in &o.rows {
+            *self.rows.entry(ph.clone()).or_default() += n;
+        }
+    }
+
+    /// RMSE per channel, phase and joint.
+    pub fn rmse(&self) -> BTreeMap<String, BTreeMap<String, [f64; N_JOINTS]>> {
+        self.sq
+            .iter()
+            .map(|(c, p)| {
+                (c.clone(), p.iter().map(|(ph, v)| {
+                    let n = *self.rows.get(ph).unwrap_or(&0) as f64;
+                    (ph.clone(), v.map(|x| if n > 0.0 { (x / n).sqrt() } else { f64::NAN }))
+                }).collect())
+            })
+            .collect()
+    }
+}
+
+/// A replayed cut: the recorded and the simulated joint states at the compared rows.
+pub struct Replayed {
+    /// Recorded rows (export-kept), with the export's flag.
+    pub recorded: Cut,
+    /// Simulated rows at the same times.
+    pub simulated: Cut,
+    /// Errors.
+    pub errors: Errors,
+}
+
+fn cut_of(name_specimen: u32, repetition: u32, path: &Path, material: usize, thickness: usize) -> Cut {
+    Cut {
+        specimen: name_specimen,
+        repetition,
+        path: path.to_path_buf(),
+        material,
+        thickness,
+        time_s: Vec::new(),
+        position_rad: Vec::new(),
+        velocity_rad_per_s: Vec::new(),
+        torque_nm: Vec::new(),
+        cutting: Vec::new(),
+    }
+}
+
+/// Replays one bag of `specimen` with the plan's scenario.
+pub fn replay(plan: &Plan, bag: &Bag, specimen: &Specimen, repetition: u32, path: &Path) -> Option<Replayed> {
+    let js = &bag.joint_states;
+    let t0 = js.first()?.time_s;
+    let kin = Kinematics::new(&plan.robot).ok()?;
+    let mut scenario = plan.scenario.clone();
+    scenario.randomize.clear();
+    let mut params = scenario.sample_episode(&plan.catalogue, specimen, repetition);
+    params.start_q_rad = js[0].position_rad;
+    params.start_tool_m = kin.tool(&params.start_q_rad).position;
+    // The export's labels on the recorded series, from the first moving row.
+    let keep = kept_rows(&js.iter().map(|j| j.velocity_rad_per_s).collect::<Vec<_>>());
+    let first = *keep.first()?;
+    let flags = cutting_flag(&js[first..].iter().map(|j| j.effort_nm).collect::<Vec<_>>());
+    let r = &mut params.rod;
+    match flags.iter().position(|&f| f) {
+        Some(k) => {
+            let blade = kin.blade(&js[first + k].position_rad).position;
+            let near_face_y = blade[1] - r.blade_radius_m;
+            r.center_xy_m = [blade[0] + params.lateral_offset_m, near_face_y - 0.5 * r.thickness_m];
+            r.bottom_z_m = blade[2];
+            r.top_z_m = blade[2];
+        }
+        None => {
+            r.center_xy_m = [10.0, 10.0];
+        }
+    }
+    let commands: Vec<(f64, [f64; 6])> = bag.commands.iter().map(|(t, c)| (t - t0, *c)).collect();
+    let duration = js.last()?.time_s - t0 + 0.1;
+    let ep = episode::run_with(&scenario, &plan.robot, &kin, params, Driver::Recorded { commands: &commands, duration_s: duration });
+    let (mut rec, mut sim) = (cut_of(specimen.number, repetition, path, specimen.material_label, specimen.thickness_label), cut_of(specimen.number, repetition, path, specimen.material_label, specimen.thickness_label));
+    let mut errors = Errors::default();
+    let dt_row = 1.0 / scenario.physics.sample_rate_hz;
+    for &i in &keep {
+        let tau = js[i].time_s - t0;
+        let k = ((tau / dt_row).round() as usize).saturating_sub(1).min(ep.raw_rows.len().saturating_sub(1));
+        let Some(s) = ep.raw_rows.get(k) else { continue };
+        let flag = flags[i - first];
+        let phase = if flag { "contact" } else { "free" };
+        *errors.rows.entry(phase.into()).or_default() += 1;
+        for j in 0..N_JOINTS {
+            errors.add("position", phase, j, s.position_rad[j] - js[i].position_rad[j]);
+            errors.add("velocity", phase, j, s.velocity_rad_per_s[j] - js[i].velocity_rad_per_s[j]);
+            errors.add("torque", phase, j, s.torque_nm[j] - js[i].effort_nm[j]);
+        }
+        for (c, src_q, src_v, src_t) in [(&mut rec, js[i].position_rad, js[i].velocity_rad_per_s, js[i].effort_nm), (&mut sim, s.position_rad, s.velocity_rad_per_s, s.torque_nm)] {
+            c.time_s.push(tau);
+            c.position_rad.push(src_q);
+            c.velocity_rad_per_s.push(src_v);
+            c.torque_nm.push(src_t);
+            c.cutting.push(flag);
+        }
+    }
+    Some(Replayed { recorded: rec, simulated: sim, errors })
+}
+
+/// One replayed cut in `replay.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CutReplay {
+    /// `cut_C_R`.
+    pub cut: String,
+    /// RMSE per channel, phase and joint.
+    pub rmse: BTreeMap<String, BTreeMap<String, [f64; N_JOINTS]>>,
+    /// Rows compared per phase.
+    pub rows: BTreeMap<String, usize>,
+}
+
+/// Replays every bag under `real/robot_data`; returns the pooled errors and the per-cut figures.
+pub fn replay_all(plan: &Plan, real: &Path, progress: bool) -> Result<(Errors, Vec<CutReplay>), BagError> {
+    let dir = real.join("robot_data");
+    let mut bags: Vec<(u32, u32, PathBuf)> = Vec::new();
+    let rd = std::fs::read_dir(&dir).map_err(|e| BagError::Open { path: dir.clone(), message: e.to_string() })?;
+    for e in rd.flatten() {
+        let p = e.path();
+        let Some(spec) = p.file_name().and_then(|n| n.to_str()).and_then(|n| n.strip_prefix("cut_")).and_then(|n| n.parse::<u32>().ok()) else { continue };
+        for f in std::fs::read_dir(&p).map_err(|e| BagError::Open { path: p.clone(), message: e.to_string() })?.flatten() {
+            let fp = f.path();
+            let rep = fp.file_stem().and_then(|n| n.to_str()).and_then(|n| n.rsplit('_').next()).and_then(|n| n.parse::<u32>().ok());
+            if let (Some(rep), true) = (rep, fp.extension().is_some_and(|x| x == "bag")) {
+                bags.push((spec, rep, fp));
+            }
+        }
+    }
+    bags.sort();
+    let specimens = plan.catalogue.specimens();
+    let pb = indicatif::ProgressBar::with_draw_target(Some(bags.len() as u64), if progress { indicatif::ProgressDrawTarget::stderr() } else { indicatif::ProgressDrawTarget::hidden() });
+    let results: Vec<Result<Option<(CutReplay, Errors)>, BagError>> = bags
+        .par_iter()
+        .map(|(spec, rep, path)| {
+            let bag = read_bag(path)?;
+            let Some(s) = specimens.iter().find(|s| s.number == *spec) else { return Ok(None) };
+            let r = replay(plan, &bag, s, *rep, path);
+            pb.inc(1);
+            Ok(r.map(|r| (CutReplay { cut: format!("cut_{spec}_{rep}"), rmse: r.errors.rmse(), rows: r.errors.rows.clone() }, r.errors)))
+        })
+        .collect();
+    pb.finish_and_clear();
+    let mut pooled = Errors::default();
+    let mut per_cut = Vec::new();
+    for r in results {
+        if let Some((c, e)) = r? {
+            pooled.merge(&e);
+            per_cut.push(c);
+        }
+    }
+    Ok((pooled, per_cut))
+}
+
+/// Writes `replay.json` (`rmse.<channel>.<phase>` = six per-joint values, pooled over all
+/// compared rows; `rows`; `per_cut`) into `out`.
+pub fn write(out: &Path, pooled: &Errors, per_cut: &[CutReplay]) -> Result<(), GenerateError> {
+    std::fs::create_dir_all(out).map_err(|source| GenerateError::Io { path: out.to_path_buf(), source })?;
+    let json = serde_json::json!({
+        "rmse": pooled.rmse(),
+        "rows": pooled.rows,
+        "units": "position rad, velocity rad/s, torque N·m; phase contact = the export's heuristic flag",
+        "per_cut": per_cut,
+    });
+    let p = out.join("replay.json");
+    crate::io::write_atomic(&p, serde_json::to_string_pretty(&json).expect("serialisable").as_bytes()).map_err(|source| GenerateError::Io { path: p, source })
+}
