@@ -38,6 +38,42 @@ enum Command {
     Sim2real(Sim2RealCmd),
     /// Drive the simulated arm with a real bag's recorded commands and compare joint states.
     Replay(ReplayCmd),
+    /// Fit the LVL contact parameters to the real F/T data through replayed bags.
+    Calibrate(CalibrateCmd),
+}
+
+#[derive(Args)]
+struct CalibrateCmd {
+    /// Real dataset root. Default: $CUTBENCH_REAL_DATA, else ../shared/datasets/aml_robot_cutting_dataset.
+    #[arg(long, env = REAL_DATA_ENV)]
+    real: Option<PathBuf>,
+    /// Scenario whose other parameters are used.
+    #[arg(long, default_value = "scenarios/paper_twin.toml")]
+    scenario: PathBuf,
+    /// Output folder for the calibrated specimen file and calibration.json.
+    #[arg(long)]
+    out: PathBuf,
+    /// Bags per LVL specimen replayed per evaluation.
+    #[arg(long, default_value_t = 3)]
+    reps: usize,
+    /// Nelder–Mead iterations.
+    #[arg(long, default_value_t = 20)]
+    max_iters: u64,
+}
+
+fn run_calibrate(cmd: CalibrateCmd) -> Result<()> {
+    let plan = cutbench::sim::generate::Plan::load(&cmd.scenario, None)?;
+    let start = std::time::Instant::now();
+    let c = cutbench::sim2real::calibrate::calibrate_lvl(&plan, &real_root(cmd.real), &cmd.out, cmd.reps, cmd.max_iters).map_err(anyhow::Error::msg)?;
+    println!("LVL contact calibrated on {} bags: loss {:.4} -> {:.4}", c.bags.len(), c.before_loss, c.after_loss);
+    println!("cutting_resistance_n_s_per_m2 = {:.0}, stall_force_n = {:.1}", c.cutting_resistance_n_s_per_m2, c.stall_force_n);
+    println!("| specimen | real F/T (N) | before (N) | after (N) |\n|---|---|---|---|");
+    for (s, f) in &c.real_force_n {
+        let g = |m: &std::collections::BTreeMap<u32, f64>| m.get(s).map(|v| format!("{v:.1}")).unwrap_or_else(|| "—".into());
+        println!("| {s} | {f:.1} | {} | {} |", g(&c.before_force_n), g(&c.after_force_n));
+    }
+    eprintln!("wrote {} in {:.1} s", cmd.out.display(), start.elapsed().as_secs_f64());
+    Ok(())
 }
 
 #[derive(Args)]
@@ -386,6 +422,7 @@ fn main() -> ExitCode {
         Command::LabelStudy(cmd) => run_label_study(cmd),
         Command::Sim2real(cmd) => run_sim2real(cmd),
         Command::Replay(cmd) => run_replay(cmd),
+        Command::Calibrate(cmd) => run_calibrate(cmd),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -216,3 +216,17 @@ fn replaying_a_real_bag_tracks_the_recorded_arm() {
     assert!(r.errors.rows["contact"] > 5 && r.errors.rows["free"] > 50);
     assert_eq!(r.recorded.len(), r.simulated.len());
 }
+
+#[test]
+fn the_calibration_optimiser_finds_a_known_optimum() {
+    use cutbench::sim2real::calibrate::nelder_mead;
+    // A shifted, scaled quadratic bowl with its minimum at (3, −1).
+    let f = |x: &[f64]| (x[0] - 3.0).powi(2) + 10.0 * (x[1] + 1.0).powi(2) + 0.5;
+    let (x, fx) = nelder_mead(&f, &[0.0, 0.0], &[1.0, 1.0], 200).unwrap();
+    assert!((x[0] - 3.0).abs() < 1e-3 && (x[1] + 1.0).abs() < 1e-3, "{x:?}");
+    assert!((fx - 0.5).abs() < 1e-6);
+    // Rosenbrock, minimum at (1, 1).
+    let rosen = |x: &[f64]| (1.0 - x[0]).powi(2) + 100.0 * (x[1] - x[0] * x[0]).powi(2);
+    let (x, _) = nelder_mead(&rosen, &[-1.2, 1.0], &[0.5, 0.5], 2000).unwrap();
+    assert!((x[0] - 1.0).abs() < 1e-2 && (x[1] - 1.0).abs() < 2e-2, "{x:?}");
+}

@@ -3,6 +3,7 @@
 //! simulator's ground-truth contact.
 
 pub mod bag;
+pub mod calibrate;
 pub mod curves;
 pub mod gap;
 pub mod labels;

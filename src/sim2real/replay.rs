@@ -75,6 +75,8 @@ pub struct Replayed {
     pub simulated: Cut,
     /// Errors.
     pub errors: Errors,
+    /// The simulated episode's summary (contact force statistics among them).
+    pub summary: crate::sim::episode::EpisodeSummary,
 }
 
 fn cut_of(name_specimen: u32, repetition: u32, path: &Path, material: usize, thickness: usize) -> Cut {
@@ -145,7 +147,7 @@ pub fn replay(plan: &Plan, bag: &Bag, specimen: &Specimen, repetition: u32, path
             c.cutting.push(flag);
         }
     }
-    Some(Replayed { recorded: rec, simulated: sim, errors })
+    Some(Replayed { recorded: rec, simulated: sim, errors, summary: ep.summary })
 }
 
 /// One replayed cut in `replay.json`.
