@@ -230,3 +230,34 @@ fn the_calibration_optimiser_finds_a_known_optimum() {
     let (x, _) = nelder_mead(&rosen, &[-1.2, 1.0], &[0.5, 0.5], 2000).unwrap();
     assert!((x[0] - 1.0).abs() < 1e-2 && (x[1] - 1.0).abs() < 2e-2, "{x:?}");
 }
+
+#[test]
+fn the_export_trims_like_the_heuristic_and_flags_the_kept_rows() {
+    // On the bags' joint states: the trimming rule reproduces the CSV's rows exactly, and the
+    // flag computed on the kept rows reproduces the CSV's flag far better than computed on
+    // the series before trimming (measured: 99.7 % vs 94.7 % over repetitions 1–3).
+    use cutbench::dataset::heuristic::{cutting_flag, kept_rows};
+    use cutbench::sim2real::bag::read_bag;
+    let root = common::real_root();
+    let ds = cutbench::dataset::load_root(&root).unwrap();
+    let (mut same, mut same_before, mut total) = (0usize, 0usize, 0usize);
+    for cut in ds.cuts.iter().filter(|c| c.repetition <= 3) {
+        let bag = read_bag(&root.join(format!("robot_data/cut_{}/cut_{}_{}.bag", cut.specimen, cut.specimen, cut.repetition))).unwrap();
+        let js = &bag.joint_states;
+        let keep = kept_rows(&js.iter().map(|j| j.velocity_rad_per_s).collect::<Vec<_>>());
+        let first = keep[0];
+        let before = cutting_flag(&js[first..].iter().map(|j| j.effort_nm).collect::<Vec<_>>());
+        let trimmed_before: Vec<bool> = keep.iter().map(|&i| before[i - first]).collect();
+        assert_eq!(keep.len(), cut.len(), "{}: kept rows", cut.name());
+        for (&i, p) in keep.iter().zip(&cut.position_rad) {
+            assert_eq!(&js[i].position_rad, p, "{}: the kept rows are the CSV's rows", cut.name());
+        }
+        let after = cutting_flag(&keep.iter().map(|&i| js[i].effort_nm).collect::<Vec<_>>());
+        same += after.iter().zip(&cut.cutting).filter(|(a, b)| a == b).count();
+        same_before += trimmed_before.iter().zip(&cut.cutting).filter(|(a, b)| a == b).count();
+        total += cut.len();
+    }
+    let (a, b) = (same as f64 / total as f64, same_before as f64 / total as f64);
+    eprintln!("flag agreement: kept rows {same}/{total} = {a:.4}, before trimming {same_before}/{total} = {b:.4}");
+    assert!(a > 0.99 && a > b + 0.02, "kept rows {a}, before trimming {b}");
+}

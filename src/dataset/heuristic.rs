@@ -8,9 +8,11 @@
 //! * Trimming: rows start at the first sample in which any joint moves faster than 0.02 rad/s,
 //!   and every later sample in which all joints are at or below 0.02 rad/s is dropped.
 //!
-//! Applied to the real CSV rows, this flag reproduces 13,036 of the 13,076 stored flags
-//! (99.7 %); the differences sit next to dropped still rows, which suggests the export
-//! computed the flag before dropping them — which is what the generator does.
+//! Applied to the real CSV rows (the rows the export keeps), this flag reproduces 13,036 of
+//! the 13,076 stored flags (99.7 %); computed on the bags' joint states before the still rows
+//! are dropped it reproduces only 94.7 % (tests/sim2real.rs), so the export computed it on the
+//! kept rows, and so does the generator. The trimming rule itself reproduces the CSV's row
+//! count of every bag tested exactly.
 
 use super::loader::N_JOINTS;
 

@@ -227,19 +227,16 @@ pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut p
     }
     let duration_s = step as f64 * dt;
     let keep = kept_rows(&rows.iter().map(|r| r.velocity_rad_per_s).collect::<Vec<_>>());
-    // The flag is computed on the series from the first moving row, before still rows are
-    // dropped (see crate::dataset::heuristic).
-    let first = keep.first().copied().unwrap_or(0);
-    let full_flag = cutting_flag(&rows[first..].iter().map(|r| r.torque_nm).collect::<Vec<_>>());
-    let t0 = rows.get(first).map(|r| r.time_s).unwrap_or(0.0);
+    // The export computes the flag on the rows it keeps (checked against the bags: 99.7 % of
+    // the real flags this way, 94.7 % when computed before the still rows are dropped).
+    let t0 = keep.first().map(|&i| rows[i].time_s).unwrap_or(0.0);
     let mut kept = Vec::with_capacity(keep.len());
-    let mut flag = Vec::with_capacity(keep.len());
     for &i in &keep {
         let mut r = rows[i].clone();
         r.time_s -= t0;
         kept.push(r);
-        flag.push(full_flag[i - first]);
     }
+    let flag = cutting_flag(&kept.iter().map(|r| r.torque_nm).collect::<Vec<_>>());
     let n = kept.len().max(1) as f64;
     let summary = EpisodeSummary {
         duration_s,

@@ -104,14 +104,14 @@ pub fn replay(plan: &Plan, bag: &Bag, specimen: &Specimen, repetition: u32, path
     let mut params = scenario.sample_episode(&plan.catalogue, specimen, repetition);
     params.start_q_rad = js[0].position_rad;
     params.start_tool_m = kin.tool(&params.start_q_rad).position;
-    // The export's labels on the recorded series, from the first moving row.
+    // The export's rows and labels (the flag on the kept rows, as the export computes it).
     let keep = kept_rows(&js.iter().map(|j| j.velocity_rad_per_s).collect::<Vec<_>>());
-    let first = *keep.first()?;
-    let flags = cutting_flag(&js[first..].iter().map(|j| j.effort_nm).collect::<Vec<_>>());
+    keep.first()?;
+    let flags = cutting_flag(&keep.iter().map(|&i| js[i].effort_nm).collect::<Vec<_>>());
     let r = &mut params.rod;
     match flags.iter().position(|&f| f) {
         Some(k) => {
-            let blade = kin.blade(&js[first + k].position_rad).position;
+            let blade = kin.blade(&js[keep[k]].position_rad).position;
             let near_face_y = blade[1] - r.blade_radius_m;
             r.center_xy_m = [blade[0] + params.lateral_offset_m, near_face_y - 0.5 * r.thickness_m];
             r.bottom_z_m = blade[2];
@@ -127,11 +127,11 @@ pub fn replay(plan: &Plan, bag: &Bag, specimen: &Specimen, repetition: u32, path
     let (mut rec, mut sim) = (cut_of(specimen.number, repetition, path, specimen.material_label, specimen.thickness_label), cut_of(specimen.number, repetition, path, specimen.material_label, specimen.thickness_label));
     let mut errors = Errors::default();
     let dt_row = 1.0 / scenario.physics.sample_rate_hz;
-    for &i in &keep {
+    for (n, &i) in keep.iter().enumerate() {
         let tau = js[i].time_s - t0;
         let k = ((tau / dt_row).round() as usize).saturating_sub(1).min(ep.raw_rows.len().saturating_sub(1));
         let Some(s) = ep.raw_rows.get(k) else { continue };
-        let flag = flags[i - first];
+        let flag = flags[n];
         let phase = if flag { "contact" } else { "free" };
         *errors.rows.entry(phase.into()).or_default() += 1;
         for j in 0..N_JOINTS {
