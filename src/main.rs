@@ -38,8 +38,50 @@ enum Command {
     Sim2real(Sim2RealCmd),
     /// Drive the simulated arm with a real bag's recorded commands and compare joint states.
     Replay(ReplayCmd),
-    /// Fit the LVL contact parameters to the real F/T data through replayed bags.
+    /// Fit the torque bias and each material's cutting resistance to the real data through
+    /// replayed bags (F/T force for LVL, joint torques for the solid woods); before/after report.
     Calibrate(CalibrateCmd),
+    /// Per parameter family: R² of its parameters from the latent, and the real-data F1 change
+    /// when its randomisation is removed.
+    Ablate(AblateCmd),
+}
+
+#[derive(Args)]
+struct AblateCmd {
+    /// Real dataset root. Default: $CUTBENCH_REAL_DATA, else ../shared/datasets/aml_robot_cutting_dataset.
+    #[arg(long, env = REAL_DATA_ENV)]
+    real: Option<PathBuf>,
+    /// A separate real root used only for testing.
+    #[arg(long)]
+    test: Option<PathBuf>,
+    /// Output folder (generated datasets go to OUT/data and are resumed by a re-run).
+    #[arg(long)]
+    out: PathBuf,
+    /// Ablation experiment file: base scenario, ablation scenarios, training settings.
+    #[arg(long, default_value = "scenarios/ablate.toml", conflicts_with = "quick")]
+    scenario: PathBuf,
+    /// Run scenarios/ablate_quick.toml (two specimens, three repetitions, short training).
+    #[arg(long)]
+    quick: bool,
+    /// Generator threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Do not draw progress bars.
+    #[arg(long)]
+    no_progress: bool,
+}
+
+fn run_ablate(cmd: AblateCmd) -> Result<()> {
+    use cutbench::sim2real::ablate;
+    let path = if cmd.quick { PathBuf::from("scenarios/ablate_quick.toml") } else { cmd.scenario };
+    let config = ablate::AblateConfig::from_file(&path)?;
+    let args = ablate::AblateArgs { config, real: real_root(cmd.real), test: cmd.test, out: cmd.out, threads: cmd.threads, progress: !cmd.no_progress };
+    let start = std::time::Instant::now();
+    let r = ablate::run(&args).map_err(anyhow::Error::msg).context("ablate")?;
+    ablate::write(&args.out, &args, &r).map_err(anyhow::Error::msg)?;
+    println!("{}", std::fs::read_to_string(args.out.join("results.md"))?);
+    eprintln!("wrote {} in {:.1} s", args.out.display(), start.elapsed().as_secs_f64());
+    Ok(())
 }
 
 #[derive(Args)]
@@ -47,31 +89,45 @@ struct CalibrateCmd {
     /// Real dataset root. Default: $CUTBENCH_REAL_DATA, else ../shared/datasets/aml_robot_cutting_dataset.
     #[arg(long, env = REAL_DATA_ENV)]
     real: Option<PathBuf>,
-    /// Scenario whose other parameters are used.
+    /// Scenario (and, through it, the specimen folder) to calibrate.
     #[arg(long, default_value = "scenarios/paper_twin.toml")]
     scenario: PathBuf,
-    /// Output folder for the calibrated specimen file and calibration.json.
+    /// Output folder: calibrated material files, and calibration/ with the report and scenario.
     #[arg(long)]
     out: PathBuf,
-    /// Bags per LVL specimen replayed per evaluation.
+    /// Bags per specimen replayed (0: every bag).
     #[arg(long, default_value_t = 3)]
     reps: usize,
-    /// Nelder–Mead iterations.
-    #[arg(long, default_value_t = 20)]
+    /// Nelder–Mead iterations per material.
+    #[arg(long, default_value_t = 12)]
     max_iters: u64,
+    /// Repetitions per specimen of the generated before/after gap datasets (0: skip the gap).
+    #[arg(long, default_value_t = 5)]
+    gap_repetitions: u32,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Do not draw progress bars.
+    #[arg(long)]
+    no_progress: bool,
 }
 
 fn run_calibrate(cmd: CalibrateCmd) -> Result<()> {
+    use cutbench::sim2real::calibrate;
     let plan = cutbench::sim::generate::Plan::load(&cmd.scenario, None)?;
     let start = std::time::Instant::now();
-    let c = cutbench::sim2real::calibrate::calibrate_lvl(&plan, &real_root(cmd.real), &cmd.out, cmd.reps, cmd.max_iters).map_err(anyhow::Error::msg)?;
-    println!("LVL contact calibrated on {} bags: loss {:.4} -> {:.4}", c.bags.len(), c.before_loss, c.after_loss);
-    println!("cutting_resistance_n_s_per_m2 = {:.0}, stall_force_n = {:.1}", c.cutting_resistance_n_s_per_m2, c.stall_force_n);
-    println!("| specimen | real F/T (N) | before (N) | after (N) |\n|---|---|---|---|");
-    for (s, f) in &c.real_force_n {
-        let g = |m: &std::collections::BTreeMap<u32, f64>| m.get(s).map(|v| format!("{v:.1}")).unwrap_or_else(|| "—".into());
-        println!("| {s} | {f:.1} | {} | {} |", g(&c.before_force_n), g(&c.after_force_n));
-    }
+    let args = calibrate::CalibrateArgs {
+        plan: &plan,
+        real: real_root(cmd.real),
+        out: cmd.out.clone(),
+        reps: cmd.reps,
+        max_iters: cmd.max_iters,
+        gap_repetitions: cmd.gap_repetitions,
+        threads: cmd.threads,
+        progress: !cmd.no_progress,
+    };
+    let c = calibrate::calibrate(&args).map_err(anyhow::Error::msg).context("calibrate")?;
+    println!("{}", calibrate::markdown(&c));
     eprintln!("wrote {} in {:.1} s", cmd.out.display(), start.elapsed().as_secs_f64());
     Ok(())
 }
@@ -423,6 +479,7 @@ fn main() -> ExitCode {
         Command::Sim2real(cmd) => run_sim2real(cmd),
         Command::Replay(cmd) => run_replay(cmd),
         Command::Calibrate(cmd) => run_calibrate(cmd),
+        Command::Ablate(cmd) => run_ablate(cmd),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

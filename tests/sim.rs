@@ -215,7 +215,7 @@ fn every_shipped_scenario_and_specimen_file_loads() {
     for entry in std::fs::read_dir(root().join("scenarios")).unwrap() {
         let p = entry.unwrap().path();
         let name = p.file_name().unwrap().to_string_lossy().to_string();
-        if name.starts_with("reproduce_") || name.starts_with("sim2real") {
+        if name.starts_with("reproduce_") || name.starts_with("sim2real") || name.starts_with("ablate") {
             continue;
         }
         let s = Scenario::from_file(&p).unwrap_or_else(|e| panic!("{e}"));

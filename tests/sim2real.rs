@@ -144,9 +144,13 @@ fn every_shipped_experiment_file_parses() {
         } else if name.starts_with("reproduce_") {
             cutbench::reproduce::ReproduceConfig::parse(&text, &p).unwrap_or_else(|e| panic!("{e}"));
             n += 1;
+        } else if name.starts_with("ablate") {
+            let c = cutbench::sim2real::ablate::AblateConfig::from_file(&p).unwrap_or_else(|e| panic!("{e}"));
+            assert!(c.base.is_file() && c.scenarios.iter().all(|s| s.is_file()), "{name} names a missing scenario");
+            n += 1;
         }
     }
-    assert_eq!(n, 5, "reproduce_{{paper,quick,window}} and sim2real{{,_quick}}");
+    assert_eq!(n, 7, "reproduce_{{paper,quick,window}}, sim2real{{,_quick}} and ablate{{,_quick}}");
     let bad = cutbench::sim2real::curves::Sim2RealConfig::parse(&cutbench::sim2real::curves::QUICK.replace("fractions = [0.0, 0.25, 1.0]", "fractions = [0.0, 1.5]"), std::path::Path::new("s.toml"));
     let e = bad.unwrap_err().to_string();
     assert!(e.contains("s.toml") && e.contains("fractions") && e.contains("1.5"), "{e}");

@@ -208,6 +208,14 @@ impl Plan {
         Ok(Plan { scenario, path: path.to_path_buf(), catalogue, robot, specimens })
     }
 
+    /// The plan of `scenario` modified in memory (e.g. an ablation variant of a loaded
+    /// plan): the specimens are selected again, paths still resolve against `self.path`.
+    pub fn derive(&self, scenario: Scenario) -> Result<Plan, GenerateError> {
+        scenario.validate(&self.path)?;
+        let specimens = scenario.selected_specimens(&self.catalogue, &self.path)?;
+        Ok(Plan { scenario, path: self.path.clone(), catalogue: self.catalogue.clone(), robot: self.robot.clone(), specimens })
+    }
+
     /// Every `(specimen, repetition)` of the scenario, in order.
     pub fn episodes(&self) -> Vec<(Specimen, u32)> {
         self.specimens.iter().flat_map(|s| (1..=self.scenario.repetitions).map(move |r| (s.clone(), r))).collect()
@@ -225,6 +233,12 @@ impl Plan {
 /// Runs the generator.
 pub fn generate(args: &GenerateArgs) -> Result<GenerateReport, GenerateError> {
     let plan = Plan::load(&args.scenario, args.seed)?;
+    generate_plan(&plan, args)
+}
+
+/// Runs the generator on a loaded (possibly derived) plan; `args.scenario` and `args.seed`
+/// are not read.
+pub fn generate_plan(plan: &Plan, args: &GenerateArgs) -> Result<GenerateReport, GenerateError> {
     let all = plan.episodes();
     let (k, n) = args.shard.unwrap_or((1, 1));
     if n == 0 || k == 0 || k > n {
@@ -250,7 +264,7 @@ pub fn generate(args: &GenerateArgs) -> Result<GenerateReport, GenerateError> {
             });
         }
     } else {
-        write_manifest(&plan, &args.out)?;
+        write_manifest(plan, &args.out)?;
     }
     let pb = ProgressBar::with_draw_target(Some(todo.len() as u64), if args.progress { ProgressDrawTarget::stderr() } else { ProgressDrawTarget::hidden() });
     pb.set_style(ProgressStyle::with_template("generate [{bar:30}] {pos}/{len} episodes ({elapsed}, eta {eta}) {msg}").unwrap_or_else(|_| ProgressStyle::default_bar()));
@@ -270,7 +284,7 @@ pub fn generate(args: &GenerateArgs) -> Result<GenerateReport, GenerateError> {
             .collect::<Result<Vec<()>, GenerateError>>()
     })?;
     pb.finish_and_clear();
-    let manifest = write_manifest(&plan, &args.out)?;
+    let manifest = write_manifest(plan, &args.out)?;
     Ok(GenerateReport { simulated: todo.len(), skipped, manifest })
 }
 

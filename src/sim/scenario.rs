@@ -272,7 +272,8 @@ impl Scenario {
         Self::parse(&data_file::read(path)?, path)
     }
 
-    fn validate(&self, path: &Path) -> Result<(), ScenarioError> {
+    /// Checks every field's range and the family names; errors name `path` and the field.
+    pub fn validate(&self, path: &Path) -> Result<(), ScenarioError> {
         let bad = |field: &str, problem: String| Err(ScenarioError::from(DataFileError::invalid(path, field, problem)));
         for f in &self.randomize {
             if !FAMILIES.contains(&f.as_str()) {
@@ -479,5 +480,65 @@ impl Scenario {
             operator,
             sensor,
         }
+    }
+}
+
+/// One sampled scalar of an episode, as a regression target of the ablation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParamValue {
+    /// Field name with its unit, e.g. `kp_n_per_m2`.
+    pub name: &'static str,
+    /// The sampled value.
+    pub value: f64,
+    /// Spread over decades (log-normal): regress its log10.
+    pub log_scale: bool,
+}
+
+/// The scalars `family` draws for an episode (see [`Scenario::sample_episode`]), in a fixed
+/// order; empty for an unknown family.
+pub fn family_values(p: &EpisodeParams, family: &str) -> Vec<ParamValue> {
+    let v = |name, value| ParamValue { name, value, log_scale: false };
+    let log = |name, value| ParamValue { name, value, log_scale: true };
+    let (c, o, k, s) = (&p.contact, &p.operator, &p.controller, &p.sensor);
+    match family {
+        "contact_stiffness" => vec![log("kp_n_per_m2", c.kp_n_per_m2)],
+        "contact_damping" => vec![log("kd_n_s_per_m2", c.kd_n_s_per_m2)],
+        "removal" => vec![
+            v("cutting_resistance_n_s_per_m2", c.cutting_resistance_n_s_per_m2),
+            v("edge_force_n_per_m", c.edge_force_n_per_m),
+            v("stall_force_n", c.stall_force_n),
+        ],
+        "vibration" => vec![v("tangential_coeff", c.tangential_coeff), v("vibration_rms_ratio", c.vibration_rms_ratio), v("vibration_corr_time_s", c.vibration_corr_time_s)],
+        "operator_speed" => vec![
+            v("joystick_max_m_per_s", o.joystick_max_m_per_s),
+            v("approach_speed_m_per_s", o.approach_speed_m_per_s),
+            v("feed_speed_m_per_s", o.feed_speed_m_per_s),
+            v("retract_speed_m_per_s", o.retract_speed_m_per_s),
+        ],
+        "operator_timing" => vec![
+            v("slow_down_distance_m", o.slow_down_distance_m),
+            v("direction_x", o.direction_xz[0]),
+            v("direction_z", o.direction_xz[1]),
+            log("pass_patience_s", o.pass_patience_s),
+            v("reaction_time_s", o.reaction_time_s),
+            v("retry_back_off_m", o.retry_back_off_m),
+            v("retract_duration_s", o.retract_duration_s),
+            v("idle_s", o.idle_s),
+        ],
+        "controller" => vec![v("gain_xy", k.gain[0]), v("gain_z", k.gain[2]), v("gain_angular", k.gain[3]), v("dead_time_s", k.dead_time_s), v("lag_s", k.lag_s)],
+        "sensor_noise" => {
+            let mut out = vec![v("torque_noise_j1_nm", s.torque_noise_nm[0])];
+            const BIAS: [&str; 6] = ["torque_bias_j1_nm", "torque_bias_j2_nm", "torque_bias_j3_nm", "torque_bias_j4_nm", "torque_bias_j5_nm", "torque_bias_j6_nm"];
+            out.extend(BIAS.iter().zip(s.torque_bias_nm).map(|(n, b)| v(n, b)));
+            out.push(v("velocity_scale", s.velocity_scale));
+            out
+        }
+        "geometry" => vec![
+            v("start_tool_x_m", p.start_tool_m[0]),
+            v("start_tool_y_m", p.start_tool_m[1]),
+            v("rim_margin_m", p.rim_margin_m),
+            v("contact_distance_m", p.contact_distance_m),
+        ],
+        _ => Vec::new(),
     }
 }

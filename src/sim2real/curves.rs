@@ -121,14 +121,86 @@ pub struct Scores {
     pub rmse: Option<f64>,
 }
 
-struct Ctx<'a> {
-    test: &'a Windows,
-    eval_norm: &'a Normalizer,
+/// The real side of a sim-to-real experiment: windows of the real root, its by-cut split (or
+/// `--test DIR` as the test set), and the normaliser whose target std scales the RMSE.
+pub struct RealBench {
+    /// Windows of the real root.
+    pub windows: Windows,
+    /// Indices of the training windows in `windows`.
+    pub train: Vec<usize>,
+    /// Validation windows (early stopping).
+    pub val: Windows,
+    /// Test windows.
+    pub test: Windows,
+    /// Fitted on the real training split; scales the prediction RMSE.
+    pub eval_norm: Normalizer,
 }
 
-fn score(model: &Model, norm: &Normalizer, svm_train: &Windows, ctx: &Ctx) -> Result<Scores, String> {
-    let dim = ctx.test.input_dim();
-    let xte = norm.inputs(ctx.test);
+impl RealBench {
+    /// Loads `real` (and `test`, if given) and splits it by cut.
+    pub fn load(real: &Path, test: Option<&Path>, window: &WindowConfig) -> Result<RealBench, String> {
+        let data = dataset::load_root(real).map_err(|e| e.to_string())?;
+        let windows = dataset::make_windows(&data, window);
+        let (train, val, test) = match test {
+            Some(t) => {
+                let s = dataset::split(&windows, Protocol::ByCut, Fractions { val: 0.1, test: 0.0 }, 0);
+                let td: Dataset = dataset::load_root(t).map_err(|e| e.to_string())?;
+                (s.train, windows.subset(&s.val), dataset::make_windows(&td, window))
+            }
+            None => {
+                let s = dataset::split(&windows, Protocol::ByCut, Fractions::default(), 0);
+                (s.train, windows.subset(&s.val), windows.subset(&s.test))
+            }
+        };
+        if train.is_empty() || val.is_empty() || test.is_empty() {
+            return Err(format!("{}: the by-cut split left an empty real train, validation or test set (too few cuts per specimen)", real.display()));
+        }
+        let eval_norm = Normalizer::fit(&windows.subset(&train)).expect("non-empty");
+        Ok(RealBench { windows, train, val, test, eval_norm })
+    }
+
+    /// The training windows of `fraction` of each specimen's training cuts (see [`fraction_windows`]).
+    pub fn fraction(&self, fraction: f64, seed_value: u64) -> Windows {
+        self.windows.subset(&fraction_windows(&self.windows, &self.train, fraction, seed_value))
+    }
+}
+
+/// The synthetic side: a root split by cut 90/10 into training and validation windows, and the
+/// normaliser fitted on its training windows.
+pub struct SyntheticBench {
+    /// Training windows.
+    pub train: Windows,
+    /// Validation windows.
+    pub val: Windows,
+    /// Fitted on `train`; normalises pretraining and fine-tuning.
+    pub norm: Normalizer,
+}
+
+impl SyntheticBench {
+    /// Loads and splits a synthetic root.
+    pub fn load(root: &Path, window: &WindowConfig) -> Result<SyntheticBench, String> {
+        let data = dataset::load_root(root).map_err(|e| e.to_string())?;
+        Self::from_windows(&dataset::make_windows(&data, window), root)
+    }
+
+    /// Splits the windows `w` of the root `root` (named in errors).
+    pub fn from_windows(w: &Windows, root: &Path) -> Result<SyntheticBench, String> {
+        let s = dataset::split(w, Protocol::ByCut, Fractions { val: 0.1, test: 0.0 }, 0);
+        let (train, val) = (w.subset(&s.train), w.subset(&s.val));
+        if train.is_empty() || val.is_empty() {
+            return Err(format!("{}: a synthetic root needs at least three cuts per specimen for a training and a validation split", root.display()));
+        }
+        let norm = Normalizer::fit(&train).expect("non-empty");
+        Ok(SyntheticBench { train, val, norm })
+    }
+}
+
+/// Scores `model` (inputs normalised by `norm`) on the real test windows; the SVM is fitted on
+/// the latents of `svm_train`.
+pub fn score(model: &Model, norm: &Normalizer, svm_train: &Windows, bench: &RealBench) -> Result<Scores, String> {
+    let test = &bench.test;
+    let dim = test.input_dim();
+    let xte = norm.inputs(test);
     let mut s = Scores::default();
     let e = |e: candle_core::Error| e.to_string();
     if let (Some((lte, ld)), Some((ltr, _))) = (map_rows(&xte, dim, |t| model.latent(t)).map_err(e)?, map_rows(&norm.inputs(svm_train), dim, |t| model.latent(t)).map_err(e)?) {
@@ -137,23 +209,22 @@ fn score(model: &Model, norm: &Normalizer, svm_train: &Windows, ctx: &Ctx) -> Re
             let y = svm_train.labels(task);
             let model = fit(&ltr, ld, &y, &SvmParams::default());
             let f1 = match model {
-                Ok(m) => headline(task, &f1_scores(&ctx.test.labels(task), &m.predict(&lte), task.n_classes())),
+                Ok(m) => headline(task, &f1_scores(&test.labels(task), &m.predict(&lte), task.n_classes())),
                 // One class only in the SVM's training labels (e.g. a tiny fraction): predict it.
-                Err(_) => headline(task, &f1_scores(&ctx.test.labels(task), &vec![y.first().copied().unwrap_or(0); ctx.test.len()], task.n_classes())),
+                Err(_) => headline(task, &f1_scores(&test.labels(task), &vec![y.first().copied().unwrap_or(0); test.len()], task.n_classes())),
             };
             s.f1.insert(task.name().into(), f1);
         }
     }
     if let Some((pred, _)) = map_rows(&xte, dim, |t| model.predict(t)).map_err(e)? {
-        let phys = norm.predictions_to_physical(ctx.test, &pred);
+        let phys = norm.predictions_to_physical(test, &pred);
         let mut sq = 0.0;
-        for (p, (n, row)) in phys.chunks_exact(TARGET_DIM).zip(ctx.test.next.chunks_exact(TARGET_DIM).enumerate()) {
-            let _ = n;
+        for (p, row) in phys.chunks_exact(TARGET_DIM).zip(test.next.chunks_exact(TARGET_DIM)) {
             for k in 0..TARGET_DIM {
-                sq += ((p[k] - row[k]) / ctx.eval_norm.target_std[k]).powi(2);
+                sq += ((p[k] - row[k]) / bench.eval_norm.target_std[k]).powi(2);
             }
         }
-        s.rmse = Some((sq / (ctx.test.len() * TARGET_DIM).max(1) as f64).sqrt());
+        s.rmse = Some((sq / (test.len() * TARGET_DIM).max(1) as f64).sqrt());
     }
     Ok(s)
 }
@@ -171,6 +242,43 @@ fn copy_weights(from: &VarMap, to: &VarMap) -> candle_core::Result<()> {
         }
     }
     Ok(())
+}
+
+fn cerr(e: candle_core::Error) -> String {
+    e.to_string()
+}
+
+/// Trains `spec` from scratch on `train` (validation `val`, both normalised by `norm`).
+pub fn train_from_scratch(spec: &ModelSpec, norm: &Normalizer, train_w: &Windows, val: &Windows, cfg: &TrainConfig, model_seed: u64) -> Result<(Model, VarMap), String> {
+    let dim = train_w.input_dim();
+    let (m, vm) = build(spec, model_seed).map_err(cerr)?;
+    let (x, y, vx, vy) = (norm.inputs(train_w), norm.targets(train_w), norm.inputs(val), norm.targets(val));
+    train(&m, &vm, data(&x, &y, dim), data(&vx, &vy, dim), cfg, model_seed, &ProgressBar::hidden()).map_err(cerr)?;
+    Ok((m, vm))
+}
+
+/// Pretrains `spec` on the synthetic bench.
+pub fn pretrain(spec: &ModelSpec, syn: &SyntheticBench, cfg: &TrainConfig, model_seed: u64) -> Result<(Model, VarMap), String> {
+    train_from_scratch(spec, &syn.norm, &syn.train, &syn.val, cfg, model_seed)
+}
+
+/// A copy of the pretrained weights `pretrained`, fine-tuned on `rf` (validation `rval`), both
+/// normalised by the synthetic statistics `syn_norm`.
+pub fn fine_tune(spec: &ModelSpec, pretrained: &VarMap, syn_norm: &Normalizer, rf: &Windows, rval: &Windows, cfg: &TrainConfig, model_seed: u64) -> Result<Model, String> {
+    let dim = rf.input_dim();
+    let (m, vm) = build(spec, model_seed).map_err(cerr)?;
+    copy_weights(pretrained, &vm).map_err(cerr)?;
+    if let Model::VqVae(v) = &m {
+        v.reset_ema().map_err(cerr)?;
+    }
+    let (x, y, vx, vy) = (syn_norm.inputs(rf), syn_norm.targets(rf), syn_norm.inputs(rval), syn_norm.targets(rval));
+    train(&m, &vm, data(&x, &y, dim), data(&vx, &vy, dim), cfg, derive_seed(model_seed, "fine-tune"), &ProgressBar::hidden()).map_err(cerr)?;
+    Ok(m)
+}
+
+/// The VAE with the "both" decoder of an experiment.
+pub fn vae_spec(input_dim: usize, latent_dim: usize, beta: f64) -> ModelSpec {
+    ModelSpec::Vae(VaeConfig { input_dim, latent_dim, beta, decoder: Decoder::Both, ..VaeConfig::default() })
 }
 
 /// What to run.
@@ -191,59 +299,39 @@ pub struct Sim2RealArgs {
 /// `results[model][task][regime][fraction]` = one value per seed.
 pub type Raw = BTreeMap<String, BTreeMap<String, BTreeMap<String, BTreeMap<String, Vec<f64>>>>>;
 
+/// A progress bar counting trainings (hidden unless `show`).
+pub fn trainings_bar(what: &str, total: u64, show: bool) -> ProgressBar {
+    let pb = ProgressBar::with_draw_target(Some(total), if show { ProgressDrawTarget::stderr() } else { ProgressDrawTarget::hidden() });
+    pb.set_style(ProgressStyle::with_template(&format!("{what} [{{bar:30}}] {{pos}}/{{len}} trainings ({{elapsed}}, eta {{eta}}) {{msg}}")).unwrap_or_else(|_| ProgressStyle::default_bar()));
+    pb
+}
+
 /// Runs the experiment; returns the raw per-seed values.
 pub fn run(args: &Sim2RealArgs) -> Result<Raw, String> {
     let cfg = &args.config;
-    let real = dataset::load_root(&args.real).map_err(|e| e.to_string())?;
-    let syn = dataset::load_root(&args.synthetic).map_err(|e| e.to_string())?;
-    let wreal = dataset::make_windows(&real, &cfg.window);
-    let (rtrain, rval, test) = match &args.test {
-        Some(t) => {
-            let s = dataset::split(&wreal, Protocol::ByCut, Fractions { val: 0.1, test: 0.0 }, 0);
-            let td: Dataset = dataset::load_root(t).map_err(|e| e.to_string())?;
-            (s.train, wreal.subset(&s.val), dataset::make_windows(&td, &cfg.window))
-        }
-        None => {
-            let s = dataset::split(&wreal, Protocol::ByCut, Fractions::default(), 0);
-            (s.train, wreal.subset(&s.val), wreal.subset(&s.test))
-        }
-    };
-    let wsyn = dataset::make_windows(&syn, &cfg.window);
-    let ssyn = dataset::split(&wsyn, Protocol::ByCut, Fractions { val: 0.1, test: 0.0 }, 0);
-    let (syn_train, syn_val) = (wsyn.subset(&ssyn.train), wsyn.subset(&ssyn.val));
-    if rtrain.is_empty() || rval.is_empty() || test.is_empty() || syn_train.is_empty() || syn_val.is_empty() {
-        return Err("sim2real needs non-empty real train/validation/test and synthetic train/validation splits".into());
-    }
-    let eval_norm = Normalizer::fit(&wreal.subset(&rtrain)).expect("non-empty");
-    let ctx = Ctx { test: &test, eval_norm: &eval_norm };
-    let dim = wreal.input_dim();
+    let bench = RealBench::load(&args.real, args.test.as_deref(), &cfg.window)?;
+    let syn = SyntheticBench::load(&args.synthetic, &cfg.window)?;
+    let dim = bench.windows.input_dim();
     let h = cfg.window.history_steps;
     let mut specs = vec![
-        ("vae", ModelSpec::Vae(VaeConfig { input_dim: dim, latent_dim: cfg.vae_latent_dim, beta: cfg.vae_beta, decoder: Decoder::Both, ..VaeConfig::default() })),
+        ("vae", vae_spec(dim, cfg.vae_latent_dim, cfg.vae_beta)),
         ("vqvae", ModelSpec::VqVae(VqVaeConfig { input_dim: dim, code_dim: cfg.vqvae_code[0], n_codes: cfg.vqvae_code[1], codes_per_window: cfg.vqvae_code[2], decoder: Decoder::Both, ..VqVaeConfig::default() })),
     ];
     if cfg.lstm {
         specs.push(("lstm", ModelSpec::Lstm(LstmConfig { history_steps: h, ..LstmConfig::default() })));
     }
     let nonzero = cfg.fractions.iter().filter(|&&f| f > 0.0).count();
-    let total = (specs.len() * cfg.seeds.len() * (1 + 2 * nonzero)) as u64;
-    let pb = ProgressBar::with_draw_target(Some(total), if args.progress { ProgressDrawTarget::stderr() } else { ProgressDrawTarget::hidden() });
-    pb.set_style(ProgressStyle::with_template("sim2real [{bar:30}] {pos}/{len} trainings ({elapsed}, eta {eta}) {msg}").unwrap_or_else(|_| ProgressStyle::default_bar()));
-    let syn_norm = Normalizer::fit(&syn_train).expect("non-empty");
-    let (sx, sy, svx, svy) = (syn_norm.inputs(&syn_train), syn_norm.targets(&syn_train), syn_norm.inputs(&syn_val), syn_norm.targets(&syn_val));
+    let pb = trainings_bar("sim2real", (specs.len() * cfg.seeds.len() * (1 + 2 * nonzero)) as u64, args.progress);
     let mut raw: Raw = BTreeMap::new();
-    let err = |e: candle_core::Error| e.to_string();
     for (name, spec) in &specs {
         for &seed_value in &cfg.seeds {
             let model_seed = derive_seed(seed_value, &format!("sim2real/{name}"));
             pb.set_message(format!("{name} seed {seed_value}: synthetic"));
-            let (m_syn, vm_syn) = build(spec, model_seed).map_err(err)?;
-            train(&m_syn, &vm_syn, data(&sx, &sy, dim), data(&svx, &svy, dim), &cfg.train, model_seed, &ProgressBar::hidden()).map_err(err)?;
+            let (m_syn, vm_syn) = pretrain(spec, &syn, &cfg.train, model_seed)?;
             pb.inc(1);
             for &f in &cfg.fractions {
                 let key = format!("{f}");
-                let idx = fraction_windows(&wreal, &rtrain, f, seed_value);
-                let rf = wreal.subset(&idx);
+                let rf = bench.fraction(f, seed_value);
                 let mut put = |regime: &str, s: &Scores| {
                     let m = raw.entry(name.to_string()).or_default();
                     for (task, v) in &s.f1 {
@@ -253,7 +341,7 @@ pub fn run(args: &Sim2RealArgs) -> Result<Raw, String> {
                         m.entry("prediction".into()).or_default().entry(regime.into()).or_default().entry(key.clone()).or_default().push(r);
                     }
                 };
-                let zero_shot = score(&m_syn, &syn_norm, if f > 0.0 { &rf } else { &syn_train }, &ctx)?;
+                let zero_shot = score(&m_syn, &syn.norm, if f > 0.0 { &rf } else { &syn.train }, &bench)?;
                 put("synthetic_only", &zero_shot);
                 if f <= 0.0 {
                     put("pretrained", &zero_shot);
@@ -262,22 +350,14 @@ pub fn run(args: &Sim2RealArgs) -> Result<Raw, String> {
                 // Real only, normalised with the fraction's own statistics.
                 pb.set_message(format!("{name} seed {seed_value}: real only {f}"));
                 let norm_f = Normalizer::fit(&rf).expect("non-empty");
-                let (m_r, vm_r) = build(spec, model_seed).map_err(err)?;
-                let (rx, ry, vx, vy) = (norm_f.inputs(&rf), norm_f.targets(&rf), norm_f.inputs(&rval), norm_f.targets(&rval));
-                train(&m_r, &vm_r, data(&rx, &ry, dim), data(&vx, &vy, dim), &cfg.train, model_seed, &ProgressBar::hidden()).map_err(err)?;
+                let (m_r, _) = train_from_scratch(spec, &norm_f, &rf, &bench.val, &cfg.train, model_seed)?;
                 pb.inc(1);
-                put("real_only", &score(&m_r, &norm_f, &rf, &ctx)?);
+                put("real_only", &score(&m_r, &norm_f, &rf, &bench)?);
                 // Pretrained on synthetic, fine-tuned on the fraction with the synthetic statistics.
                 pb.set_message(format!("{name} seed {seed_value}: fine-tune {f}"));
-                let (m_p, vm_p) = build(spec, model_seed).map_err(err)?;
-                copy_weights(&vm_syn, &vm_p).map_err(err)?;
-                if let Model::VqVae(m) = &m_p {
-                    m.reset_ema().map_err(err)?;
-                }
-                let (px, py, pvx, pvy) = (syn_norm.inputs(&rf), syn_norm.targets(&rf), syn_norm.inputs(&rval), syn_norm.targets(&rval));
-                train(&m_p, &vm_p, data(&px, &py, dim), data(&pvx, &pvy, dim), &cfg.fine_tune, derive_seed(model_seed, "fine-tune"), &ProgressBar::hidden()).map_err(err)?;
+                let m_p = fine_tune(spec, &vm_syn, &syn.norm, &rf, &bench.val, &cfg.fine_tune, model_seed)?;
                 pb.inc(1);
-                put("pretrained", &score(&m_p, &syn_norm, &rf, &ctx)?);
+                put("pretrained", &score(&m_p, &syn.norm, &rf, &bench)?);
             }
         }
     }

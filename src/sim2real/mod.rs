@@ -2,6 +2,7 @@
 //! and a real root, and the quality of the dataset's heuristic cutting label against the
 //! simulator's ground-truth contact.
 
+pub mod ablate;
 pub mod bag;
 pub mod calibrate;
 pub mod curves;

@@ -2,9 +2,9 @@
 //! commands from the recorded start configuration, and compare the simulated joint states with
 //! the recorded ones — the sharpest test of the controller and contact models.
 //!
-//! The rod is placed where the recorded cut starts: at the blade position (forward kinematics
-//! of the recorded joints) at the first row the export's heuristic flags, beside the blade path
-//! as in the scenarios. Every other parameter is the centre of the scenario's distributions.
+//! The rod is placed where the recorded cut starts: at the simulated blade's position at the
+//! time of the first row the export's heuristic flags (from a first, rod-free pass up to that
+//! time), beside the blade path as in the scenarios. Every other parameter is the centre of the scenario's distributions.
 //! Rows compared: those the export keeps (moving rows), at the recorded joint-state times
 //! (nearest simulated 10 Hz sample); phase `contact` = the export's flag, `free` = the rest.
 
@@ -39,7 +39,8 @@ impl Errors {
         self.sq.entry(channel.into()).or_default().entry(phase.into()).or_insert([0.0; N_JOINTS])[j] += e * e;
     }
 
-    fn merge(&mut self, o: &Errors) {
+    /// Adds the sums and counts of `o`.
+    pub fn merge(&mut self, o: &Errors) {
         for (c, p) in &o.sq {
             for (ph, v) in p {
                 let t = self.sq.entry(c.clone()).or_default().entry(ph.clone()).or_insert([0.0; N_JOINTS]);
@@ -108,28 +109,32 @@ pub fn replay(plan: &Plan, bag: &Bag, specimen: &Specimen, repetition: u32, path
     let keep = kept_rows(&js.iter().map(|j| j.velocity_rad_per_s).collect::<Vec<_>>());
     keep.first()?;
     let flags = cutting_flag(&keep.iter().map(|&i| js[i].effort_nm).collect::<Vec<_>>());
-    let r = &mut params.rod;
-    match flags.iter().position(|&f| f) {
-        Some(k) => {
-            let blade = kin.blade(&js[keep[k]].position_rad).position;
-            let near_face_y = blade[1] - r.blade_radius_m;
-            r.center_xy_m = [blade[0] + params.lateral_offset_m, near_face_y - 0.5 * r.thickness_m];
-            r.bottom_z_m = blade[2];
-            r.top_z_m = blade[2];
-        }
-        None => {
-            r.center_xy_m = [10.0, 10.0];
-        }
-    }
     let commands: Vec<(f64, [f64; 6])> = bag.commands.iter().map(|(t, c)| (t - t0, *c)).collect();
+    let dt_row = 1.0 / scenario.physics.sample_rate_hz;
+    let row_at = |tau: f64, n: usize| ((tau / dt_row).round() as usize).saturating_sub(1).min(n.saturating_sub(1));
+    // The rod goes where the *simulated* blade is when the recording's first flag is raised: a
+    // first pass without a rod, up to that time, gives the simulated arm's pose there (the
+    // open-loop replay drifts by centimetres at the wrist, which would make the blade miss a
+    // rod placed at the recorded blade position).
+    params.rod.center_xy_m = [10.0, 10.0];
+    if let Some(k) = flags.iter().position(|&f| f) {
+        let tau = js[keep[k]].time_s - t0;
+        let free = episode::run_with(&scenario, &plan.robot, &kin, params.clone(), Driver::Recorded { commands: &commands, duration_s: tau + 2.0 * dt_row });
+        let q = free.raw_rows.get(row_at(tau, free.raw_rows.len())).map(|r| r.position_rad).unwrap_or(js[keep[k]].position_rad);
+        let blade = kin.blade(&q).position;
+        let r = &mut params.rod;
+        let near_face_y = blade[1] - r.blade_radius_m;
+        r.center_xy_m = [blade[0] + params.lateral_offset_m, near_face_y - 0.5 * r.thickness_m];
+        r.bottom_z_m = blade[2];
+        r.top_z_m = blade[2];
+    }
     let duration = js.last()?.time_s - t0 + 0.1;
     let ep = episode::run_with(&scenario, &plan.robot, &kin, params, Driver::Recorded { commands: &commands, duration_s: duration });
     let (mut rec, mut sim) = (cut_of(specimen.number, repetition, path, specimen.material_label, specimen.thickness_label), cut_of(specimen.number, repetition, path, specimen.material_label, specimen.thickness_label));
     let mut errors = Errors::default();
-    let dt_row = 1.0 / scenario.physics.sample_rate_hz;
     for (n, &i) in keep.iter().enumerate() {
         let tau = js[i].time_s - t0;
-        let k = ((tau / dt_row).round() as usize).saturating_sub(1).min(ep.raw_rows.len().saturating_sub(1));
+        let k = row_at(tau, ep.raw_rows.len());
         let Some(s) = ep.raw_rows.get(k) else { continue };
         let flag = flags[n];
         let phase = if flag { "contact" } else { "free" };
