@@ -264,11 +264,17 @@ struct LabelStudyCmd {
 
 fn run_gap(cmd: GapCmd) -> Result<()> {
     use cutbench::sim2real::gap;
+    let pb = indicatif::ProgressBar::new_spinner();
+    pb.enable_steady_tick(std::time::Duration::from_millis(120));
+    pb.set_message("gap: loading both roots");
     let real = cutbench::dataset::load_root(&real_root(cmd.real))?;
     let synthetic = cutbench::dataset::load_root(&cmd.synthetic)?;
+    pb.set_message("gap: synthetic vs real (distances, classifier two-sample test)");
     let syn = gap::gap(&real, &synthetic, cmd.seed, cmd.max_windows)?;
+    pb.set_message("gap: real vs real (the noise floor)");
     let (even, odd) = gap::halves(&real);
     let floor = gap::gap(&even, &odd, cmd.seed, cmd.max_windows)?;
+    pb.finish_and_clear();
     gap::write(&cmd.out, &syn, &floor)?;
     println!("{}", gap::markdown(&syn, &floor));
     Ok(())

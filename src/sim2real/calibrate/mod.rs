@@ -108,8 +108,13 @@ pub struct MaterialFit {
     pub relative_spread: Option<f64>,
     /// d ln(response) / d ln(resistance) at the optimum.
     pub sensitivity: Option<f64>,
+    /// Replay torque RMSE of the material's bags, summed over joints and phases, before, N·m.
+    pub torque_rmse_sum_before_nm: f64,
+    /// The same at the best scale, N·m.
+    pub torque_rmse_sum_after_nm: f64,
     /// Written into the material file: the optimum lies inside the search range (a factor
-    /// [`RESISTANCE_BOUND`].exp() either way) and lowers the loss by at least 10 %.
+    /// [`RESISTANCE_BOUND`].exp() either way), lowers the loss by at least 10 % and does not
+    /// raise the replay torque RMSE of the same bags.
     pub adopted: bool,
 }
 
@@ -284,10 +289,12 @@ fn run(args: &CalibrateArgs) -> Result<Calibration, String> {
             let mut cat = catalogue.clone();
             cat.materials[mi].contact.cutting_resistance_n_s_per_m2 = Param::Value(c0 * theta.exp());
             let p = plan_with(plan, scenario.clone(), cat);
-            units(obj, &mine, &objective::replay_cases(&p, &mine, &specimens, &pb), &ft_targets)
+            let outcomes = objective::replay_cases(&p, &mine, &specimens, &pb);
+            let torque = pooled(&outcomes).rmse().get("torque").map(|p| p.values().flat_map(|v| v.iter()).sum::<f64>()).unwrap_or(f64::INFINITY);
+            (units(obj, &mine, &outcomes, &ft_targets), torque)
         };
         pb.set_message(format!("{}: {}", material.name, obj.name()));
-        let u_before = eval(0.0);
+        let (u_before, torque_before) = eval(0.0);
         if u_before.is_empty() {
             continue;
         }
@@ -295,17 +302,18 @@ fn run(args: &CalibrateArgs) -> Result<Calibration, String> {
         // outside keeps the simplex inside).
         let f = |x: &[f64]| {
             let t = x[0].clamp(-RESISTANCE_BOUND, RESISTANCE_BOUND);
-            loss(&eval(t)) + (x[0] - t).powi(2)
+            loss(&eval(t).0) + (x[0] - t).powi(2)
         };
         let (best, _) = nelder_mead(&f, &[0.0], &[0.4], args.max_iters)?;
         let theta = best[0].clamp(-RESISTANCE_BOUND, RESISTANCE_BOUND);
-        let u_after = eval(theta);
+        let (u_after, torque_after) = eval(theta);
         let after_loss = loss(&u_after);
         let before_loss = loss(&u_before);
-        // Adopted only when identified: inside the bounds and at least 10 % better.
-        let adopted = theta.abs() < RESISTANCE_BOUND - 1e-3 && after_loss <= 0.9 * before_loss;
+        // Adopted only when identified (inside the bounds, at least 10 % better) and not at the
+        // expense of the replay's joint torques on the same bags.
+        let adopted = theta.abs() < RESISTANCE_BOUND - 1e-3 && after_loss <= 0.9 * before_loss && torque_after <= torque_before;
         let delta = 0.3;
-        let u_step = eval(theta + delta);
+        let u_step = eval(theta + delta).0;
         let targets: Vec<f64> = u_after.iter().map(|u| u.1).collect();
         let spread = unit_spread(&targets, &u_after.iter().map(|u| u.2).collect::<Vec<_>>(), &u_step.iter().map(|u| u.2).collect::<Vec<_>>(), delta);
         let c_best = c0 * theta.exp();
@@ -321,6 +329,8 @@ fn run(args: &CalibrateArgs) -> Result<Calibration, String> {
             cutting_resistance_after_n_s_per_m2: c_best,
             relative_spread: spread.map(|s| s.0),
             sensitivity: spread.map(|s| s.1),
+            torque_rmse_sum_before_nm: torque_before,
+            torque_rmse_sum_after_nm: torque_after,
             adopted,
         };
         let m = &mut catalogue.materials[mi];
@@ -343,7 +353,7 @@ fn run(args: &CalibrateArgs) -> Result<Calibration, String> {
             if adopted {
                 format!("adopted, spread = the per-{} optima's relative std ({})", if obj == Objective::FtForce { "specimen" } else { "bag" }, spread.map(|s| format!("{:.2}", s.0)).unwrap_or_else(|| "not estimable: kept the file's".into()))
             } else {
-                "not adopted (at the search bound or < 10 % better): the file's value is kept".into()
+                "not adopted (at the search bound, < 10 % better, or worse replay torques): the file's value is kept".into()
             }
         );
         fits.push(fit);
@@ -439,11 +449,11 @@ pub fn markdown(c: &Calibration) -> String {
     );
     let b = &c.sensor;
     let _ = writeln!(s, "| centre before | {} |\n| free-motion residual, mean over {} cuts | {} |\n| cut-to-cut std | {} |\n| centre after | {} |", fmt6(&b.before_nm), b.cuts, fmt6(&b.residual_mean_nm), fmt6(&b.residual_std_nm), fmt6(&b.after_nm));
-    s.push_str("\n## Contact: cutting resistance per material\n\nAdopted into the material file only when the optimum is inside the search range (×/÷10) and lowers the loss by ≥ 10 %.\n\n| material | objective | bags | evaluations | centre before (N·s/m²) | best | adopted | relative spread | loss before | at best |\n|---|---|---|---|---|---|---|---|---|---|\n");
+    s.push_str("\n## Contact: cutting resistance per material\n\nAdopted into the material file only when the optimum is inside the search range (×/÷10), lowers the loss by ≥ 10 % and does not raise the replay torque RMSE (Σ over joints and phases) of the same bags.\n\n| material | objective | bags | evaluations | centre before (N·s/m²) | best | adopted | relative spread | loss before | at best | torque RMSE Σ before (N·m) | at best |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for m in &c.materials {
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {:.0} | {:.0} | {} | {} | {:.3} | {:.3} |",
+            "| {} | {} | {} | {} | {:.0} | {:.0} | {} | {} | {:.3} | {:.3} | {:.2} | {:.2} |",
             m.material,
             m.objective,
             m.bags,
@@ -453,7 +463,9 @@ pub fn markdown(c: &Calibration) -> String {
             if m.adopted { "yes" } else { "no" },
             m.relative_spread.map(|v| format!("{v:.2}")).unwrap_or_else(|| "—".into()),
             m.before_loss,
-            m.after_loss
+            m.after_loss,
+            m.torque_rmse_sum_before_nm,
+            m.torque_rmse_sum_after_nm
         );
     }
     s.push_str("\n| material | unit | real | before | at best |\n|---|---|---|---|---|\n");
