@@ -486,9 +486,7 @@ fn probe_family(
 }
 
 fn mean_std(v: &[f64]) -> MeanStd {
-    let mean = v.iter().sum::<f64>() / v.len().max(1) as f64;
-    let std = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / v.len().max(1) as f64).sqrt();
-    MeanStd { mean, std }
+    MeanStd::of(v)
 }
 
 /// `family → metric → {mean, std}` of F1(without) − F1(base) (RMSE difference for

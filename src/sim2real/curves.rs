@@ -374,17 +374,22 @@ pub struct MeanStd {
     pub std: f64,
 }
 
+impl MeanStd {
+    /// Mean and population std of `v` (0, 0 when empty).
+    pub fn of(v: &[f64]) -> MeanStd {
+        let mean = v.iter().sum::<f64>() / v.len().max(1) as f64;
+        let std = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / v.len().max(1) as f64).sqrt();
+        MeanStd { mean, std }
+    }
+}
+
 /// `model → task → regime → fraction → {mean, std}`.
 pub fn summarise(raw: &Raw) -> BTreeMap<String, BTreeMap<String, BTreeMap<String, BTreeMap<String, MeanStd>>>> {
     raw.iter()
         .map(|(m, tasks)| {
             (m.clone(), tasks.iter().map(|(t, regimes)| {
                 (t.clone(), regimes.iter().map(|(r, fr)| {
-                    (r.clone(), fr.iter().map(|(f, v)| {
-                        let mean = v.iter().sum::<f64>() / v.len().max(1) as f64;
-                        let std = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / v.len().max(1) as f64).sqrt();
-                        (f.clone(), MeanStd { mean, std })
-                    }).collect())
+                    (r.clone(), fr.iter().map(|(f, v)| (f.clone(), MeanStd::of(v))).collect())
                 }).collect())
             }).collect())
         })
