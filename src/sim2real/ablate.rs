@@ -485,9 +485,6 @@ fn probe_family(
     Ok(())
 }
 
-fn mean_std(v: &[f64]) -> MeanStd {
-    MeanStd::of(v)
-}
 
 /// `family → metric → {mean, std}` of F1(without) − F1(base) (RMSE difference for
 /// `prediction`), paired by seed.
@@ -497,7 +494,7 @@ pub fn deltas(r: &AblateResults) -> BTreeMap<String, BTreeMap<String, MeanStd>> 
         .map(|(fam, metrics)| {
             let d = metrics
                 .iter()
-                .filter_map(|(m, v)| r.base.get(m).map(|b| (m.clone(), mean_std(&v.iter().zip(b).map(|(w, b)| w - b).collect::<Vec<_>>()))))
+                .filter_map(|(m, v)| r.base.get(m).map(|b| (m.clone(), MeanStd::of(&v.iter().zip(b).map(|(w, b)| w - b).collect::<Vec<_>>()))))
                 .collect();
             (fam.clone(), d)
         })
@@ -510,14 +507,14 @@ const METRICS: [&str; 4] = ["cutting", "material", "thickness", "prediction"];
 pub fn write(out: &Path, args: &AblateArgs, r: &AblateResults) -> Result<(), String> {
     use crate::plot::{bar_chart, BarGroup};
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
-    let summary = |m: &BTreeMap<String, Vec<f64>>| m.iter().map(|(k, v)| (k.clone(), mean_std(v))).collect::<BTreeMap<_, _>>();
+    let summary = |m: &BTreeMap<String, Vec<f64>>| m.iter().map(|(k, v)| (k.clone(), MeanStd::of(v))).collect::<BTreeMap<_, _>>();
     let probes: Vec<serde_json::Value> = r
         .probes
         .iter()
         .map(|p| {
             serde_json::json!({
                 "family": p.family, "parameter": p.parameter, "log10": p.log10, "windows": p.windows,
-                "r2_latent": mean_std(&p.latent), "r2_latent_per_seed": p.latent,
+                "r2_latent": MeanStd::of(&p.latent), "r2_latent_per_seed": p.latent,
                 "r2_raw_window": finite(p.raw_window), "r2_specimen_only": finite(p.specimen_only),
             })
         })
@@ -535,7 +532,7 @@ pub fn write(out: &Path, args: &AblateArgs, r: &AblateResults) -> Result<(), Str
     let write = |name: &str, bytes: &[u8]| crate::io::write_atomic(&out.join(name), bytes).map_err(|e| format!("{}: {e}", out.join(name).display()));
     write("results.json", serde_json::to_string_pretty(&json).expect("serialisable").as_bytes())?;
     write("results.md", markdown(args, r).as_bytes())?;
-    let groups: Vec<BarGroup> = r.probes.iter().map(|p| BarGroup { category: p.parameter.clone(), values: vec![mean_std(&p.latent).mean, p.raw_window, p.specimen_only] }).collect();
+    let groups: Vec<BarGroup> = r.probes.iter().map(|p| BarGroup { category: p.parameter.clone(), values: vec![MeanStd::of(&p.latent).mean, p.raw_window, p.specimen_only] }).collect();
     if !groups.is_empty() {
         let names = ["VAE latent", "raw window", "specimen only"].map(String::from);
         bar_chart(&out.join("r2.png"), "What the latent encodes: out-of-sample R² of a linear probe", "R²", &names, &groups).map_err(|e| e.to_string())?;
@@ -562,7 +559,7 @@ fn markdown(args: &AblateArgs, r: &AblateResults) -> String {
         cfg.name, cfg.seeds, cfg.fraction
     );
     for p in &r.probes {
-        let m = mean_std(&p.latent);
+        let m = MeanStd::of(&p.latent);
         let name = if p.log10 { format!("log10 {}", p.parameter) } else { p.parameter.clone() };
         md.push_str(&format!("| {} | {} | {} | {:.3} ± {:.3} | {} | {} |\n", p.family, name, p.windows, m.mean, m.std, f(p.raw_window), f(p.specimen_only)));
     }
@@ -570,7 +567,7 @@ fn markdown(args: &AblateArgs, r: &AblateResults) -> String {
     md.push_str(&METRICS.join(" | "));
     md.push_str(" |\n|---|---|---|---|---|\n");
     let row = |name: &str, m: &BTreeMap<String, Vec<f64>>| {
-        let cells: Vec<String> = METRICS.iter().map(|k| m.get(*k).map(|v| { let s = mean_std(v); format!("{:.3} ± {:.3}", s.mean, s.std) }).unwrap_or_else(|| "—".into())).collect();
+        let cells: Vec<String> = METRICS.iter().map(|k| m.get(*k).map(|v| { let s = MeanStd::of(v); format!("{:.3} ± {:.3}", s.mean, s.std) }).unwrap_or_else(|| "—".into())).collect();
         format!("| {name} | {} |\n", cells.join(" | "))
     };
     md.push_str(&row("real only (no pretraining)", &r.real_only));
