@@ -44,6 +44,40 @@ enum Command {
     /// Per parameter family: R² of its parameters from the latent, and the real-data F1 change
     /// when its randomisation is removed.
     Ablate(AblateCmd),
+    /// Identify the real arm from its bags: firmware map (twist → joint reference), servo lag
+    /// and free-motion torque model, fitted on odd repetitions and scored on even ones.
+    Identify(IdentifyCmd),
+}
+
+#[derive(Args)]
+struct IdentifyCmd {
+    /// Real dataset root. Default: $CUTBENCH_REAL_DATA, else ../shared/datasets/aml_robot_cutting_dataset.
+    #[arg(long, env = REAL_DATA_ENV)]
+    real: Option<PathBuf>,
+    /// Scenario whose robot is identified and whose hand-set controller is the baseline.
+    #[arg(long, default_value = "scenarios/paper_twin.toml")]
+    scenario: PathBuf,
+    /// Output folder: identified.toml (the data file scenarios name), identify.{json,md}, figures.
+    #[arg(long)]
+    out: PathBuf,
+    /// Nelder–Mead iterations per fitting stage.
+    #[arg(long, default_value_t = 150)]
+    max_iters: u64,
+    /// Do not draw progress.
+    #[arg(long)]
+    no_progress: bool,
+}
+
+fn run_identify(cmd: IdentifyCmd) -> Result<()> {
+    use cutbench::sim2real::identify;
+    let scenario = cutbench::sim::scenario::Scenario::from_file(&cmd.scenario)?;
+    let args = identify::IdentifyArgs { real: real_root(cmd.real), scenario: &scenario, scenario_path: cmd.scenario.clone(), out: cmd.out.clone(), max_iters: cmd.max_iters, progress: !cmd.no_progress };
+    let start = std::time::Instant::now();
+    let id = identify::identify(&args).context("identify")?;
+    identify::write(&cmd.out, &id, &args)?;
+    println!("{}", identify::markdown(&id));
+    eprintln!("wrote {} in {:.1} s", cmd.out.display(), start.elapsed().as_secs_f64());
+    Ok(())
 }
 
 #[derive(Args)]
@@ -143,6 +177,9 @@ struct ReplayCmd {
     /// Replay every bag under --real/robot_data.
     #[arg(long)]
     all: bool,
+    /// With --all: only the cuts `identify` holds out (even repetitions).
+    #[arg(long, requires = "all")]
+    held_out: bool,
     /// Real dataset root (for --all). Default: $CUTBENCH_REAL_DATA, else ../shared/datasets/aml_robot_cutting_dataset.
     #[arg(long, env = REAL_DATA_ENV)]
     real: Option<PathBuf>,
@@ -162,7 +199,7 @@ fn run_replay(cmd: ReplayCmd) -> Result<()> {
     let plan = cutbench::sim::generate::Plan::load(&cmd.scenario, None)?;
     if cmd.all {
         let start = std::time::Instant::now();
-        let (pooled, per_cut) = replay::replay_all(&plan, &real_root(cmd.real), !cmd.no_progress)?;
+        let (pooled, per_cut) = replay::replay_all(&plan, &real_root(cmd.real), if cmd.held_out { replay::BagSelection::HeldOut } else { replay::BagSelection::All }, !cmd.no_progress)?;
         replay::write(&cmd.out, &pooled, &per_cut)?;
         let rmse = pooled.rmse();
         for ch in replay::CHANNELS {
@@ -486,6 +523,7 @@ fn main() -> ExitCode {
         Command::Replay(cmd) => run_replay(cmd),
         Command::Calibrate(cmd) => run_calibrate(cmd),
         Command::Ablate(cmd) => run_ablate(cmd),
+        Command::Identify(cmd) => run_identify(cmd),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

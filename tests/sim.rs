@@ -84,7 +84,7 @@ fn arm_and_controller(gain: [f64; 6]) -> (Kinematics, Arm, cutbench::sim::contro
     let mut arm = Arm::new(&m, &Q_START, dt);
     arm.step(&[0.0; 6], [0.0; 3], [0.0; 3]);
     arm.set_q(&Q_START);
-    let params = ControllerSample { gain, dead_time_s: 0.08, lag_s: 0.12, dls_damping: 0.02, servo_bandwidth_hz: 15.0, servo_damping_ratio: 1.0, pose_feedback_per_s: 2.0 };
+    let params = ControllerSample { gain, dead_time_s: 0.08, lag_s: 0.12, dls_damping: 0.02, servo_bandwidth_hz: 15.0, servo_damping_ratio: 1.0, pose_feedback_per_s: 2.0, identified: None };
     let ctrl = Controller::new(params, Q_START, arm.joint_inertia(), m.velocity_limit_rad_per_s, m.effort_limit_nm, dt);
     arm.set_joint_damping(&ctrl.damping());
     (kin, arm, ctrl, dt)

@@ -162,6 +162,7 @@ fn a_bag_written_by_the_test_reads_back() {
     let d = tempfile::tempdir().unwrap();
     let bag = Bag {
         commands: (0..50).map(|i| (100.0 + i as f64 * 0.01, [0.0, -0.05 * (i % 3) as f64, 0.01, 0.0, 0.5, 0.0])).collect(),
+        joint_commands: Vec::new(),
         joint_states: (0..5)
             .map(|i| JointState {
                 time_s: 100.0 + i as f64 * 0.1,
@@ -204,7 +205,8 @@ fn the_real_bags_hold_commands_and_joint_states_matching_the_csv() {
 
 #[test]
 fn replaying_a_real_bag_tracks_the_recorded_arm() {
-    // cut_4_2: measured RMSE (free motion) j1 position 0.009 rad, j2 torque 0.83 N·m; the
+    // cut_4_2 with the identified arm: measured RMSE (free motion, outside the cut phase) j1
+    // position 0.005 rad, j2 0.007 rad, j2 torque 0.54 N·m; the
     // bounds leave room for model changes but fail if the replay loses the trajectory.
     use cutbench::sim2real::{bag::read_bag, replay::replay};
     let root = common::real_root();
@@ -217,7 +219,8 @@ fn replaying_a_real_bag_tracks_the_recorded_arm() {
     assert!(rmse["position"]["free"][0] < 0.03, "{:?}", rmse["position"]["free"]);
     assert!(rmse["position"]["free"][1] < 0.03, "{:?}", rmse["position"]["free"]);
     assert!(rmse["torque"]["free"][1] < 2.0, "{:?}", rmse["torque"]["free"]);
-    assert!(r.errors.rows["contact"] > 5 && r.errors.rows["free"] > 50);
+    // Phases: cut_4_2 has 17 flagged rows, 45 more in its cut phase, 27 outside it.
+    assert!(r.errors.rows["contact"] > 5 && r.errors.rows["free"] > 20 && r.errors.rows["cut_unflagged"] > 20, "{:?}", r.errors.rows);
     assert_eq!(r.recorded.len(), r.simulated.len());
 }
 

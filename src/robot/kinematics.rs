@@ -100,6 +100,21 @@ impl Kinematics {
         out
     }
 
+    /// Tool frame and tool Jacobian at `q` with one forward-kinematics pass (see
+    /// [`Kinematics::tool`] and [`Kinematics::tool_jacobian`]).
+    pub fn tool_frame_and_jacobian(&self, q: &[f64; 6]) -> (Frame, [[f64; 6]; 6]) {
+        self.set(&self.tool, q);
+        let f = frame(&self.tool.end_transform());
+        let j = k::jacobian(&self.tool);
+        let mut out = [[0.0; 6]; 6];
+        for (r, row) in out.iter_mut().enumerate() {
+            for (c, v) in row.iter_mut().enumerate() {
+                *v = j[(r, c)];
+            }
+        }
+        (f, out)
+    }
+
     /// Joint positions that put the tool at `position` with the orientation it has at `q0`,
     /// starting from `q0`. `None` when the solver does not converge.
     pub fn ik_tool_position(&self, q0: &[f64; 6], position: [f64; 3]) -> Option<[f64; 6]> {

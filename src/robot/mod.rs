@@ -2,9 +2,11 @@
 //! controller uses as its own kinematic model (like the arm's firmware).
 
 pub mod arm;
+pub mod dynamics;
 pub mod kinematics;
 pub mod model;
 
 pub use arm::Arm;
+pub use dynamics::Dynamics;
 pub use kinematics::Kinematics;
 pub use model::{RobotError, RobotModel, RobotSpec};

@@ -148,4 +148,23 @@ impl RobotModel {
         }
         Ok(RobotModel { path: path.to_path_buf(), urdf, spec: spec.clone(), velocity_limit_rad_per_s: velocity, effort_limit_nm: effort })
     }
+
+    /// The model with link `link`'s inertial replaced by a payload of `mass_kg` at `com_m` (in
+    /// the link's frame); its inertia tensor is scaled with the mass.
+    pub fn with_payload(mut self, link: &str, mass_kg: f64, com_m: [f64; 3]) -> Result<RobotModel, RobotError> {
+        let path = self.path.clone();
+        let l = self.urdf.links.iter_mut().find(|l| l.name == link).ok_or_else(|| RobotError::Missing { path: path.clone(), kind: "link", name: link.to_string() })?;
+        if !(mass_kg > 0.0 && mass_kg.is_finite()) {
+            return Err(RobotError::Invalid { path, element: "link", name: link.to_string(), problem: format!("identified payload mass {mass_kg} kg must be > 0") });
+        }
+        let old = l.inertial.mass.value;
+        let scale = if old > 0.0 { mass_kg / old } else { 1.0 };
+        let i = &mut l.inertial.inertia;
+        for v in [&mut i.ixx, &mut i.iyy, &mut i.izz, &mut i.ixy, &mut i.ixz, &mut i.iyz] {
+            *v *= scale;
+        }
+        l.inertial.mass.value = mass_kg;
+        l.inertial.origin.xyz = urdf_rs::Vec3(com_m);
+        Ok(self)
+    }
 }

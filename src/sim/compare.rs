@@ -25,6 +25,9 @@ pub struct GroupStats {
     pub position_min_rad: [f64; N_JOINTS],
     /// Maximum joint position, rad.
     pub position_max_rad: [f64; N_JOINTS],
+    /// Standard deviation of the joint position over all rows, rad.
+    #[serde(default)]
+    pub position_std_rad: [f64; N_JOINTS],
     /// Mean |velocity|, rad/s.
     pub speed_mean_rad_per_s: [f64; N_JOINTS],
     /// Mean torque over rows not flagged cutting, N·m.
@@ -60,7 +63,9 @@ pub fn group_stats(cuts: &[&Cut]) -> GroupStats {
     for j in 0..N_JOINTS {
         let pos = cuts.iter().flat_map(|c| c.position_rad.iter().map(move |p| p[j]));
         s.position_min_rad[j] = pos.clone().fold(f64::INFINITY, f64::min);
-        s.position_max_rad[j] = pos.fold(f64::NEG_INFINITY, f64::max);
+        s.position_max_rad[j] = pos.clone().fold(f64::NEG_INFINITY, f64::max);
+        let m = pos.clone().sum::<f64>() / total as f64;
+        s.position_std_rad[j] = (pos.map(|p| (p - m).powi(2)).sum::<f64>() / total as f64).sqrt();
         s.speed_mean_rad_per_s[j] = cuts.iter().flat_map(|c| c.velocity_rad_per_s.iter().map(move |v| v[j].abs())).sum::<f64>() / total as f64;
         let (mut free, mut cut, mut dfree, mut dcut) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for c in cuts {
@@ -203,9 +208,10 @@ pub fn markdown(c: &Comparison) -> String {
     }
     let (r, y) = &c.overall;
     let _ = writeln!(s, "\n## Per joint, all cuts (j1 / … / j6)\n\n| statistic | real | synthetic |\n|---|---|---|");
-    let rows: [(&str, &dyn Fn(&GroupStats) -> String); 7] = [
+    let rows: [(&str, &dyn Fn(&GroupStats) -> String); 8] = [
         ("position min (rad)", &|g| j6(&g.position_min_rad, 2)),
         ("position max (rad)", &|g| j6(&g.position_max_rad, 2)),
+        ("position std (rad)", &|g| j6(&g.position_std_rad, 3)),
         ("mean speed (rad/s)", &|g| j6(&g.speed_mean_rad_per_s, 3)),
         ("mean torque, free (N·m)", &|g| j6(&g.torque_free_nm, 2)),
         ("mean torque, cutting (N·m)", &|g| j6(&g.torque_cutting_nm, 2)),
@@ -215,6 +221,9 @@ pub fn markdown(c: &Comparison) -> String {
     for (name, f) in rows {
         let _ = writeln!(s, "| {name} | {} | {} |", f(r), f(y));
     }
+    let ratio = |a: &[f64; N_JOINTS], b: &[f64; N_JOINTS]| -> [f64; N_JOINTS] { std::array::from_fn(|j| b[j] / a[j]) };
+    let _ = writeln!(s, "| position std, synthetic / real | | {} |", j6(&ratio(&r.position_std_rad, &y.position_std_rad), 2));
+    let _ = writeln!(s, "| mean speed, synthetic / real | | {} |", j6(&ratio(&r.speed_mean_rad_per_s, &y.speed_mean_rad_per_s), 2));
     let _ = writeln!(s, "\n## Blade contact force per specimen (real: fixture F/T, LVL only; synthetic: force on the blade)\n\n| specimen | episodes real / syn | mean \\|F\\| in contact (N) real / syn | per mm (N/mm) real / syn | vibration RMS (N) real / syn | contact time (s) real / syn |\n|---|---|---|---|---|---|");
     for (k, (r, y)) in &c.contact {
         let f = |g: &Option<ContactStats>, w: &dyn Fn(&ContactStats) -> String| g.as_ref().map(w).unwrap_or_else(|| "—".into());

@@ -1,4 +1,11 @@
-//! A Cartesian velocity controller that behaves like the Kinova driver under joystick
+//! The arm's controller, in one of two forms:
+//!
+//! * **identified** (the default of the shipped scenarios): the firmware map and servo lag that
+//!   `cutbench identify` fitted to the real bags ([`super::firmware`]), tracked by the joint
+//!   servos below;
+//! * **hand-set** (kept for comparison):
+//!
+//! a Cartesian velocity controller that behaves like the Kinova driver under joystick
 //! teleoperation, measured from the bags (`real_cuts.md` §6): the commanded tool twist is
 //! delayed (dead time ≈ 0.08 s), passed through a first-order lag (0.10–0.15 s) and scaled
 //! (x, y ≈ 0.77; z tracks worse), then mapped to joint velocities with the damped
@@ -11,8 +18,22 @@
 //! integrated implicitly by the physics engine (joint damping), the rest is applied
 //! explicitly, so stiff servos stay stable at a 1 ms step; the reported torque is the sum.
 
+use super::firmware::{Firmware, FirmwareParams, ServoFilter, ServoParams};
+use super::identified::TorqueModel;
 use crate::robot::Kinematics;
 use std::collections::VecDeque;
+
+/// The identified firmware and servo of the real arm (`cutbench identify`), used instead of the
+/// hand-set damped least-squares controller when a scenario names an identified file.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct IdentifiedController {
+    /// The firmware's twist → joint reference map.
+    pub firmware: FirmwareParams,
+    /// The servo's reference → joint position lag.
+    pub servo: ServoParams,
+    /// The free-motion torque model (its friction is part of what the torque sensors read).
+    pub torque: TorqueModel,
+}
 
 /// Sampled controller behaviour of one episode.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -31,6 +52,34 @@ pub struct ControllerSample {
     pub servo_damping_ratio: f64,
     /// Gain of the correction towards the integrated tool pose, 1/s.
     pub pose_feedback_per_s: f64,
+    /// The identified firmware and servo; when present, `gain`, `dead_time_s`, `lag_s`,
+    /// `dls_damping` and `pose_feedback_per_s` are not used.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub identified: Option<IdentifiedController>,
+}
+
+impl ControllerSample {
+    /// The steady tool velocity a constant command `cmd` produces (base frame, m/s): the
+    /// gains, and with the identified firmware its dead band.
+    pub fn steady_velocity(&self, cmd: &[f64; 6]) -> [f64; 3] {
+        match &self.identified {
+            Some(m) => {
+                let v = m.firmware.condition(cmd);
+                [v[0], v[1], v[2]]
+            }
+            None => [self.gain[0] * cmd[0], self.gain[1] * cmd[1], self.gain[2] * cmd[2]],
+        }
+    }
+}
+
+/// The identified model's state inside the controller.
+#[derive(Debug)]
+struct IdentifiedState {
+    firmware: Firmware,
+    servo: ServoFilter,
+    loop_every: usize,
+    steps: usize,
+    tick_q: [f64; 6],
 }
 
 /// The controller state.
@@ -49,6 +98,7 @@ pub struct Controller {
     pub qd_ref: [f64; 6],
     /// Reference tool position, m, and rotation (row-major), integrated from the twist.
     pose_ref: Option<([f64; 3], [[f64; 3]; 3])>,
+    identified: Option<IdentifiedState>,
 }
 
 /// Rotation matrix of `w·dt` (Rodrigues), row-major.
@@ -126,6 +176,15 @@ impl Controller {
         let kp = inertia.map(|i| i * wn * wn);
         let kd = inertia.map(|i| 2.0 * params.servo_damping_ratio * wn * i);
         let delay_steps = (params.dead_time_s / dt_s).round() as usize;
+        // The PD servo itself lags a ramp by 2ζ/ωn; the identified lag is what is left.
+        let pd_lag_s = 2.0 * params.servo_damping_ratio / wn;
+        let identified = params.identified.as_ref().map(|m| IdentifiedState {
+            firmware: Firmware::new(m.firmware.clone(), q0),
+            servo: ServoFilter::new(&m.servo, q0, dt_s, pd_lag_s),
+            loop_every: ((m.firmware.loop_period_s / dt_s).round() as usize).max(1),
+            steps: 0,
+            tick_q: q0,
+        });
         Controller {
             params,
             delay: std::iter::repeat([0.0; 6]).take(delay_steps).collect(),
@@ -137,7 +196,31 @@ impl Controller {
             effort_limit,
             qd_ref: [0.0; 6],
             pose_ref: None,
+            identified,
         }
+    }
+
+    /// The firmware's joint reference (the real `joint_command`) when the identified model is
+    /// used.
+    pub fn firmware_reference(&self) -> Option<[f64; 6]> {
+        self.identified.as_ref().map(|s| s.firmware.q_ref)
+    }
+
+    /// The identified model's reference for this physics step: the firmware runs every
+    /// `loop_every` steps, its reference is ramped in between, then delayed and lagged by the
+    /// servo model. Returns the servo target and its speed.
+    fn identified_target(&mut self, kin: &Kinematics, cmd: [f64; 6], dt_s: f64) -> Option<([f64; 6], [f64; 6])> {
+        let vl = self.velocity_limit;
+        let s = self.identified.as_mut()?;
+        if s.steps % s.loop_every == 0 {
+            s.tick_q = s.firmware.q_ref;
+            s.firmware.step(kin, &cmd, &vl);
+        }
+        let k = (s.steps % s.loop_every + 1) as f64 * dt_s;
+        s.steps += 1;
+        let ramp: [f64; 6] = std::array::from_fn(|i| s.tick_q[i] + s.firmware.qd_ref[i] * k);
+        let target = s.servo.step(&ramp, dt_s);
+        Some((target, s.servo.out_speed))
     }
 
     /// The servo damping `K_d` per joint (to be integrated implicitly by the plant).
@@ -149,6 +232,11 @@ impl Controller {
     /// plant adds `−K_d q̇` implicitly) and the total actuator torque `τ` (what the joint
     /// torque sensor measures), for command `cmd` given the measured `q`, `qd`.
     pub fn step(&mut self, kin: &Kinematics, gravity_model: [f64; 6], cmd: [f64; 6], q: [f64; 6], qd: [f64; 6], dt_s: f64) -> ([f64; 6], [f64; 6]) {
+        if let Some((target, speed)) = self.identified_target(kin, cmd, dt_s) {
+            self.q_ref = target;
+            self.qd_ref = speed;
+            return self.servo(gravity_model, q, qd);
+        }
         self.delay.push_back(cmd);
         let delayed = self.delay.pop_front().unwrap_or(cmd);
         let a = if self.params.lag_s > 0.0 { 1.0 - (-dt_s / self.params.lag_s).exp() } else { 1.0 };
@@ -183,15 +271,22 @@ impl Controller {
         if worst > 1.0 {
             qd_ref.iter_mut().for_each(|v| *v /= worst);
         }
+        for i in 0..6 {
+            self.q_ref[i] += qd_ref[i] * dt_s;
+        }
+        self.qd_ref = qd_ref;
+        self.servo(gravity_model, q, qd)
+    }
+
+    /// The joint servos on `q_ref`, `qd_ref`: `(explicit, total)` torques as in [`Controller::step`].
+    fn servo(&self, gravity_model: [f64; 6], q: [f64; 6], qd: [f64; 6]) -> ([f64; 6], [f64; 6]) {
         let mut total = [0.0; 6];
         let mut explicit = [0.0; 6];
         for i in 0..6 {
-            self.q_ref[i] += qd_ref[i] * dt_s;
-            total[i] = (gravity_model[i] + self.kp[i] * (self.q_ref[i] - q[i]) + self.kd[i] * (qd_ref[i] - qd[i]))
+            total[i] = (gravity_model[i] + self.kp[i] * (self.q_ref[i] - q[i]) + self.kd[i] * (self.qd_ref[i] - qd[i]))
                 .clamp(-self.effort_limit[i], self.effort_limit[i]);
             explicit[i] = total[i] + self.kd[i] * qd[i];
         }
-        self.qd_ref = qd_ref;
         (explicit, total)
     }
 }

@@ -94,7 +94,9 @@ pub fn place(params: &mut EpisodeParams, kin: &Kinematics) {
     let near_face_y = blade[1] - r.blade_radius_m - params.contact_distance_m;
     // The operator aims along their feed direction: the rod sits beside where the blade will
     // be when it arrives, not where it starts.
-    let drift_x = params.operator.direction_xz[0] * params.contact_distance_m;
+    let feed = Operator::new(params.operator.clone(), params.seed).linear(params.operator.feed_speed_m_per_s, 1.0);
+    let v = params.controller.steady_velocity(&feed);
+    let drift_x = if v[1].abs() > 1e-9 { -v[0] / v[1] * params.contact_distance_m } else { 0.0 };
     r.center_xy_m = [blade[0] + drift_x + params.lateral_offset_m, near_face_y - 0.5 * r.thickness_m];
     r.top_z_m = blade[2] + 0.0;
     r.bottom_z_m = blade[2];
@@ -136,7 +138,7 @@ pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut p
     arm.set_joint_damping(&ctrl.damping());
     let mut sensors = Sensors::new(params.sensor.clone());
     let mut cut = Cut::new(params.contact.clone(), params.rod.clone());
-    let mut operator = Operator::new(params.operator.clone());
+    let mut operator = Operator::new(params.operator.clone(), params.seed);
     let control_every = ((1.0 / scenario.physics.control_rate_hz) / dt).round().max(1.0) as usize;
     let sample_every = ((1.0 / scenario.physics.sample_rate_hz) / dt).round().max(1.0) as usize;
     let max_steps = match driver {
@@ -194,6 +196,14 @@ pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut p
         }
         force_sum += last.normal_force_n;
         force_n += 1;
+        // The identified torque model's joint friction is part of what the real sensors read.
+        let tau = match &params.controller.identified {
+            Some(m) => {
+                let f = m.torque.friction_nm(&qd);
+                std::array::from_fn(|i| tau[i] + f[i])
+            }
+            None => tau,
+        };
         sensors.update(&tau, dt, &mut rng);
         arm.step(&explicit, last.force_n, last.torque_nm);
         step += 1;
@@ -213,7 +223,7 @@ pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut p
             rows.push(Row {
                 time_s: step as f64 * dt,
                 position_rad: arm.q(),
-                velocity_rad_per_s: sensors.read_velocity(&arm.qd()),
+                velocity_rad_per_s: sensors.read_velocity(&arm.qd(), &mut rng),
                 torque_nm: sensors.read_torque(&mut rng),
                 contact: contact_since_row,
                 contact_force_n: force_sum / force_n.max(1) as f64,

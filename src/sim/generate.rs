@@ -9,7 +9,8 @@
 //! half-written cut, and a rerun into the same folder only simulates the missing episodes.
 
 use super::episode::{self, Episode, EpisodeSummary};
-use super::scenario::{EpisodeParams, Scenario, ScenarioError};
+use super::identified::IdentifiedModel;
+use super::scenario::{EpisodeParams, IdentifiedRef, Scenario, ScenarioError};
 use super::specimen::{Catalogue, Specimen};
 use crate::robot::{Kinematics, RobotError, RobotModel};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -202,7 +203,16 @@ impl Plan {
         }
         let base = Scenario::base_dir(path);
         let catalogue = Catalogue::from_dir(&base.join(&scenario.specimens_dir)).map_err(ScenarioError::from)?;
-        let robot = RobotModel::load(&scenario.robot, &base)?;
+        let mut robot = RobotModel::load(&scenario.robot, &base)?;
+        if let Some(IdentifiedRef::File(f)) = &scenario.controller.identified {
+            let file = if f.is_absolute() { f.clone() } else { base.join(f) };
+            let model = IdentifiedModel::from_file(&file).map_err(ScenarioError::from)?;
+            scenario.controller.identified = Some(IdentifiedRef::Loaded(Box::new(model)));
+        }
+        if let Some(m) = scenario.controller.identified.as_ref().and_then(IdentifiedRef::model) {
+            let t = &m.torque;
+            robot = robot.with_payload(&t.payload_link, t.payload_mass_kg, t.payload_com_m)?;
+        }
         Kinematics::new(&robot)?;
         let specimens = scenario.selected_specimens(&catalogue, path)?;
         Ok(Plan { scenario, path: path.to_path_buf(), catalogue, robot, specimens })

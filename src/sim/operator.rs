@@ -3,7 +3,110 @@
 //! cutting, retract and re-approach when the saw stalls or their patience runs out, and
 //! retract along +y when the slice is off. Commands change at 100 Hz and are held between.
 
+use super::dist::Param;
+use rand::rngs::StdRng;
+use rand::RngExt;
 use serde::{Deserialize, Serialize};
+
+/// An axis the operator nudges besides the feed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Axis {
+    /// Base x, m/s.
+    X,
+    /// Base z, m/s.
+    Z,
+    /// Tool-frame rotation about x, rad/s.
+    Wx,
+    /// Tool-frame rotation about y, rad/s.
+    Wy,
+}
+
+impl Axis {
+    fn index(self) -> usize {
+        match self {
+            Axis::X => 0,
+            Axis::Z => 2,
+            Axis::Wx => 3,
+            Axis::Wy => 4,
+        }
+    }
+    fn linear(self) -> bool {
+        matches!(self, Axis::X | Axis::Z)
+    }
+}
+
+/// When an adjustment happens.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AdjustPhase {
+    /// From the first command to the first contact.
+    Approach,
+    /// From the first contact to the final retract (feeding, backing off, re-approaching).
+    Feed,
+}
+
+/// The operator's short corrective moves on one axis (measured in the real commands,
+/// `README` "Operator"): pulses started at random (a Poisson process), each of a random
+/// duration and speed, whose sign turns back once the accumulated excursion exceeds a bound.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Adjustment {
+    /// The axis.
+    pub axis: Axis,
+    /// The phase.
+    pub phase: AdjustPhase,
+    /// Pulses started per second of the phase.
+    pub rate_per_s: f64,
+    /// Pulse duration, s.
+    pub duration_s: Param,
+    /// Linear axes: speed as a fraction of the joystick maximum.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed_fraction_of_joystick: Option<Param>,
+    /// Angular axes: speed, rad/s.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed_rad_per_s: Option<Param>,
+    /// Probability that a pulse is positive (while the excursion is within its bound).
+    pub positive_fraction: f64,
+    /// Bound of the accumulated excursion (m or rad) beyond which pulses turn back.
+    pub max_excursion: f64,
+}
+
+impl Adjustment {
+    /// What is wrong with it, if anything.
+    pub fn problem(&self) -> Option<String> {
+        if !(self.rate_per_s >= 0.0 && self.rate_per_s.is_finite()) {
+            return Some(format!("rate_per_s {}: expected >= 0", self.rate_per_s));
+        }
+        if !(0.0..=1.0).contains(&self.positive_fraction) {
+            return Some(format!("positive_fraction {}: expected 0..1", self.positive_fraction));
+        }
+        if !(self.max_excursion > 0.0) {
+            return Some(format!("max_excursion {}: expected > 0", self.max_excursion));
+        }
+        let speed = match (self.axis.linear(), &self.speed_fraction_of_joystick, &self.speed_rad_per_s) {
+            (true, Some(p), None) | (false, None, Some(p)) => p,
+            (true, ..) => return Some("a linear axis needs speed_fraction_of_joystick (and no speed_rad_per_s)".into()),
+            (false, ..) => return Some("an angular axis needs speed_rad_per_s (and no speed_fraction_of_joystick)".into()),
+        };
+        for (name, p) in [("duration_s", &self.duration_s), ("speed", speed)] {
+            if let Some(problem) = p.problem() {
+                return Some(format!("{name}: {problem}"));
+            }
+            if p.support().0 < 0.0 {
+                return Some(format!("{name}: can take the value {}, expected >= 0", p.support().0));
+            }
+        }
+        None
+    }
+}
+
+#[derive(Clone, Debug)]
+struct Pulse {
+    axis: usize,
+    until_s: f64,
+    value: f64,
+}
 
 /// Sampled operator behaviour of one episode (SI units).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -32,6 +135,9 @@ pub struct OperatorSample {
     pub idle_s: f64,
     /// Passes after which the operator gives up and retracts.
     pub max_passes: usize,
+    /// Corrective moves besides the feed.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub adjustments: Vec<Adjustment>,
 }
 
 /// Operator phase.
@@ -73,7 +179,7 @@ pub struct Perception {
 }
 
 /// The operator's state machine.
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 pub struct Operator {
     /// Behaviour parameters.
     pub params: OperatorSample,
@@ -88,12 +194,74 @@ pub struct Operator {
     pub retries: usize,
     /// True when the operator gave up on an approach that never reached the wood.
     pub missed: bool,
+    rng: StdRng,
+    pulses: Vec<Pulse>,
+    excursion: [f64; 6],
+    last_t: Option<f64>,
 }
 
 impl Operator {
-    /// A new operator, idle.
-    pub fn new(params: OperatorSample) -> Operator {
-        Operator { params, phase: Phase::IdleBefore, phase_start_s: 0.0, stall_since_s: None, back_off_from_y: 0.0, passes: 0, retries: 0, missed: false }
+    /// A new operator, idle; its adjustments draw from the stream `operator` of `seed`.
+    pub fn new(params: OperatorSample, seed: u64) -> Operator {
+        Operator {
+            params,
+            phase: Phase::IdleBefore,
+            phase_start_s: 0.0,
+            stall_since_s: None,
+            back_off_from_y: 0.0,
+            passes: 0,
+            retries: 0,
+            missed: false,
+            rng: crate::seed::rng(seed, "operator"),
+            pulses: Vec::new(),
+            excursion: [0.0; 6],
+            last_t: None,
+        }
+    }
+
+    /// The commanded tool twist `[vx, vy, vz, wx, wy, wz]` (linear: base frame, m/s; angular:
+    /// tool frame, rad/s): the feed of the current phase plus the corrective moves.
+    pub fn command(&mut self, s: &Perception) -> [f64; 6] {
+        let base = self.feed_command(s);
+        let dt = self.last_t.map_or(0.0, |t0| (s.time_s - t0).max(0.0));
+        self.last_t = Some(s.time_s);
+        let phase = match self.phase {
+            Phase::Approach if self.passes == 0 => Some(AdjustPhase::Approach),
+            Phase::Approach | Phase::Feed | Phase::BackOff => Some(AdjustPhase::Feed),
+            _ => None,
+        };
+        self.pulses.retain(|p| p.until_s > s.time_s);
+        if phase.is_none() {
+            self.pulses.clear();
+            return base;
+        }
+        let jmax = self.params.joystick_max_m_per_s;
+        for a in self.params.adjustments.clone() {
+            let i = a.axis.index();
+            if Some(a.phase) != phase || self.pulses.iter().any(|p| p.axis == i) {
+                continue;
+            }
+            if self.rng.random::<f64>() >= a.rate_per_s * dt {
+                continue;
+            }
+            let duration = a.duration_s.sample(&mut self.rng);
+            let speed = match (&a.speed_fraction_of_joystick, &a.speed_rad_per_s) {
+                (Some(f), _) => f.sample(&mut self.rng) * jmax,
+                (None, Some(w)) => w.sample(&mut self.rng),
+                (None, None) => 0.0,
+            };
+            let positive = if self.excursion[i].abs() >= a.max_excursion { self.excursion[i] < 0.0 } else { self.rng.random::<f64>() < a.positive_fraction };
+            self.pulses.push(Pulse { axis: i, until_s: s.time_s + duration, value: if positive { speed } else { -speed } });
+        }
+        let mut cmd = base;
+        for p in &self.pulses {
+            cmd[p.axis] += p.value;
+            self.excursion[p.axis] += p.value * dt;
+        }
+        for v in cmd.iter_mut().take(3) {
+            *v = v.clamp(-jmax, jmax);
+        }
+        cmd
     }
 
     fn enter(&mut self, phase: Phase, t: f64) {
@@ -101,7 +269,8 @@ impl Operator {
         self.phase_start_s = t;
     }
 
-    fn linear(&self, speed: f64, sign: f64) -> [f64; 6] {
+    /// The linear command at `speed` along the feed direction (`sign` 1: towards the rod).
+    pub fn linear(&self, speed: f64, sign: f64) -> [f64; 6] {
         let p = &self.params;
         let s = speed.min(p.joystick_max_m_per_s);
         let [dx, dz] = p.direction_xz;
@@ -109,8 +278,8 @@ impl Operator {
         [clamp(sign * dx * s), clamp(-sign * s), clamp(sign * dz * s), 0.0, 0.0, 0.0]
     }
 
-    /// The commanded tool twist `[vx, vy, vz, wx, wy, wz]` (base frame, m/s and rad/s).
-    pub fn command(&mut self, s: &Perception) -> [f64; 6] {
+    /// The feed command of the current phase (no corrective moves).
+    fn feed_command(&mut self, s: &Perception) -> [f64; 6] {
         let t = s.time_s;
         let p = self.params.clone();
         loop {

@@ -11,9 +11,10 @@
 //! `randomize` is fixed at the centre of each of its distributions.
 
 use super::contact::{ContactSample, RodGeometry};
-use super::controller::ControllerSample;
+use super::controller::{ControllerSample, IdentifiedController};
+use super::identified::IdentifiedModel;
 use super::dist::Param;
-use super::operator::OperatorSample;
+use super::operator::{Adjustment, OperatorSample};
 use super::sensor::SensorSample;
 use super::specimen::{Catalogue, Specimen, SpecimenError};
 use crate::data_file::{self, DataFileError};
@@ -66,6 +67,16 @@ pub struct PhysicsConfig {
 pub struct StartConfig {
     /// Nominal start joint positions, rad (driver convention).
     pub joint_positions_rad: [f64; 6],
+    /// Start joint positions of particular specimens (keys: specimen numbers), rad; the real
+    /// sessions differ in the arm's configuration, most in the wrist. (default: none, every
+    /// specimen starts from `joint_positions_rad`)
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub joint_positions_by_specimen_rad: std::collections::BTreeMap<String, [f64; 6]>,
+    /// Random offsets of the six joints added to the start configuration before the tool is
+    /// placed by `tool_offset_m` (the tool keeps the perturbed orientation), rad. (default:
+    /// none)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joint_offset_rad: Option<[Param; 6]>,
     /// Random offset of the start tool position, m, per base axis.
     pub tool_offset_m: [Param; 3],
     /// Each further repetition of a specimen cuts this much lower, m.
@@ -116,6 +127,33 @@ pub struct ControllerConfig {
     pub servo_damping_ratio: f64,
     /// Gain of the correction towards the integrated tool pose, 1/s.
     pub pose_feedback_per_s: f64,
+    /// The identified firmware, servo and torque model (`cutbench identify`): a file path
+    /// (relative to the project root, like `robot.urdf`) or the model inline. When present the
+    /// simulator uses it instead of the hand-set controller above (whose gains, dead time, lag,
+    /// DLS damping and pose feedback are then unused), and the robot's payload is the
+    /// identified one. (default: none, the hand-set controller)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub identified: Option<IdentifiedRef>,
+}
+
+/// An identified-arm model named by a scenario.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum IdentifiedRef {
+    /// A file, resolved when the scenario's plan is loaded.
+    File(PathBuf),
+    /// The model itself.
+    Loaded(Box<IdentifiedModel>),
+}
+
+impl IdentifiedRef {
+    /// The model, once loaded.
+    pub fn model(&self) -> Option<&IdentifiedModel> {
+        match self {
+            IdentifiedRef::Loaded(m) => Some(m),
+            IdentifiedRef::File(_) => None,
+        }
+    }
 }
 
 /// Operator settings (the speeds come from the specimen's `[feed]` table).
@@ -142,6 +180,9 @@ pub struct OperatorConfig {
     pub idle_s: Param,
     /// Passes after which the operator gives up and retracts (the real data's maximum: 7).
     pub max_passes: usize,
+    /// Corrective moves besides the feed (`[[operator.adjustments]]`). (default: none)
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub adjustments: Vec<Adjustment>,
 }
 
 /// Sensor settings.
@@ -164,6 +205,13 @@ pub struct SensorConfig {
     pub torque_filter_hz: f64,
     /// Reported / true velocity.
     pub velocity_scale: Param,
+    /// Velocity noise std once a joint moves (full at 0.02 rad/s, none at rest), rad/s.
+    /// (default: 0)
+    #[serde(default)]
+    pub velocity_noise_rad_per_s: [f64; 6],
+    /// Further velocity noise std per rad/s of joint speed. (default: 0)
+    #[serde(default)]
+    pub velocity_noise_per_speed: [f64; 6],
 }
 
 /// A scenario file.
@@ -308,11 +356,17 @@ impl Scenario {
             }
         }
         let c = &self.controller;
+        if let Some(m) = c.identified.as_ref().and_then(IdentifiedRef::model) {
+            m.validate(path)?;
+        }
         if !(c.servo_bandwidth_hz > 0.0 && c.servo_damping_ratio > 0.0 && c.dls_damping >= 0.0) {
             return bad("controller", "servo_bandwidth_hz and servo_damping_ratio must be > 0, dls_damping >= 0".into());
         }
         if !(self.sensor.torque_filter_hz > 0.0 && self.sensor.torque_drift_corr_s > 0.0 && self.sensor.torque_quantization_nm >= 0.0) {
             return bad("sensor", "torque_filter_hz and torque_drift_corr_s must be > 0, torque_quantization_nm >= 0".into());
+        }
+        if self.sensor.velocity_noise_rad_per_s.iter().chain(&self.sensor.velocity_noise_per_speed).any(|v| !(*v >= 0.0 && v.is_finite())) {
+            return bad("sensor.velocity_noise_rad_per_s", "velocity noise levels must be >= 0".into());
         }
         if self.sensor.torque_noise_nm.iter().chain(&self.sensor.torque_drift_nm).any(|v| !(*v >= 0.0)) {
             return bad("sensor.torque_noise_nm", "noise and drift levels must be >= 0".into());
@@ -342,6 +396,21 @@ impl Scenario {
             let lo = param.support().0;
             if !(lo > min_exclusive) {
                 return bad(field, format!("can take the value {lo}, expected {}", if min_exclusive < 0.0 { ">= 0" } else { "> 0" }));
+            }
+        }
+        for (i, a) in self.operator.adjustments.iter().enumerate() {
+            if let Some(problem) = a.problem() {
+                return bad(&format!("operator.adjustments[{i}]"), problem);
+            }
+        }
+        for (k, q) in &self.start.joint_positions_by_specimen_rad {
+            if k.parse::<u32>().is_err() || q.iter().any(|v| !v.is_finite()) {
+                return bad(&format!("start.joint_positions_by_specimen_rad.{k}"), "expected a specimen number and six finite angles".into());
+            }
+        }
+        for (i, w) in self.start.joint_offset_rad.iter().flatten().enumerate() {
+            if let Some(problem) = w.problem() {
+                return bad(&format!("start.joint_offset_rad[{i}]"), problem);
             }
         }
         for (i, b) in self.sensor.torque_bias_nm.iter().enumerate() {
@@ -421,6 +490,9 @@ impl Scenario {
             retract_duration_s: d(&o.retract_duration_s, "operator_timing"),
             idle_s: d(&o.idle_s, "operator_timing"),
             max_passes: o.max_passes,
+            // Random corrective moves are part of the operator's timing: with that family fixed
+            // at its centre the operator makes none.
+            adjustments: if set.contains("operator_timing") { o.adjustments.clone() } else { Vec::new() },
         };
         let k = &self.controller;
         let (gxy, gz, ga) = (d(&k.gain_xy, "controller"), d(&k.gain_z, "controller"), d(&k.gain_angular, "controller"));
@@ -432,6 +504,7 @@ impl Scenario {
             servo_bandwidth_hz: k.servo_bandwidth_hz,
             servo_damping_ratio: k.servo_damping_ratio,
             pose_feedback_per_s: k.pose_feedback_per_s,
+            identified: k.identified.as_ref().and_then(IdentifiedRef::model).map(|m| IdentifiedController { firmware: m.firmware.clone(), servo: m.servo.clone(), torque: m.torque.clone() }),
         };
         let s = &self.sensor;
         let scale = d(&s.torque_noise_scale, "sensor_noise");
@@ -447,6 +520,8 @@ impl Scenario {
             torque_quantization_nm: s.torque_quantization_nm,
             torque_filter_hz: s.torque_filter_hz,
             velocity_scale: d(&s.velocity_scale, "sensor_noise"),
+            velocity_noise_rad_per_s: s.velocity_noise_rad_per_s,
+            velocity_noise_per_speed: s.velocity_noise_per_speed,
         };
         let offset = [d(&self.start.tool_offset_m[0], "geometry"), d(&self.start.tool_offset_m[1], "geometry"), d(&self.start.tool_offset_m[2], "geometry")];
         let margin = d(&self.rod.rim_margin_m, "geometry");
@@ -454,6 +529,12 @@ impl Scenario {
         // torque indicates).
         let lateral = -(self.rod.blade_radius_m - 0.5 * specimen.thickness_m - margin).max(0.0);
         let contact_distance = d(&self.rod.contact_distance_m, "geometry");
+        let mut start_q = self.start.joint_positions_by_specimen_rad.get(&specimen.number.to_string()).copied().unwrap_or(self.start.joint_positions_rad);
+        if let Some(w) = &self.start.joint_offset_rad {
+            for (q, p) in start_q.iter_mut().zip(w) {
+                *q += d(p, "geometry");
+            }
+        }
         let slice = (repetition.saturating_sub(1) % self.start.slices_per_rod.max(1)) as f64;
         EpisodeParams {
             specimen: specimen.number,
@@ -462,7 +543,7 @@ impl Scenario {
             material_label: specimen.material_label,
             thickness_label: specimen.thickness_label,
             seed,
-            start_q_rad: self.start.joint_positions_rad,
+            start_q_rad: start_q,
             start_tool_m: [offset[0], offset[1], offset[2] - slice * self.start.slice_step_m],
             contact,
             rod: RodGeometry {

@@ -24,6 +24,13 @@ pub struct SensorSample {
     pub torque_filter_hz: f64,
     /// Reported velocity / true velocity.
     pub velocity_scale: f64,
+    /// Velocity noise std once a joint moves (reached at 0.02 rad/s, zero at rest: the real
+    /// driver reports exactly 0 for a still joint), rad/s.
+    #[serde(default)]
+    pub velocity_noise_rad_per_s: [f64; 6],
+    /// Further velocity noise std per rad/s of joint speed.
+    #[serde(default)]
+    pub velocity_noise_per_speed: [f64; 6],
 }
 
 /// Sensor state.
@@ -68,8 +75,19 @@ impl Sensors {
         out
     }
 
-    /// One velocity reading, rad/s.
-    pub fn read_velocity(&self, qd: &[f64; 6]) -> [f64; 6] {
-        qd.map(|v| v * self.params.velocity_scale)
+    /// One velocity reading, rad/s: scaled like the driver's, with speed-dependent noise
+    /// (no draw when the scenario sets no velocity noise).
+    pub fn read_velocity<R: Rng + ?Sized>(&self, qd: &[f64; 6], rng: &mut R) -> [f64; 6] {
+        let p = &self.params;
+        let noisy = p.velocity_noise_rad_per_s.iter().chain(&p.velocity_noise_per_speed).any(|v| *v > 0.0);
+        std::array::from_fn(|i| {
+            let v = qd[i] * p.velocity_scale;
+            if !noisy {
+                return v;
+            }
+            let xi: f64 = StandardNormal.sample(rng);
+            let std = p.velocity_noise_rad_per_s[i] * (qd[i].abs() / 0.02).min(1.0) + p.velocity_noise_per_speed[i] * qd[i].abs();
+            v + std * xi
+        })
     }
 }

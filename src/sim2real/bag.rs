@@ -1,10 +1,11 @@
 //! The real ROS1 bags (`robot_data/cut_C/cut_C_R.bag`, format 2.0, uncompressed chunks),
 //! read with the `rosbag` crate: the operator's Cartesian velocity commands
 //! (`/j2n6s300_driver/in/cartesian_velocity`, `kinova_msgs/PoseVelocity`, six little-endian
-//! f32) and the joint states (`/j2n6s300_driver/out/joint_state`, `sensor_msgs/JointState`:
-//! header, names, then f64 positions, velocities and efforts; the first six joints are the arm).
-//! [`write_bag`] writes the same two topics in the same format (used by the tests, and to hand
-//! synthetic cuts to ROS tools).
+//! f32), the joint states (`/j2n6s300_driver/out/joint_state`, `sensor_msgs/JointState`:
+//! header, names, then f64 positions, velocities and efforts; the first six joints are the
+//! arm) and the firmware's joint reference (`/j2n6s300_driver/out/joint_command`,
+//! `kinova_msgs/JointAngles`, seven f32 in degrees). [`write_bag`] writes the same topics in
+//! the same format (used by the tests, and to hand synthetic cuts to ROS tools).
 
 use rosbag::{ChunkRecord, MessageRecord, RosBag};
 use std::collections::BTreeMap;
@@ -14,6 +15,9 @@ use std::path::{Path, PathBuf};
 pub const COMMAND_TOPIC: &str = "/j2n6s300_driver/in/cartesian_velocity";
 /// Topic of the joint states.
 pub const JOINT_STATE_TOPIC: &str = "/j2n6s300_driver/out/joint_state";
+/// Topic of the firmware's joint reference (`kinova_msgs/JointAngles`, degrees): the joint
+/// angles the arm's controller commands to its actuators (`getAngularCommand()`).
+pub const JOINT_COMMAND_TOPIC: &str = "/j2n6s300_driver/out/joint_command";
 
 /// One joint-state message.
 #[derive(Clone, Debug, PartialEq)]
@@ -35,6 +39,9 @@ pub struct Bag {
     pub commands: Vec<(f64, [f64; 6])>,
     /// Joint states, in order.
     pub joint_states: Vec<JointState>,
+    /// The firmware's joint reference `(receive time s, angles rad)`, in order (empty when
+    /// the bag has no `joint_command` topic).
+    pub joint_commands: Vec<(f64, [f64; 6])>,
 }
 
 /// A bag that cannot be read.
@@ -108,7 +115,16 @@ fn parse_command(data: &[u8]) -> Option<[f64; 6]> {
     Some(out)
 }
 
-/// Reads the commands and joint states of a bag.
+fn parse_joint_angles(data: &[u8]) -> Option<[f64; 6]> {
+    let mut out = [0.0; 6];
+    for (k, o) in out.iter_mut().enumerate() {
+        let b = data.get(4 * k..4 * k + 4)?;
+        *o = (f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64).to_radians();
+    }
+    Some(out)
+}
+
+/// Reads the commands, joint states and firmware joint reference of a bag.
 pub fn read_bag(path: &Path) -> Result<Bag, BagError> {
     let bag = RosBag::new(path).map_err(|e| BagError::Open { path: path.to_path_buf(), message: e.to_string() })?;
     let bad = |message: String| BagError::Malformed { path: path.to_path_buf(), message };
@@ -126,6 +142,10 @@ pub fn read_bag(path: &Path) -> Result<Bag, BagError> {
                     Some(COMMAND_TOPIC) => {
                         let cmd = parse_command(m.data).ok_or_else(|| bad(format!("{COMMAND_TOPIC}: message of {} bytes, expected 24", m.data.len())))?;
                         out.commands.push((m.time as f64 * 1e-9, cmd));
+                    }
+                    Some(JOINT_COMMAND_TOPIC) => {
+                        let q = parse_joint_angles(m.data).ok_or_else(|| bad(format!("{JOINT_COMMAND_TOPIC}: message of {} bytes, expected 28", m.data.len())))?;
+                        out.joint_commands.push((m.time as f64 * 1e-9, q));
                     }
                     Some(JOINT_STATE_TOPIC) => {
                         out.joint_states.push(parse_joint_state(m.data).ok_or_else(|| bad(format!("{JOINT_STATE_TOPIC}: truncated sensor_msgs/JointState of {} bytes", m.data.len())))?);
@@ -189,10 +209,18 @@ pub fn write_bag(path: &Path, bag: &Bag) -> std::io::Result<()> {
         }
         chunk.extend(record(&[field("op", &[0x02]), field("conn", &1u32.to_le_bytes()), field("time", &time_bytes(js.time_s))], &d));
     }
+    let conn_count: u32 = if bag.joint_commands.is_empty() { 2 } else { 3 };
+    if !bag.joint_commands.is_empty() {
+        chunk.extend(conn(2, JOINT_COMMAND_TOPIC, "kinova_msgs/JointAngles", "bf16c4e5154848a0767d1aaab0a4796b", "float32 joint1\nfloat32 joint2\nfloat32 joint3\nfloat32 joint4\nfloat32 joint5\nfloat32 joint6\nfloat32 joint7\n"));
+        for (t, q) in &bag.joint_commands {
+            let data: Vec<u8> = q.iter().map(|v| v.to_degrees()).chain(std::iter::once(0.0)).flat_map(|v| (v as f32).to_le_bytes()).collect();
+            chunk.extend(record(&[field("op", &[0x02]), field("conn", &2u32.to_le_bytes()), field("time", &time_bytes(*t))], &data));
+        }
+    }
     let chunk_record = record(&[field("op", &[0x05]), field("compression", b"none"), field("size", &(chunk.len() as u32).to_le_bytes())], &chunk);
     let version = b"#ROSBAG V2.0\n";
     // The bag header record is padded to 4096 bytes, as rosbag writes it.
-    let header_fields = |index_pos: u64| [field("op", &[0x03]), field("index_pos", &index_pos.to_le_bytes()), field("conn_count", &2u32.to_le_bytes()), field("chunk_count", &1u32.to_le_bytes())];
+    let header_fields = |index_pos: u64| [field("op", &[0x03]), field("index_pos", &index_pos.to_le_bytes()), field("conn_count", &conn_count.to_le_bytes()), field("chunk_count", &1u32.to_le_bytes())];
     let hlen: usize = header_fields(0).iter().map(Vec::len).sum();
     let pad = 4096 - 4 - hlen - 4;
     let index_pos = (version.len() + 4096 + chunk_record.len()) as u64;

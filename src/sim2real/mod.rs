@@ -7,5 +7,6 @@ pub mod bag;
 pub mod calibrate;
 pub mod curves;
 pub mod gap;
+pub mod identify;
 pub mod labels;
 pub mod replay;

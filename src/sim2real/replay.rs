@@ -6,7 +6,9 @@
 //! time of the first row the export's heuristic flags (from a first, rod-free pass up to that
 //! time), beside the blade path as in the scenarios. Every other parameter is the centre of the scenario's distributions.
 //! Rows compared: those the export keeps (moving rows), at the recorded joint-state times
-//! (nearest simulated 10 Hz sample); phase `contact` = the export's flag, `free` = the rest.
+//! (nearest simulated 10 Hz sample); phase `contact` = the export's flag, `free` = rows outside
+//! the cut phase (more than 1 s before the first or after the last flagged row), `cut_unflagged`
+//! = the rest (inside the cut phase, not flagged: where the flag misses contact).
 
 use super::bag::{read_bag, Bag, BagError};
 use crate::dataset::heuristic::{cutting_flag, kept_rows};
@@ -23,7 +25,9 @@ use std::path::{Path, PathBuf};
 /// Channels compared.
 pub const CHANNELS: [&str; 3] = ["position", "velocity", "torque"];
 /// Phases compared.
-pub const PHASES: [&str; 2] = ["free", "contact"];
+pub const PHASES: [&str; 3] = ["free", "contact", "cut_unflagged"];
+/// The cut phase extends this far beyond the first and last flagged rows, s.
+pub const CUT_PHASE_MARGIN_S: f64 = 1.0;
 
 /// Squared-error sums per channel, phase and joint, with row counts.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -132,12 +136,23 @@ pub fn replay(plan: &Plan, bag: &Bag, specimen: &Specimen, repetition: u32, path
     let ep = episode::run_with(&scenario, &plan.robot, &kin, params, Driver::Recorded { commands: &commands, duration_s: duration });
     let (mut rec, mut sim) = (cut_of(specimen.number, repetition, path, specimen.material_label, specimen.thickness_label), cut_of(specimen.number, repetition, path, specimen.material_label, specimen.thickness_label));
     let mut errors = Errors::default();
+    let flagged_t: Vec<f64> = keep.iter().zip(&flags).filter(|(_, f)| **f).map(|(&i, _)| js[i].time_s - t0).collect();
+    let cut_phase = |tau: f64| match (flagged_t.first(), flagged_t.last()) {
+        (Some(a), Some(b)) => tau >= a - CUT_PHASE_MARGIN_S && tau <= b + CUT_PHASE_MARGIN_S,
+        _ => false,
+    };
     for (n, &i) in keep.iter().enumerate() {
         let tau = js[i].time_s - t0;
         let k = row_at(tau, ep.raw_rows.len());
         let Some(s) = ep.raw_rows.get(k) else { continue };
         let flag = flags[n];
-        let phase = if flag { "contact" } else { "free" };
+        let phase = if flag {
+            "contact"
+        } else if cut_phase(tau) {
+            "cut_unflagged"
+        } else {
+            "free"
+        };
         *errors.rows.entry(phase.into()).or_default() += 1;
         for j in 0..N_JOINTS {
             errors.add("position", phase, j, s.position_rad[j] - js[i].position_rad[j]);
@@ -166,8 +181,18 @@ pub struct CutReplay {
     pub rows: BTreeMap<String, usize>,
 }
 
-/// Replays every bag under `real/robot_data`; returns the pooled errors and the per-cut figures.
-pub fn replay_all(plan: &Plan, real: &Path, progress: bool) -> Result<(Errors, Vec<CutReplay>), BagError> {
+/// Which bags `replay --all` replays.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BagSelection {
+    /// Every bag.
+    All,
+    /// The cuts `identify` holds out (even repetitions).
+    HeldOut,
+}
+
+/// Replays the bags under `real/robot_data` that `which` selects; returns the pooled errors and
+/// the per-cut figures.
+pub fn replay_all(plan: &Plan, real: &Path, which: BagSelection, progress: bool) -> Result<(Errors, Vec<CutReplay>), BagError> {
     let dir = real.join("robot_data");
     let mut bags: Vec<(u32, u32, PathBuf)> = Vec::new();
     let rd = std::fs::read_dir(&dir).map_err(|e| BagError::Open { path: dir.clone(), message: e.to_string() })?;
@@ -178,6 +203,9 @@ pub fn replay_all(plan: &Plan, real: &Path, progress: bool) -> Result<(Errors, V
             let fp = f.path();
             let rep = fp.file_stem().and_then(|n| n.to_str()).and_then(|n| n.rsplit('_').next()).and_then(|n| n.parse::<u32>().ok());
             if let (Some(rep), true) = (rep, fp.extension().is_some_and(|x| x == "bag")) {
+                if which == BagSelection::HeldOut && rep % 2 == 1 {
+                    continue;
+                }
                 bags.push((spec, rep, fp));
             }
         }
@@ -214,7 +242,7 @@ pub fn write(out: &Path, pooled: &Errors, per_cut: &[CutReplay]) -> Result<(), G
     let json = serde_json::json!({
         "rmse": pooled.rmse(),
         "rows": pooled.rows,
-        "units": "position rad, velocity rad/s, torque N·m; phase contact = the export's heuristic flag",
+        "units": "position rad, velocity rad/s, torque N·m; phase contact = the export's heuristic flag, free = outside the cut phase (first flag − 1 s … last flag + 1 s), cut_unflagged = inside it, not flagged",
         "per_cut": per_cut,
     });
     let p = out.join("replay.json");
