@@ -145,6 +145,14 @@ pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut p
         Driver::Operator => (scenario.physics.max_duration_s / dt).ceil() as usize,
         Driver::Recorded { duration_s, .. } => (duration_s / dt).ceil() as usize,
     };
+    // The operator's aiming line: from the blade's start along the steady direction of the feed
+    // command (as the rod was placed, [`place`]).
+    let (aim_start, _) = arm.blade_frame();
+    let aim_drift_x = {
+        let feed = Operator::new(params.operator.clone(), params.seed).linear(params.operator.feed_speed_m_per_s, 1.0);
+        let v = params.controller.steady_velocity(&feed);
+        if v[1].abs() > 1e-9 { -v[0] / v[1] } else { 0.0 }
+    };
     let mut next_cmd = 0usize;
     let mut cmd = [0.0; 6];
     let mut last = ContactOutput::default();
@@ -168,6 +176,7 @@ pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut p
                 severed: cut.severed,
                 tool_y_m: center[1],
                 pass_width_m: params.rod.thickness_m + 2.0 * params.rod.blade_radius_m,
+                aim_error_xz_m: [center[0] - (aim_start[0] + aim_drift_x * (aim_start[1] - center[1])), center[2] - aim_start[2]],
             };
             cmd = match driver {
                 Driver::Operator => operator.command(&perception),

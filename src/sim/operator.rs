@@ -176,7 +176,15 @@ pub struct Perception {
     pub tool_y_m: f64,
     /// How far past the near face the blade centre can go while still in the rod, m.
     pub pass_width_m: f64,
+    /// Where the blade is off the line the operator aims along, across the feed (x) and in
+    /// height (z), m: what the operator sees and corrects.
+    pub aim_error_xz_m: [f64; 2],
 }
+
+/// Gain of the operator's aiming correction near the rod, 1/s (per m of aim error, m/s).
+pub const AIM_GAIN_PER_S: f64 = 2.0;
+/// Aim error the operator tolerates near the rod, m.
+pub const AIM_TOLERANCE_M: f64 = 0.001;
 
 /// The operator's state machine.
 #[derive(Debug)]
@@ -231,14 +239,24 @@ impl Operator {
             _ => None,
         };
         self.pulses.retain(|p| p.until_s > s.time_s);
-        if phase.is_none() {
+        if phase.is_none() || self.params.adjustments.is_empty() {
             self.pulses.clear();
             return base;
         }
         let jmax = self.params.joystick_max_m_per_s;
+        // Near the rod (inside the slow-down distance) the operator stops nudging and aims: the
+        // blade's offset across the feed from the aiming line is corrected.
+        let aiming = self.phase == Phase::Approach && s.gap_m > -self.params.slow_down_distance_m;
+        if aiming {
+            self.pulses.retain(|p| p.axis >= 3);
+        }
+        // The sideways excursion is what the operator sees (the blade's aim error); the others
+        // are the integrated command (the firmware stops most upward moves, and the real
+        // operators do not chase the height).
+        self.excursion[0] = s.aim_error_xz_m[0];
         for a in self.params.adjustments.clone() {
             let i = a.axis.index();
-            if Some(a.phase) != phase || self.pulses.iter().any(|p| p.axis == i) {
+            if Some(a.phase) != phase || self.pulses.iter().any(|p| p.axis == i) || (aiming && a.axis.linear()) {
                 continue;
             }
             if self.rng.random::<f64>() >= a.rate_per_s * dt {
@@ -256,7 +274,14 @@ impl Operator {
         let mut cmd = base;
         for p in &self.pulses {
             cmd[p.axis] += p.value;
-            self.excursion[p.axis] += p.value * dt;
+            if p.axis != 0 {
+                self.excursion[p.axis] += p.value * dt;
+            }
+        }
+        // Across the feed only: the blade must meet the rod beside its path; its height has
+        // the rod's length to spare.
+        if aiming && s.aim_error_xz_m[0].abs() > AIM_TOLERANCE_M {
+            cmd[0] -= (AIM_GAIN_PER_S * s.aim_error_xz_m[0]).clamp(-0.5 * jmax, 0.5 * jmax);
         }
         for v in cmd.iter_mut().take(3) {
             *v = v.clamp(-jmax, jmax);
