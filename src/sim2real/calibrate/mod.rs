@@ -3,7 +3,8 @@
 //! recorded commands ([`super::replay`]):
 //!
 //! 1. **Controller** — the damping λ of the damped least-squares inverse, on the free-motion
-//!    replay RMSE of positions, velocities and torques ([`free_motion_loss`]).
+//!    replay RMSE of positions, velocities and torques ([`free_motion_loss`]); skipped when the
+//!    scenario uses the identified firmware (`cutbench identify`), which has no such parameter.
 //! 2. **Sensor model** — the torque bias per joint: the scenario's centre plus the mean
 //!    free-motion residual (recorded − simulated) over the replayed cuts; its spread is the
 //!    cut-to-cut std ([`sensor`]).
@@ -137,6 +138,9 @@ pub struct ControllerFit {
     pub loss_after: f64,
     /// Objective evaluations (each replays every bag).
     pub evaluations: usize,
+    /// Skipped: the scenario uses the identified firmware, which has no DLS damping.
+    #[serde(default)]
+    pub skipped: bool,
 }
 
 /// Per channel (position, velocity, torque), the sum over joints of the pooled free-motion
@@ -252,7 +256,13 @@ fn run(args: &CalibrateArgs) -> Result<Calibration, String> {
     };
     let before = ctrl_replay(0.0);
     let reference = free_rmse_sums(&before);
-    let (best, loss_after) = nelder_mead(&|x: &[f64]| free_motion_loss(&free_rmse_sums(&ctrl_replay(x[0])), &reference), &[0.0], &[1.0], args.max_iters)?;
+    // With the identified firmware (`cutbench identify`) the hand-set DLS damping is not used:
+    // there is nothing to fit here.
+    let (best, loss_after) = if plan.scenario.controller.identified.is_some() {
+        (vec![0.0], 1.0)
+    } else {
+        nelder_mead(&|x: &[f64]| free_motion_loss(&free_rmse_sums(&ctrl_replay(x[0])), &reference), &[0.0], &[1.0], args.max_iters)?
+    };
     let mut scenario = with_lambda(best[0]);
 
     // 2. Sensor bias from the free-motion residuals (with the calibrated controller).
@@ -265,6 +275,7 @@ fn run(args: &CalibrateArgs) -> Result<Calibration, String> {
         free_rmse_sum_after: free_rmse_sums(&tuned),
         loss_after,
         evaluations: ctrl_evals.load(std::sync::atomic::Ordering::Relaxed),
+        skipped: plan.scenario.controller.identified.is_some(),
     };
     let residuals: Vec<[f64; N_JOINTS]> = tuned.iter().flatten().filter_map(|o| o.free_residual).collect();
     let centre: [f64; N_JOINTS] = std::array::from_fn(|j| plan.scenario.sensor.torque_bias_nm[j].center());
@@ -447,6 +458,9 @@ pub fn markdown(c: &Calibration) -> String {
         "# Calibration of `{}` ({} bags replayed)\n\n## Controller: DLS damping\n\nObjective: the mean over position, velocity and torque of the free-motion replay RMSE (summed over joints) relative to the uncalibrated one; {} evaluations.\n\n| | before | after |\n|---|---|---|\n| dls_damping | {:.3} | {:.3} |\n| Σ_j position RMSE (rad) | {:.3} | {:.3} |\n| Σ_j velocity RMSE (rad/s) | {:.3} | {:.3} |\n| Σ_j torque RMSE (N·m) | {:.3} | {:.3} |\n| objective | 1 | {:.3} |\n\n## Sensor: torque bias per joint (N·m), j1 / … / j6\n\n| | value |\n|---|---|\n",
         c.scenario, c.bags, k.evaluations, k.dls_damping_before, k.dls_damping_after, kb[0], ka[0], kb[1], ka[1], kb[2], ka[2], k.loss_after
     );
+    if k.skipped {
+        s = s.replacen("\n\n## Sensor:", "\n\nSkipped: the scenario uses the identified firmware (`cutbench identify`), which has no DLS damping; the table is the replay as given.\n\n## Sensor:", 1);
+    }
     let b = &c.sensor;
     let _ = writeln!(s, "| centre before | {} |\n| free-motion residual, mean over {} cuts | {} |\n| cut-to-cut std | {} |\n| centre after | {} |", fmt6(&b.before_nm), b.cuts, fmt6(&b.residual_mean_nm), fmt6(&b.residual_std_nm), fmt6(&b.after_nm));
     s.push_str("\n## Contact: cutting resistance per material\n\nAdopted into the material file only when the optimum is inside the search range (×/÷10), lowers the loss by ≥ 10 % and does not raise the replay torque RMSE (Σ over joints and phases) of the same bags.\n\n| material | objective | bags | evaluations | centre before (N·s/m²) | best | adopted | relative spread | loss before | at best | torque RMSE Σ before (N·m) | at best |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n");
