@@ -400,6 +400,10 @@ struct GenerateCmd {
     /// Do not draw a progress bar.
     #[arg(long)]
     no_progress: bool,
+    /// Write into a non-empty folder that holds no cutbench manifest (a folder that looks like a
+    /// real dataset is refused even then).
+    #[arg(long)]
+    force: bool,
 }
 
 fn parse_shard(s: &str) -> std::result::Result<(usize, usize), String> {
@@ -420,6 +424,7 @@ fn run_generate(cmd: GenerateCmd) -> Result<()> {
         threads: cmd.threads,
         shard: cmd.shard,
         progress: !cmd.no_progress,
+        force: cmd.force,
     };
     let start = std::time::Instant::now();
     let report = cutbench::sim::generate::generate(&args).with_context(|| format!("generate {}", args.scenario.display()))?;

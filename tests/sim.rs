@@ -259,7 +259,7 @@ fn bad_data_files_name_the_file_and_field() {
 }
 
 fn run(out: &Path, threads: usize, shard: Option<(usize, usize)>) {
-    generate(&GenerateArgs { scenario: root().join("scenarios/smoke.toml"), out: out.to_path_buf(), seed: None, threads: Some(threads), shard, progress: false }).unwrap();
+    generate(&GenerateArgs { scenario: root().join("scenarios/smoke.toml"), out: out.to_path_buf(), seed: None, threads: Some(threads), shard, progress: false, force: false }).unwrap();
 }
 
 fn tree(dir: &Path) -> Vec<(String, Vec<u8>)> {
@@ -297,7 +297,7 @@ fn generation_is_byte_identical_across_threads_and_shards_and_resumes() {
     assert_eq!((ds.cuts[2].material, ds.cuts[2].thickness), (4, 3), "cut_12 = Hardwood 3/8 in");
     // Resume: delete one cut and a rerun simulates only that one, with the same bytes.
     std::fs::remove_dir_all(a.join("data/cut_12/cut_12_2")).unwrap();
-    let r = generate(&GenerateArgs { scenario: root().join("scenarios/smoke.toml"), out: a.clone(), seed: None, threads: Some(2), shard: None, progress: false }).unwrap();
+    let r = generate(&GenerateArgs { scenario: root().join("scenarios/smoke.toml"), out: a.clone(), seed: None, threads: Some(2), shard: None, progress: false, force: false }).unwrap();
     assert_eq!((r.simulated, r.skipped), (1, 3));
     assert!(ta == tree(&a));
     // Cuts touch the wood: ground-truth contact and the heuristic flag both fire somewhere.
@@ -328,7 +328,7 @@ fn thicker_rods_give_larger_cutting_torques() {
     let path = scenarios.join("thick_thin.toml");
     std::fs::write(&path, text).unwrap();
     let out = d.path().join("out");
-    generate(&GenerateArgs { scenario: path, out: out.clone(), seed: None, threads: Some(2), shard: None, progress: false }).unwrap();
+    generate(&GenerateArgs { scenario: path, out: out.clone(), seed: None, threads: Some(2), shard: None, progress: false, force: false }).unwrap();
     let ds = cutbench::dataset::load_root(&out).unwrap();
     let signature = |spec: u32, j: usize| -> f64 {
         let (mut s, mut n) = (0.0, 0);
@@ -371,7 +371,7 @@ fn copy_dir(src: &Path, dst: &Path) {
 fn a_folder_of_another_seed_is_not_resumed_into() {
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("g");
-    let args = |seed| GenerateArgs { scenario: root().join("scenarios/smoke.toml"), out: out.clone(), seed, threads: Some(2), shard: Some((1, 4)), progress: false };
+    let args = |seed| GenerateArgs { scenario: root().join("scenarios/smoke.toml"), out: out.clone(), seed, threads: Some(2), shard: Some((1, 4)), progress: false, force: false };
     generate(&args(None)).unwrap();
     let e = generate(&args(Some(99))).unwrap_err().to_string();
     assert!(e.contains("manifest.json") && e.contains("seed 99") && e.contains("another --out"), "{e}");
@@ -382,7 +382,7 @@ fn compare_and_show_episode_write_their_outputs() {
     use cutbench::sim::compare;
     let d = tempfile::tempdir().unwrap();
     let syn = d.path().join("syn");
-    generate(&GenerateArgs { scenario: root().join("scenarios/smoke.toml"), out: syn.clone(), seed: None, threads: Some(2), shard: None, progress: false }).unwrap();
+    generate(&GenerateArgs { scenario: root().join("scenarios/smoke.toml"), out: syn.clone(), seed: None, threads: Some(2), shard: None, progress: false, force: false }).unwrap();
     let synthetic = cutbench::dataset::load_root(&syn).unwrap();
     // The synthetic root against itself: identical statistics on both sides.
     let c = compare::compare(&synthetic, &synthetic).unwrap();

@@ -34,6 +34,8 @@ pub struct GenerateArgs {
     pub shard: Option<(usize, usize)>,
     /// Draw a progress bar.
     pub progress: bool,
+    /// Write into a non-empty folder that is not a cutbench output (never needed to resume).
+    pub force: bool,
 }
 
 /// Why generation failed.
@@ -57,6 +59,14 @@ pub enum GenerateError {
     /// Bad --shard or --threads.
     #[error("{0}")]
     Args(String),
+    /// The output folder is not this generator's to write into.
+    #[error("{path}: {problem}")]
+    Refused {
+        /// The folder.
+        path: PathBuf,
+        /// Why, and what to do.
+        problem: String,
+    },
     /// The output folder holds episodes of another scenario or seed.
     #[error("{path} holds episodes of scenario `{other}` with seed {other_seed}; resuming would mix them with `{this}` seed {this_seed}: use another --out folder")]
     Mismatch {
@@ -246,6 +256,31 @@ pub fn generate(args: &GenerateArgs) -> Result<GenerateReport, GenerateError> {
     generate_plan(&plan, args)
 }
 
+/// Refuses an output folder that is not this generator's: a file, a folder that looks like a real
+/// dataset (it holds `robot_data/` or `ft_sensor_data/`, and the real recordings would be
+/// overwritten), or any other non-empty folder without a cutbench `manifest.json` (unless
+/// `force`). A folder with a manifest is a cutbench output: resuming it is safe.
+pub fn check_output(out: &Path, force: bool) -> Result<(), GenerateError> {
+    let refuse = |problem: String| Err(GenerateError::Refused { path: out.to_path_buf(), problem });
+    if !out.exists() {
+        return Ok(());
+    }
+    if !out.is_dir() {
+        return refuse("is a file, not a folder: choose another --out".into());
+    }
+    if out.join("manifest.json").is_file() {
+        return Ok(());
+    }
+    if out.join("robot_data").exists() || out.join("ft_sensor_data").exists() {
+        return refuse("looks like a real dataset (it has robot_data/ or ft_sensor_data/); writing synthetic cuts into it would overwrite real recordings: choose another --out".into());
+    }
+    let non_empty = std::fs::read_dir(out).map_err(|source| GenerateError::Io { path: out.to_path_buf(), source })?.next().is_some();
+    if non_empty && !force {
+        return refuse("is not empty and holds no cutbench manifest.json: choose an empty or new --out, or pass --force to write into it".into());
+    }
+    Ok(())
+}
+
 /// Runs the generator on a loaded (possibly derived) plan; `args.scenario` and `args.seed`
 /// are not read.
 pub fn generate_plan(plan: &Plan, args: &GenerateArgs) -> Result<GenerateReport, GenerateError> {
@@ -257,6 +292,7 @@ pub fn generate_plan(plan: &Plan, args: &GenerateArgs) -> Result<GenerateReport,
     let mine: Vec<&(Specimen, u32)> = all.iter().enumerate().filter(|(i, _)| i % n == k - 1).map(|(_, e)| e).collect();
     let todo: Vec<&(Specimen, u32)> = mine.iter().copied().filter(|(s, r)| !complete(&cut_dir(&args.out, s.number, *r))).collect();
     let skipped = mine.len() - todo.len();
+    check_output(&args.out, args.force)?;
     std::fs::create_dir_all(&args.out).map_err(|source| GenerateError::Io { path: args.out.clone(), source })?;
     // A folder belongs to one scenario and seed: check an existing manifest, and write one now
     // so that an interrupted run is recognised by the next one.

@@ -285,7 +285,7 @@ fn with_overrides(plan: &Plan, cfg: &AblateConfig, name: String, randomize: Vec<
 
 fn generate(plan: &Plan, label: &str, args: &AblateArgs) -> Result<Generated, String> {
     let root = args.out.join("data").join(label);
-    let g = GenerateArgs { scenario: plan.path.clone(), out: root.clone(), seed: None, threads: args.threads, shard: None, progress: args.progress };
+    let g = GenerateArgs { scenario: plan.path.clone(), out: root.clone(), seed: None, threads: args.threads, shard: None, progress: args.progress, force: false };
     if args.progress {
         eprintln!("ablate: generating {label} ({} episodes)", plan.episodes().len());
     }

@@ -124,8 +124,101 @@ fn parse_joint_angles(data: &[u8]) -> Option<[f64; 6]> {
     Some(out)
 }
 
-/// Reads the commands, joint states and firmware joint reference of a bag.
+/// The fields `name=value` of a record header (or of a connection record's data).
+fn fields(h: &[u8]) -> Result<Vec<(&[u8], &[u8])>, String> {
+    let mut out = Vec::new();
+    let mut pos = 0;
+    while pos < h.len() {
+        let len = h.get(pos..pos + 4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize).ok_or("a header field length is cut off")?;
+        let f = h.get(pos + 4..pos + 4 + len).ok_or_else(|| format!("a header field of {len} bytes runs past its header"))?;
+        let eq = f.iter().position(|&c| c == b'=').ok_or("a header field has no `=`")?;
+        out.push((&f[..eq], &f[eq + 1..]));
+        pos += 4 + len;
+    }
+    Ok(out)
+}
+
+fn u32_field(fs: &[(&[u8], &[u8])], name: &[u8]) -> Option<u64> {
+    fs.iter().find(|(n, _)| *n == name).and_then(|(_, v)| match v.len() {
+        4 => Some(u32::from_le_bytes([v[0], v[1], v[2], v[3]]) as u64),
+        8 => Some(u64::from_le_bytes(v[..8].try_into().ok()?)),
+        _ => None,
+    })
+}
+
+/// Walks the records of `data` (a file after its magic line, or a chunk's data): every record's
+/// header and data must lie inside it and every header field inside its header. Calls `each`
+/// with the header fields, the data and the record's offset.
+fn walk<'a>(data: &'a [u8], base: usize, mut each: impl FnMut(&[(&'a [u8], &'a [u8])], &'a [u8], usize) -> Result<(), String>) -> Result<(), String> {
+    let mut pos = 0;
+    let len32 = |at: usize| data.get(at..at + 4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize);
+    while pos < data.len() {
+        let off = base + pos;
+        let hl = len32(pos).ok_or_else(|| format!("the record at byte {off} is cut off (its header length is missing)"))?;
+        let header = data.get(pos + 4..pos + 4 + hl).ok_or_else(|| format!("the record at byte {off} is cut off: its {hl}-byte header runs past the end"))?;
+        let dl = len32(pos + 4 + hl).ok_or_else(|| format!("the record at byte {off} is cut off (its data length is missing)"))?;
+        let body = data.get(pos + 8 + hl..pos + 8 + hl + dl).ok_or_else(|| format!("the record at byte {off} is cut off: its {dl} bytes of data run past the end"))?;
+        let fs = fields(header).map_err(|e| format!("the record at byte {off}: {e}"))?;
+        each(&fs, body, off)?;
+        pos += 8 + hl + dl;
+    }
+    Ok(())
+}
+
+/// Checks the structure of a ROS1 bag (format 2.0) before any decoding, so that a truncated or
+/// corrupt file is an error naming what is wrong rather than a crash of the reader.
+pub fn check_structure(bytes: &[u8]) -> Result<(), String> {
+    const MAGIC: &[u8] = b"#ROSBAG V2.0\n";
+    if !bytes.starts_with(MAGIC) {
+        return Err("not a ROS1 bag of format 2.0 (the file does not start with `#ROSBAG V2.0`)".into());
+    }
+    let (mut index_pos, mut chunk_count, mut chunks) = (None, None, 0u64);
+    walk(&bytes[MAGIC.len()..], MAGIC.len(), |fs, body, off| {
+        let op = fs.iter().find(|(n, _)| *n == b"op").and_then(|(_, v)| v.first().copied()).ok_or_else(|| format!("the record at byte {off} has no `op` field"))?;
+        match op {
+            0x03 => {
+                index_pos = u32_field(fs, b"index_pos");
+                chunk_count = u32_field(fs, b"chunk_count");
+            }
+            0x05 => {
+                chunks += 1;
+                let compression = fs.iter().find(|(n, _)| *n == b"compression").map(|(_, v)| *v).unwrap_or(b"none");
+                if compression != b"none" {
+                    return Err(format!("the chunk at byte {off} is compressed ({}); only uncompressed bags are read", String::from_utf8_lossy(compression)));
+                }
+                walk(body, off, |inner, data, ioff| {
+                    let op = inner.iter().find(|(n, _)| *n == b"op").and_then(|(_, v)| v.first().copied()).ok_or_else(|| format!("the record at byte {ioff} has no `op` field"))?;
+                    if op == 0x07 {
+                        fields(data).map_err(|e| format!("the connection record at byte {ioff}: {e}"))?;
+                    }
+                    Ok(())
+                })?;
+            }
+            0x07 => {
+                fields(body).map_err(|e| format!("the connection record at byte {off}: {e}"))?;
+            }
+            _ => {}
+        }
+        Ok(())
+    })?;
+    let index_pos = index_pos.ok_or("no bag header record with an `index_pos`")?;
+    if index_pos > bytes.len() as u64 {
+        return Err(format!("truncated: the index starts at byte {index_pos} but the file has {} bytes", bytes.len()));
+    }
+    if let Some(n) = chunk_count {
+        if chunks < n {
+            return Err(format!("truncated: the bag header announces {n} chunks, the file holds {chunks}"));
+        }
+    }
+    Ok(())
+}
+
+/// Reads the commands, joint states and firmware joint reference of a bag. The file's structure
+/// is checked first ([`check_structure`]): a truncated or corrupt bag is an error.
 pub fn read_bag(path: &Path) -> Result<Bag, BagError> {
+    let bytes = std::fs::read(path).map_err(|e| BagError::Open { path: path.to_path_buf(), message: e.to_string() })?;
+    check_structure(&bytes).map_err(|message| BagError::Malformed { path: path.to_path_buf(), message })?;
+    drop(bytes);
     let bag = RosBag::new(path).map_err(|e| BagError::Open { path: path.to_path_buf(), message: e.to_string() })?;
     let bad = |message: String| BagError::Malformed { path: path.to_path_buf(), message };
     let mut topics: BTreeMap<u32, String> = BTreeMap::new();

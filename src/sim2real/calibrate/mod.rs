@@ -399,7 +399,7 @@ fn run(args: &CalibrateArgs) -> Result<Calibration, String> {
             if args.progress {
                 eprintln!("calibrate: generating the {label} dataset ({} episodes)", derived.episodes().len());
             }
-            generate_plan(&derived, &GenerateArgs { scenario: p.path.clone(), out: root.clone(), seed: None, threads: args.threads, shard: None, progress: args.progress }).map_err(|e| e.to_string())?;
+            generate_plan(&derived, &GenerateArgs { scenario: p.path.clone(), out: root.clone(), seed: None, threads: args.threads, shard: None, progress: args.progress, force: false }).map_err(|e| e.to_string())?;
             let syn = crate::dataset::load_root(&root).map_err(|e| e.to_string())?;
             gap.push((label.to_string(), GapSummary::from(&super::gap::gap(&real, &syn, 0, 4000).map_err(|e| e.to_string())?)));
         }
