@@ -424,3 +424,40 @@ fn compare_reads_the_real_fixture_force_sensor() {
     let err = cutbench::dataset::ft::ft_stats(d.path()).unwrap_err().to_string();
     assert!(err.contains("cut_1_2.csv:1"), "{err}");
 }
+
+#[test]
+fn the_contact_damping_term_resists_closing_and_vanishes_when_the_blade_backs_out() {
+    // Damping only (Kp = 0) and a cut front that cannot move (huge resistance): the normal force
+    // is Kd × closing speed × engaged width — it grows with the closing speed and is zero when
+    // the blade moves back out (issue 15: the sign of this term was untested).
+    let mut c = contact(0.0, 1e12, 1e9);
+    c.kd_n_s_per_m2 = 2000.0;
+    c.tangential_coeff = 0.0;
+    let t = 0.009525;
+    let force = |v: f64| {
+        let mut cut = Cut::new(c.clone(), rod(t));
+        let y = -0.1 + 0.5 * t + 0.0159 - 0.002;
+        let mut rng = cutbench::seed::rng(0, "test");
+        let o = cut.step([0.0, y, 0.0], [0.0, -v, 0.0], [0.0, 0.0, 1.0], 0.001, &mut rng);
+        (o.normal_force_n, o.engaged_width_m)
+    };
+    let (f1, w) = force(0.02);
+    let (f2, _) = force(0.04);
+    let (f_out, _) = force(-0.04);
+    assert!(w > 0.0, "the blade is in the wood");
+    assert!((f1 - 2000.0 * 0.02 * w).abs() < 1e-9, "Kd v w = {} N, got {f1}", 2000.0 * 0.02 * w);
+    assert!((f2 - 2.0 * f1).abs() < 1e-9, "doubling the closing speed doubles the force");
+    assert_eq!(f_out, 0.0, "backing out: no pull");
+}
+
+#[test]
+fn episodes_that_differ_only_by_repetition_differ() {
+    // The episode seed must depend on the repetition (issue 15: only an ablation test caught it).
+    let plan = cutbench::sim::generate::Plan::load(&root().join("scenarios/smoke.toml"), None).unwrap();
+    let spec = &plan.specimens[0];
+    let a = plan.scenario.sample_episode(&plan.catalogue, spec, 1);
+    let b = plan.scenario.sample_episode(&plan.catalogue, spec, 2);
+    assert_ne!(a.seed, b.seed);
+    assert_ne!(a.contact, b.contact, "contact parameters are drawn per episode");
+    assert_ne!(a.start_q_rad, b.start_q_rad, "start poses are drawn per episode");
+}

@@ -176,3 +176,52 @@ fn normaliser_is_fitted_on_training_windows_only() {
         assert!((a - b).abs() < 1e-5, "{a} vs {b}");
     }
 }
+
+fn mem_cut(rows: usize, flagged: &[usize]) -> Cut {
+    Cut {
+        specimen: 1,
+        repetition: 1,
+        path: std::path::PathBuf::from("mem"),
+        material: 0,
+        thickness: 0,
+        time_s: (0..rows).map(|r| r as f64 * 0.1).collect(),
+        position_rad: (0..rows).map(|r| [r as f64; 6]).collect(),
+        velocity_rad_per_s: (0..rows).map(|r| [0.5 * r as f64; 6]).collect(),
+        torque_nm: (0..rows).map(|r| [2.0 * r as f64; 6]).collect(),
+        cutting: (0..rows).map(|r| flagged.contains(&r)).collect(),
+    }
+}
+
+#[test]
+fn a_window_takes_the_flag_of_its_last_row_and_the_next_rows_targets() {
+    // The flag changes exactly at one window's last row (issue 15: a window labelled with the
+    // next row's flag went unnoticed): only the window ending at row 6 is cutting.
+    let ds = Dataset { root: std::path::PathBuf::from("mem"), cuts: vec![mem_cut(12, &[6])] };
+    let w = make_windows(&ds, &WindowConfig { history_steps: 3, ..Default::default() });
+    for i in 0..w.len() {
+        let end = w.end_row[i];
+        assert_eq!(w.cutting[i], end == 6, "window ending at row {end}");
+        // Targets: row end + 1 (positions = row index, velocities = half of it).
+        assert_eq!(&w.next[12 * i..12 * i + 6], &[(end + 1) as f64; 6]);
+        assert_eq!(&w.next[12 * i + 6..12 * i + 12], &[0.5 * (end + 1) as f64; 6]);
+        assert_eq!(&w.last[12 * i..12 * i + 6], &[end as f64; 6]);
+    }
+    assert_eq!(w.cutting.iter().filter(|c| **c).count(), 1);
+}
+
+#[test]
+fn a_constant_channel_normalises_to_finite_zeros() {
+    // Every joint torque constant: std 0 → the guard keeps the scale at 1 and values finite.
+    let mut c = mem_cut(10, &[]);
+    c.torque_nm = vec![[3.0; 6]; 10];
+    let ds = Dataset { root: std::path::PathBuf::from("mem"), cuts: vec![c] };
+    let w = make_windows(&ds, &WindowConfig { history_steps: 2, ..Default::default() });
+    let n = Normalizer::fit(&w).unwrap();
+    let x = n.inputs(&w);
+    assert!(x.iter().all(|v| v.is_finite()), "normalised inputs are finite");
+    // Torque channels are the last 6 of each 18-channel step.
+    for row in x.chunks_exact(18) {
+        assert!(row[12..].iter().all(|v| *v == 0.0), "a constant channel normalises to 0: {:?}", &row[12..]);
+    }
+    assert!(n.input_std[12..].iter().all(|s| *s == 1.0));
+}
