@@ -47,6 +47,33 @@ enum Command {
     /// Identify the real arm from its bags: firmware map (twist → joint reference), servo lag
     /// and free-motion torque model, fitted on odd repetitions and scored on even ones.
     Identify(IdentifyCmd),
+    /// Blade force of every cut of a root from its joint torques (τ − τ_model = Jᵀ F), checked
+    /// against the fixture F/T (real LVL, held-out cuts) or the simulator's truth (synthetic).
+    Forces(ForcesCmd),
+}
+
+#[derive(Args)]
+struct ForcesCmd {
+    /// Dataset root, real or synthetic. Default: $CUTBENCH_REAL_DATA, else ../shared/datasets/aml_robot_cutting_dataset.
+    #[arg(long, env = REAL_DATA_ENV)]
+    root: Option<PathBuf>,
+    /// Scenario whose robot and identified arm (its free-motion torque model) are used.
+    #[arg(long, default_value = "scenarios/paper_twin.toml")]
+    scenario: PathBuf,
+    /// Output folder: forces/cut_C_R.csv, forces.{json,md}, figures.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+fn run_forces(cmd: ForcesCmd) -> Result<()> {
+    use cutbench::sim2real::blade_force;
+    let args = blade_force::ForcesArgs { root: real_root(cmd.root), scenario: cmd.scenario };
+    let start = std::time::Instant::now();
+    let (report, forces) = blade_force::run(&args).context("forces")?;
+    let files = blade_force::write(&cmd.out, &report, &forces)?;
+    println!("{}", blade_force::markdown(&report));
+    eprintln!("wrote {} files into {} in {:.1} s", files.len(), cmd.out.display(), start.elapsed().as_secs_f64());
+    Ok(())
 }
 
 #[derive(Args)]
@@ -338,6 +365,9 @@ struct CompareCmd {
     /// Output folder for compare.json, compare.md and the plots.
     #[arg(long)]
     out: PathBuf,
+    /// Scenario whose identified arm gives the torque model of the blade-force section.
+    #[arg(long, default_value = "scenarios/paper_twin.toml")]
+    scenario: PathBuf,
 }
 
 #[derive(Args)]
@@ -362,7 +392,14 @@ struct ShowEpisodeCmd {
 fn run_compare(cmd: CompareCmd) -> Result<()> {
     let real = cutbench::dataset::load_root(&real_root(cmd.real))?;
     let synthetic = cutbench::dataset::load_root(&cmd.synthetic)?;
-    let c = cutbench::sim::compare::compare(&real, &synthetic)?;
+    let mut c = cutbench::sim::compare::compare(&real, &synthetic)?;
+    {
+        use cutbench::sim2real::blade_force;
+        let (est, provenance) = blade_force::estimator_for(&cmd.scenario).context("the blade-force section")?;
+        let (r, _) = blade_force::report(&est, &provenance, &real)?;
+        let (y, _) = blade_force::report(&est, &provenance, &synthetic)?;
+        c.torque_force = Some(blade_force::torque_force(&r, &y));
+    }
     let files = cutbench::sim::compare::write_all(&c, &real, &synthetic, &cmd.out)?;
     println!("{}", cutbench::sim::compare::markdown(&c));
     eprintln!("wrote {} files into {}", files.len(), cmd.out.display());
@@ -529,6 +566,7 @@ fn main() -> ExitCode {
         Command::Calibrate(cmd) => run_calibrate(cmd),
         Command::Ablate(cmd) => run_ablate(cmd),
         Command::Identify(cmd) => run_identify(cmd),
+        Command::Forces(cmd) => run_forces(cmd),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

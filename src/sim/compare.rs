@@ -170,6 +170,23 @@ pub struct Comparison {
     pub overall: (GroupStats, GroupStats),
     /// Blade contact per specimen: (real F/T, synthetic).
     pub contact: BTreeMap<u32, (Option<ContactStats>, Option<ContactStats>)>,
+    /// The blade force estimated from each root's joint torques (`cutbench forces`), when a
+    /// torque model was given.
+    #[serde(default)]
+    pub torque_force: Option<TorqueForce>,
+}
+
+/// The joint-torque force estimate of both roots (`crate::sim2real::blade_force`): the same
+/// estimator on real and synthetic torques, so the comparison is in what the torques carry.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TorqueForce {
+    /// F/T force = scale × estimate, fitted on the real LVL cuts of odd repetitions (None: the
+    /// real root has no F/T files).
+    pub real_scale: Option<f64>,
+    /// Per specimen: mean estimate on flagged rows, N, (real, synthetic), unscaled.
+    pub flagged_mean_n: BTreeMap<u32, (Option<f64>, Option<f64>)>,
+    /// Per specimen: the synthetic root's true mean force on contact rows, N (F/T-equivalent).
+    pub synthetic_truth_n: BTreeMap<u32, f64>,
 }
 
 /// Compares two loaded roots.
@@ -181,7 +198,7 @@ pub fn compare(real: &Dataset, synthetic: &Dataset) -> Result<Comparison, crate:
         specimens.insert(*k, (rp.get(k).cloned(), sp.get(k).cloned()));
     }
     let contact = contact_comparison(real, synthetic)?;
-    Ok(Comparison { real: real.root.display().to_string(), synthetic: synthetic.root.display().to_string(), specimens, overall: (ra, sa), contact })
+    Ok(Comparison { real: real.root.display().to_string(), synthetic: synthetic.root.display().to_string(), specimens, overall: (ra, sa), contact, torque_force: None })
 }
 
 fn j6(v: &[f64; N_JOINTS], prec: usize) -> String {
@@ -242,6 +259,18 @@ pub fn markdown(c: &Comparison) -> String {
             f(y, &|g| format!("{:.2}", g.contact_time_s)),
         );
     }
+    if let Some(tf) = &c.torque_force {
+        let scale = tf.real_scale.map_or("no F/T files in the real root".to_string(), |v| format!("F/T = {v:.2} × the real estimate (fitted on the real LVL cuts of odd repetitions)"));
+        let _ = writeln!(s, "\n## Blade force from the joint torques per specimen (`cutbench forces`: τ − τ_model = Jᵀ F, both roots alike)\n\nMean |F| on flagged rows, unscaled: what the torques carry. {scale}.\n\n| specimen | real (N) | synthetic (N) | synthetic / real | real × scale (N) | synthetic true force on contact rows (N) |\n|---|---|---|---|---|---|");
+        let v = |x: Option<f64>| x.map_or("—".to_string(), |x| format!("{x:.1}"));
+        for (k, (r, y)) in &tf.flagged_mean_n {
+            let ratio = match (r, y) {
+                (Some(r), Some(y)) => format!("{:.2}", y / r),
+                _ => "—".into(),
+            };
+            let _ = writeln!(s, "| {k} | {} | {} | {ratio} | {} | {} |", v(*r), v(*y), v(r.zip(tf.real_scale).map(|(r, s)| r * s)), v(tf.synthetic_truth_n.get(k).copied()));
+        }
+    }
     let _ = writeln!(s, "\nRows per cut overall: real {:.1} ± {:.1}, synthetic {:.1} ± {:.1}; cutting fraction real {:.3}, synthetic {:.3}.", r.rows_mean, r.rows_std, y.rows_mean, y.rows_std, r.cutting_fraction, y.cutting_fraction);
     s
 }
@@ -275,6 +304,12 @@ pub fn write(c: &Comparison, out: &Path) -> Result<Vec<PathBuf>, CompareError> {
         ("compare_torque_signature.png", "Cutting torque signature: mean |τ − median| while flagged", "N·m", joint_groups(&|g| g.torque_dev_cutting_nm)),
         ("compare_torque_free.png", "Mean torque in free motion", "N·m", joint_groups(&|g| g.torque_free_nm)),
     ];
+    if let Some(tf) = &c.torque_force {
+        let groups: Vec<BarGroup> = tf.flagged_mean_n.iter().map(|(k, (r, y))| BarGroup { category: format!("cut_{k}"), values: vec![r.unwrap_or(f64::NAN), y.unwrap_or(f64::NAN)] }).collect();
+        let p = out.join("compare_torque_force.png");
+        bar_chart(&p, "Blade force from the joint torques, mean on flagged rows (unscaled)", "|F| [N]", &names, &groups)?;
+        written.push(p);
+    }
     for (file, title, y, groups) in plots {
         let p = out.join(file);
         bar_chart(&p, title, y, &names, &groups)?;

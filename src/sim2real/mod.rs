@@ -4,6 +4,7 @@
 
 pub mod ablate;
 pub mod bag;
+pub mod blade_force;
 pub mod calibrate;
 pub mod curves;
 pub mod gap;
