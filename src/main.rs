@@ -50,6 +50,58 @@ enum Command {
     /// Blade force of every cut of a root from its joint torques (τ − τ_model = Jᵀ F), checked
     /// against the fixture F/T (real LVL, held-out cuts) or the simulator's truth (synthetic).
     Forces(ForcesCmd),
+    /// Cutting detection trained on the simulator's ground-truth contact (and on the heuristic
+    /// flag), scored against the F/T-measured contact of held-out real LVL cuts.
+    Detect(DetectCmd),
+}
+
+#[derive(Args)]
+struct DetectCmd {
+    /// Synthetic dataset root (with contact.csv in every cut).
+    #[arg(long)]
+    synthetic: PathBuf,
+    /// Real dataset root: odd repetitions train, even ones test. Default: $CUTBENCH_REAL_DATA, else ../shared/datasets/aml_robot_cutting_dataset.
+    #[arg(long, env = REAL_DATA_ENV)]
+    real: Option<PathBuf>,
+    /// A separate real root whose every cut is a test cut (then every cut of --real trains).
+    #[arg(long)]
+    test: Option<PathBuf>,
+    /// Output folder: labels/, predictions/, results.{json,md}, detect_cut.png.
+    #[arg(long)]
+    out: PathBuf,
+    /// Scenario whose identified arm gives the torque model (force detector, F/T alignment).
+    #[arg(long, default_value = "scenarios/paper_twin.toml")]
+    scenario: PathBuf,
+    /// Rows per causal window.
+    #[arg(long, default_value_t = 5)]
+    history_steps: usize,
+    /// Fraction of the real LVL training cuts (with F/T labels) used to fine-tune.
+    #[arg(long, default_value_t = 0.3)]
+    fine_tune_fraction: f64,
+    /// Seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Do not draw progress.
+    #[arg(long)]
+    no_progress: bool,
+}
+
+fn run_detect(cmd: DetectCmd) -> Result<()> {
+    use cutbench::sim2real::detect;
+    anyhow::ensure!(cmd.history_steps >= 1, "--history-steps {}: expected at least 1", cmd.history_steps);
+    anyhow::ensure!((0.0..=1.0).contains(&cmd.fine_tune_fraction), "--fine-tune-fraction {}: expected a fraction in [0, 1]", cmd.fine_tune_fraction);
+    let mut args = detect::DetectArgs::new(cmd.synthetic, real_root(cmd.real), cmd.scenario);
+    args.test = cmd.test;
+    args.history_steps = cmd.history_steps;
+    args.fine_tune_fraction = cmd.fine_tune_fraction;
+    args.seed = cmd.seed;
+    args.progress = !cmd.no_progress;
+    let start = std::time::Instant::now();
+    let run = detect::run(&args).context("detect")?;
+    let files = detect::write(&cmd.out, &run)?;
+    println!("{}", detect::markdown(&run.report));
+    eprintln!("wrote {} files into {} in {:.1} s", files.len(), cmd.out.display(), start.elapsed().as_secs_f64());
+    Ok(())
 }
 
 #[derive(Args)]
@@ -567,6 +619,7 @@ fn main() -> ExitCode {
         Command::Ablate(cmd) => run_ablate(cmd),
         Command::Identify(cmd) => run_identify(cmd),
         Command::Forces(cmd) => run_forces(cmd),
+        Command::Detect(cmd) => run_detect(cmd),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -7,6 +7,7 @@ pub mod bag;
 pub mod blade_force;
 pub mod calibrate;
 pub mod curves;
+pub mod detect;
 pub mod gap;
 pub mod identify;
 pub mod labels;

@@ -111,6 +111,35 @@ impl BladeForceEstimator {
         CutResiduals { residual_nm, free, offset_nm }
     }
 
+    /// Causal residuals (row `i` uses rows `0..=i` only): joint speeds from the measured
+    /// velocity column, accelerations by a backward difference, and the offset at row `i` the
+    /// median residual over rows `0..=min(i, offset_rows − 1)` (the approach, before contact).
+    pub fn causal_residuals(&self, cut: &Cut, offset_rows: usize) -> Vec<[f64; 6]> {
+        let raw: Vec<[f64; 6]> = (0..cut.len())
+            .map(|i| {
+                let qd = cut.velocity_rad_per_s[i];
+                let qdd: [f64; 6] = if i > 0 && cut.time_s[i] > cut.time_s[i - 1] {
+                    let dt = cut.time_s[i] - cut.time_s[i - 1];
+                    std::array::from_fn(|j| (qd[j] - cut.velocity_rad_per_s[i - 1][j]) / dt)
+                } else {
+                    [0.0; 6]
+                };
+                let m = self.model_torque_nm(&cut.position_rad[i], &qd, &qdd);
+                std::array::from_fn(|j| cut.torque_nm[i][j] - m[j])
+            })
+            .collect();
+        let k = offset_rows.max(1);
+        let mut out = Vec::with_capacity(raw.len());
+        let mut offset = [0.0; 6];
+        for (i, r) in raw.iter().enumerate() {
+            if i < k {
+                offset = std::array::from_fn(|j| median(raw[..=i].iter().map(|x| x[j]).collect()));
+            }
+            out.push(std::array::from_fn(|j| r[j] - offset[j]));
+        }
+        out
+    }
+
     /// `J_v` at the blade centre: column `j` is `a_j × (p − o_j)` (base frame).
     pub fn blade_jacobian(&self, q: &[f64; 6]) -> [[f64; 3]; 6] {
         let p = Vector3::from(self.kinematics.blade(q).position);

@@ -373,8 +373,23 @@ fn ft_path(root: &Path, f: &CutForce) -> PathBuf {
     root.join("ft_sensor_data").join(format!("cut_{}", f.specimen)).join(format!("{}.csv", f.name))
 }
 
+/// The F/T log of a cut aligned to it: `(alignment, windows)`, or None when the root has no F/T
+/// file for the cut or the file holds no contact window (no cutting force in it). The
+/// alignment's NCC says whether to use it ([`align::MIN_NCC`]).
+pub fn ft_alignment(root: &Path, f: &CutForce) -> Result<Option<(Alignment, Vec<(f64, f64)>)>, ForceError> {
+    let p = ft_path(root, f);
+    if !p.is_file() {
+        return Ok(None);
+    }
+    let w = crate::dataset::ft::windows(&crate::dataset::ft::read_forces(&p)?);
+    if !w.iter().any(align::is_contact) {
+        return Ok(None);
+    }
+    Ok(align::align(&w, &f.time_s, &f.magnitude_n()).map(|a| (a, w)))
+}
+
 /// Onsets (cut time, s) of runs of `active` rows.
-fn onsets(time_s: &[f64], active: &[bool]) -> Vec<f64> {
+pub fn onsets(time_s: &[f64], active: &[bool]) -> Vec<f64> {
     (0..active.len()).filter(|&i| active[i] && (i == 0 || !active[i - 1])).map(|i| time_s[i]).collect()
 }
 

@@ -1,0 +1,124 @@
+//! Scoring a detector against a reference labelling: precision, recall and F1 over rows, and the
+//! onset delay of each reference contact event (the detector's nearest event onset within
+//! [`ONSET_WINDOW_S`]; events it never flags in that window are counted as missed).
+
+use crate::sim2real::blade_force::{events, onsets};
+use serde::{Deserialize, Serialize};
+
+/// A detector onset further than this from a reference onset does not match it, s.
+pub const ONSET_WINDOW_S: f64 = 1.0;
+
+/// Row counts of one comparison.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Counts {
+    /// True positives.
+    pub tp: usize,
+    /// False positives.
+    pub fp: usize,
+    /// False negatives.
+    pub fn_: usize,
+    /// True negatives.
+    pub tn: usize,
+}
+
+impl Counts {
+    /// Adds the rows of one cut.
+    pub fn add(&mut self, truth: &[bool], pred: &[bool]) {
+        for (t, p) in truth.iter().zip(pred) {
+            match (t, p) {
+                (true, true) => self.tp += 1,
+                (false, true) => self.fp += 1,
+                (true, false) => self.fn_ += 1,
+                (false, false) => self.tn += 1,
+            }
+        }
+    }
+
+    /// Precision (0 when nothing is predicted).
+    pub fn precision(&self) -> f64 {
+        if self.tp + self.fp > 0 { self.tp as f64 / (self.tp + self.fp) as f64 } else { 0.0 }
+    }
+
+    /// Recall (0 when nothing is true).
+    pub fn recall(&self) -> f64 {
+        if self.tp + self.fn_ > 0 { self.tp as f64 / (self.tp + self.fn_) as f64 } else { 0.0 }
+    }
+
+    /// F1 of the positive class.
+    pub fn f1(&self) -> f64 {
+        let (p, r) = (self.precision(), self.recall());
+        if p + r > 0.0 { 2.0 * p * r / (p + r) } else { 0.0 }
+    }
+}
+
+/// Onset delays (detector − reference, s) of the reference events of one cut that the detector
+/// matches, and the number it misses. Events are runs merged like the blade-force events.
+pub fn onset_delays(time_s: &[f64], truth: &[bool], pred: &[bool]) -> (Vec<f64>, usize) {
+    let to_mask = |v: &[bool]| {
+        let mut m = vec![false; v.len()];
+        for (a, b) in events(v) {
+            m[a..b].iter_mut().for_each(|x| *x = true);
+        }
+        m
+    };
+    let det = onsets(time_s, &to_mask(pred));
+    let mut delays = Vec::new();
+    let mut missed = 0;
+    for t in onsets(time_s, &to_mask(truth)) {
+        match det.iter().map(|d| d - t).filter(|d| d.abs() <= ONSET_WINDOW_S).min_by(|a, b| a.abs().total_cmp(&b.abs())) {
+            Some(d) => delays.push(d),
+            None => missed += 1,
+        }
+    }
+    (delays, missed)
+}
+
+/// The scores of one detector on a set of cuts.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Score {
+    /// Cuts scored.
+    pub cuts: usize,
+    /// Rows scored.
+    pub rows: usize,
+    /// Precision.
+    pub precision: f64,
+    /// Recall.
+    pub recall: f64,
+    /// F1.
+    pub f1: f64,
+    /// Reference contact events.
+    pub events: usize,
+    /// Events the detector never flags within [`ONSET_WINDOW_S`].
+    pub missed_events: usize,
+    /// Median onset delay of the matched events, s.
+    pub onset_delay_median_s: f64,
+    /// Mean |onset delay|, s.
+    pub onset_delay_mean_abs_s: f64,
+}
+
+/// Scores `pred` against `truth` over cuts `(time, truth, pred)`.
+pub fn score(cuts: &[(&[f64], &[bool], &[bool])]) -> Score {
+    let mut c = Counts::default();
+    let mut delays = Vec::new();
+    let mut missed = 0;
+    for (t, truth, pred) in cuts {
+        c.add(truth, pred);
+        let (d, m) = onset_delays(t, truth, pred);
+        delays.extend(d);
+        missed += m;
+    }
+    let mut sorted = delays.clone();
+    sorted.sort_by(f64::total_cmp);
+    let median = if sorted.is_empty() { f64::NAN } else if sorted.len() % 2 == 1 { sorted[sorted.len() / 2] } else { 0.5 * (sorted[sorted.len() / 2 - 1] + sorted[sorted.len() / 2]) };
+    Score {
+        cuts: cuts.len(),
+        rows: c.tp + c.fp + c.fn_ + c.tn,
+        precision: c.precision(),
+        recall: c.recall(),
+        f1: c.f1(),
+        events: delays.len() + missed,
+        missed_events: missed,
+        onset_delay_median_s: median,
+        onset_delay_mean_abs_s: if delays.is_empty() { f64::NAN } else { delays.iter().map(|d| d.abs()).sum::<f64>() / delays.len() as f64 },
+    }
+}
