@@ -70,7 +70,7 @@ struct DetectCmd {
     #[arg(long)]
     out: PathBuf,
     /// Scenario whose identified arm gives the torque model (force detector, F/T alignment).
-    #[arg(long, default_value = "scenarios/paper_twin.toml")]
+    #[arg(long, default_value = "scenarios/paper_twin.toml", value_parser = project_path)]
     scenario: PathBuf,
     /// Rows per causal window.
     #[arg(long, default_value_t = 5)]
@@ -110,7 +110,7 @@ struct ForcesCmd {
     #[arg(long, env = REAL_DATA_ENV)]
     root: Option<PathBuf>,
     /// Scenario whose robot and identified arm (its free-motion torque model) are used.
-    #[arg(long, default_value = "scenarios/paper_twin.toml")]
+    #[arg(long, default_value = "scenarios/paper_twin.toml", value_parser = project_path)]
     scenario: PathBuf,
     /// Output folder: forces/cut_C_R.csv, forces.{json,md}, figures.
     #[arg(long)]
@@ -134,7 +134,7 @@ struct IdentifyCmd {
     #[arg(long, env = REAL_DATA_ENV)]
     real: Option<PathBuf>,
     /// Scenario whose robot is identified and whose hand-set controller is the baseline.
-    #[arg(long, default_value = "scenarios/paper_twin.toml")]
+    #[arg(long, default_value = "scenarios/paper_twin.toml", value_parser = project_path)]
     scenario: PathBuf,
     /// Output folder: identified.toml (the data file scenarios name), identify.{json,md}, figures.
     #[arg(long)]
@@ -171,13 +171,13 @@ struct AblateCmd {
     #[arg(long)]
     out: PathBuf,
     /// Ablation experiment file: base scenario, ablation scenarios, training settings.
-    #[arg(long, default_value = "scenarios/ablate.toml", conflicts_with = "quick")]
+    #[arg(long, default_value = "scenarios/ablate.toml", conflicts_with = "quick", value_parser = project_path)]
     scenario: PathBuf,
     /// Run scenarios/ablate_quick.toml (two specimens, three repetitions, short training).
     #[arg(long)]
     quick: bool,
     /// Generator threads (default: all cores).
-    #[arg(long)]
+    #[arg(long, value_parser = at_least_one)]
     threads: Option<usize>,
     /// Do not draw progress bars.
     #[arg(long)]
@@ -186,7 +186,7 @@ struct AblateCmd {
 
 fn run_ablate(cmd: AblateCmd) -> Result<()> {
     use cutbench::sim2real::ablate;
-    let path = if cmd.quick { PathBuf::from("scenarios/ablate_quick.toml") } else { cmd.scenario };
+    let path = if cmd.quick { project_path("scenarios/ablate_quick.toml").map_err(anyhow::Error::msg)? } else { cmd.scenario };
     let config = ablate::AblateConfig::from_file(&path)?;
     let args = ablate::AblateArgs { config, real: real_root(cmd.real), test: cmd.test, out: cmd.out, threads: cmd.threads, progress: !cmd.no_progress };
     let start = std::time::Instant::now();
@@ -203,7 +203,7 @@ struct CalibrateCmd {
     #[arg(long, env = REAL_DATA_ENV)]
     real: Option<PathBuf>,
     /// Scenario (and, through it, the specimen folder) to calibrate.
-    #[arg(long, default_value = "scenarios/paper_twin.toml")]
+    #[arg(long, default_value = "scenarios/paper_twin.toml", value_parser = project_path)]
     scenario: PathBuf,
     /// Output folder: calibrated material files, and calibration/ with the report and scenario.
     #[arg(long)]
@@ -218,7 +218,7 @@ struct CalibrateCmd {
     #[arg(long, default_value_t = 5)]
     gap_repetitions: u32,
     /// Worker threads (default: all cores).
-    #[arg(long)]
+    #[arg(long, value_parser = at_least_one)]
     threads: Option<usize>,
     /// Do not draw progress bars.
     #[arg(long)]
@@ -263,7 +263,7 @@ struct ReplayCmd {
     #[arg(long, env = REAL_DATA_ENV)]
     real: Option<PathBuf>,
     /// Scenario whose controller, contact, sensor and geometry centres are used.
-    #[arg(long, default_value = "scenarios/paper_twin.toml")]
+    #[arg(long, default_value = "scenarios/paper_twin.toml", value_parser = project_path)]
     scenario: PathBuf,
     /// Output folder.
     #[arg(long)]
@@ -384,7 +384,7 @@ fn run_gap(cmd: GapCmd) -> Result<()> {
     pb.enable_steady_tick(std::time::Duration::from_millis(120));
     pb.set_message("gap: loading both roots");
     let real = cutbench::dataset::load_root(&real_root(cmd.real))?;
-    let synthetic = cutbench::dataset::load_root(&cmd.synthetic)?;
+    let synthetic = cutbench::dataset::load_root_as(&cmd.synthetic, cutbench::dataset::Role::Synthetic)?;
     pb.set_message("gap: synthetic vs real (distances, classifier two-sample test)");
     let syn = gap::gap(&real, &synthetic, cmd.seed, cmd.max_windows)?;
     pb.set_message("gap: real vs real (the noise floor)");
@@ -398,7 +398,7 @@ fn run_gap(cmd: GapCmd) -> Result<()> {
 
 fn run_label_study(cmd: LabelStudyCmd) -> Result<()> {
     use cutbench::sim2real::labels;
-    let ds = cutbench::dataset::load_root(&cmd.synthetic)?;
+    let ds = cutbench::dataset::load_root_as(&cmd.synthetic, cutbench::dataset::Role::Synthetic)?;
     let (per, all) = labels::study(&ds);
     anyhow::ensure!(all.rows > 0, "{}: no cut has a contact.csv with one row per joint-state row", cmd.synthetic.display());
     labels::write(&cmd.out, &per, &all).with_context(|| format!("writing into {}", cmd.out.display()))?;
@@ -418,7 +418,7 @@ struct CompareCmd {
     #[arg(long)]
     out: PathBuf,
     /// Scenario whose identified arm gives the torque model of the blade-force section.
-    #[arg(long, default_value = "scenarios/paper_twin.toml")]
+    #[arg(long, default_value = "scenarios/paper_twin.toml", value_parser = project_path)]
     scenario: PathBuf,
 }
 
@@ -443,7 +443,7 @@ struct ShowEpisodeCmd {
 
 fn run_compare(cmd: CompareCmd) -> Result<()> {
     let real = cutbench::dataset::load_root(&real_root(cmd.real))?;
-    let synthetic = cutbench::dataset::load_root(&cmd.synthetic)?;
+    let synthetic = cutbench::dataset::load_root_as(&cmd.synthetic, cutbench::dataset::Role::Synthetic)?;
     let mut c = cutbench::sim::compare::compare(&real, &synthetic)?;
     {
         use cutbench::sim2real::blade_force;
@@ -481,7 +481,7 @@ struct GenerateCmd {
     #[arg(long)]
     seed: Option<u64>,
     /// Worker threads (default: all cores). The output does not depend on it.
-    #[arg(long)]
+    #[arg(long, value_parser = at_least_one)]
     threads: Option<usize>,
     /// Run only shard K of N (`K/N`, 1-based); shards write disjoint episodes.
     #[arg(long, value_parser = parse_shard)]
@@ -531,6 +531,9 @@ fn run_generate(cmd: GenerateCmd) -> Result<()> {
         retries,
         start.elapsed().as_secs_f64()
     );
+    for w in report.warnings() {
+        eprintln!("warning: {w}");
+    }
     Ok(())
 }
 
@@ -566,6 +569,29 @@ struct ReproduceCmd {
     /// Do not draw progress bars.
     #[arg(long)]
     no_progress: bool,
+}
+
+/// A relative path that does not exist from the current folder is looked up in the source tree
+/// this binary was built from, so the built-in defaults (`scenarios/paper_twin.toml`, …) work
+/// from any folder.
+fn project_path(s: &str) -> Result<PathBuf, String> {
+    let p = PathBuf::from(s);
+    if p.is_relative() && !p.exists() {
+        let built = Path::new(env!("CARGO_MANIFEST_DIR")).join(&p);
+        if built.exists() {
+            return Ok(built);
+        }
+    }
+    Ok(p)
+}
+
+/// Parses a count that must be at least 1 (`--threads`).
+fn at_least_one(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(0) => Err("0: expected at least 1 (leave the flag out to use every core)".into()),
+        Ok(n) => Ok(n),
+        Err(e) => Err(format!("{s}: {e}")),
+    }
 }
 
 fn real_root(arg: Option<PathBuf>) -> PathBuf {
@@ -604,6 +630,23 @@ fn run_reproduce(cmd: ReproduceCmd) -> Result<()> {
     Ok(())
 }
 
+/// The error and its causes, each printed once (a cause whose text its parent already shows,
+/// such as an OS error inside a file error, is not repeated).
+fn error_chain(err: &anyhow::Error) -> String {
+    let mut msg = String::new();
+    for cause in err.chain() {
+        let c = cause.to_string();
+        if msg.contains(&c) {
+            continue;
+        }
+        if !msg.is_empty() {
+            msg.push_str(": ");
+        }
+        msg.push_str(&c);
+    }
+    msg
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -624,7 +667,7 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
-            eprintln!("error: {err:#}");
+            eprintln!("error: {}", error_chain(&err));
             ExitCode::from(2)
         }
     }

@@ -16,6 +16,14 @@ pub enum DatasetError {
         /// The folder that was looked for.
         path: PathBuf,
     },
+    /// A root given for another role (`--test`, `--synthetic`) does not exist.
+    #[error("dataset folder {path} not found (expected ROOT/data/cut_C/cut_C_R/joint_J.csv); {hint}")]
+    MissingRootAs {
+        /// The folder that was looked for.
+        path: PathBuf,
+        /// How to get or name the right folder.
+        hint: &'static str,
+    },
     /// The root exists but holds no `cut_C/cut_C_R` folders.
     #[error("no cuts found under {path} (expected folders data/cut_C/cut_C_R)")]
     NoCuts {

@@ -112,6 +112,26 @@ pub fn load_root(root: &Path) -> Result<Dataset, DatasetError> {
     Ok(Dataset { root: root.to_path_buf(), cuts })
 }
 
+/// The role a root plays on the command line, for the error when it is missing.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Role {
+    /// `--real`: the real dataset.
+    Real,
+    /// `--test`: a separate real test root.
+    Test,
+    /// `--synthetic`: a generated root.
+    Synthetic,
+}
+
+/// [`load_root`], with the missing-folder error telling how to get a root of that `role`.
+pub fn load_root_as(root: &Path, role: Role) -> Result<Dataset, DatasetError> {
+    load_root(root).map_err(|e| match (e, role) {
+        (DatasetError::MissingRoot { path }, Role::Test) => DatasetError::MissingRootAs { path, hint: "pass a real root in the AML Robot Cutting Dataset's layout with --test DIR" },
+        (DatasetError::MissingRoot { path }, Role::Synthetic) => DatasetError::MissingRootAs { path, hint: "write one with `cutbench generate --scenario FILE --out DIR` and pass it with --synthetic DIR" },
+        (e, _) => e,
+    })
+}
+
 /// Lists `cut_C` (when `specimen` is None) or `cut_C_R` folders, sorted by number.
 fn numbered_dirs(dir: &Path, specimen: Option<u32>) -> Result<Vec<(u32, PathBuf)>, DatasetError> {
     let io = |source| DatasetError::Io { path: dir.to_path_buf(), source };

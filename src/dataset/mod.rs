@@ -12,7 +12,7 @@ pub mod windows;
 
 pub use error::DatasetError;
 pub use labels::Task;
-pub use loader::{load_root, Cut, Dataset, N_JOINTS};
+pub use loader::{load_root, load_root_as, Cut, Dataset, Role, N_JOINTS};
 pub use normalize::Normalizer;
 pub use split::{split, Fractions, Protocol, Split};
 pub use windows::{make_windows, GapPolicy, WindowConfig, Windows, CHANNELS, TARGET_DIM};

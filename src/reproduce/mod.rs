@@ -293,7 +293,7 @@ pub fn run(args: &ReproduceArgs) -> Result<Outcome, ReproduceError> {
     let (train_w, val_w, test_w) = match &args.test {
         Some(test_root) => {
             let s = dataset::split(&all, args.protocol, Fractions { val: 0.1, test: 0.0 }, cfg.seed);
-            let test_data = dataset::load_root(test_root)?;
+            let test_data = dataset::load_root_as(test_root, dataset::Role::Test)?;
             (all.subset(&s.train), all.subset(&s.val), dataset::make_windows(&test_data, &cfg.window))
         }
         None => {

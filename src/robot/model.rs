@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RobotSpec {
-    /// URDF file, relative to the scenario file's folder's parent (the project root) or absolute.
+    /// URDF file, relative to the scenario file or absolute.
     /// (default: robots/kinova_j2n6s300_saw/j2n6s300_saw.urdf)
     pub urdf: PathBuf,
     /// The six arm joints, base to wrist. (default: j2n6s300_joint_1 … _6)

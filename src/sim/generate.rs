@@ -16,6 +16,7 @@ use crate::robot::{Kinematics, RobotError, RobotModel};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -90,6 +91,10 @@ pub struct EpisodeRecord {
     pub params: EpisodeParams,
     /// Outcome.
     pub summary: EpisodeSummary,
+    /// CRC-32 of each other file of the episode's folder (`joint_J.csv`, `contact.csv`), so
+    /// that a resumed run re-simulates an episode whose files were changed or cut short.
+    #[serde(default)]
+    pub crc32: BTreeMap<String, u32>,
 }
 
 /// `OUT/manifest.json`.
@@ -120,6 +125,26 @@ pub struct GenerateReport {
     pub manifest: Manifest,
 }
 
+impl GenerateReport {
+    /// What a user must hear about the run: no episode touched or severed its rod (an episode
+    /// too short, a rod out of reach).
+    pub fn warnings(&self) -> Vec<String> {
+        let eps = &self.manifest.episodes;
+        if eps.is_empty() {
+            return Vec::new();
+        }
+        let touched = eps.iter().filter(|e| e.summary.passes > 0).count();
+        let severed = eps.iter().filter(|e| e.summary.severed).count();
+        let mut w = Vec::new();
+        if touched == 0 {
+            w.push(format!("none of the {} episodes reached the rod: the data hold no cutting (check physics.max_duration_s and rod.contact_distance_m)", eps.len()));
+        } else if severed == 0 {
+            w.push(format!("none of the {} episodes severed its rod ({touched} touched it): check physics.max_duration_s, operator.max_passes and the specimens' contact parameters", eps.len()));
+        }
+        w
+    }
+}
+
 /// The code version recorded in manifests.
 pub fn code_version() -> String {
     format!("cutbench {} ({})", env!("CARGO_PKG_VERSION"), option_env!("CUTBENCH_GIT_COMMIT").unwrap_or("unknown commit"))
@@ -129,8 +154,20 @@ fn cut_dir(out: &Path, specimen: u32, repetition: u32) -> PathBuf {
     out.join("data").join(format!("cut_{specimen}")).join(format!("cut_{specimen}_{repetition}"))
 }
 
-fn complete(dir: &Path) -> bool {
-    (1..=6).all(|j| dir.join(format!("joint_{j}.csv")).is_file()) && dir.join("contact.csv").is_file() && dir.join("episode.json").is_file()
+/// Whether an episode folder is complete: every file present and, against the checksums in
+/// its `episode.json`, unchanged (a record without checksums, from an older cutbench: every
+/// joint file has the record's number of rows).
+pub fn complete(dir: &Path) -> bool {
+    let names: Vec<String> = (1..=6).map(|j| format!("joint_{j}.csv")).chain(["contact.csv".to_string()]).collect();
+    let Ok(text) = std::fs::read_to_string(dir.join("episode.json")) else { return false };
+    let Ok(record) = serde_json::from_str::<EpisodeRecord>(&text) else { return false };
+    names.iter().all(|n| match std::fs::read(dir.join(n)) {
+        Err(_) => false,
+        Ok(bytes) => match record.crc32.get(n) {
+            Some(c) => crc32fast::hash(&bytes) == *c,
+            None => !n.starts_with("joint_") || bytes.iter().filter(|b| **b == b'\n').count() == record.summary.rows,
+        },
+    })
 }
 
 fn fmt_label(v: usize) -> String {
@@ -162,7 +199,8 @@ pub fn episode_files(ep: &Episode) -> Vec<(String, String)> {
         let _ = writeln!(c, "{},{},{},{},{}", r.time_s, r.contact as u8, r.contact_force_n, r.ft_force_n, r.ft_vibration_n);
     }
     files.push(("contact.csv".into(), c));
-    let record = EpisodeRecord { params: ep.params.clone(), summary: ep.summary.clone() };
+    let crc32 = files.iter().map(|(n, c): &(String, String)| (n.clone(), crc32fast::hash(c.as_bytes()))).collect();
+    let record = EpisodeRecord { params: ep.params.clone(), summary: ep.summary.clone(), crc32 };
     files.push(("episode.json".into(), serde_json::to_string_pretty(&record).expect("serialisable")));
     files
 }

@@ -128,7 +128,7 @@ pub struct ControllerConfig {
     /// Gain of the correction towards the integrated tool pose, 1/s.
     pub pose_feedback_per_s: f64,
     /// The identified firmware, servo and torque model (`cutbench identify`): a file path
-    /// (relative to the project root, like `robot.urdf`) or the model inline. When present the
+    /// (relative to the scenario file, like `robot.urdf`) or the model inline. When present the
     /// simulator uses it instead of the hand-set controller above (whose gains, dead time, lag,
     /// DLS damping and pose feedback are then unused), and the robot's payload is the
     /// identified one. (default: none, the hand-set controller)
@@ -228,7 +228,7 @@ pub struct Scenario {
     pub specimens: SpecimenSelection,
     /// Repetitions per specimen.
     pub repetitions: u32,
-    /// Folder of specimen files, relative to the project root.
+    /// Folder of specimen files, relative to the scenario file.
     #[serde(default = "default_specimens_dir")]
     pub specimens_dir: PathBuf,
     /// Randomised parameter families (default: all).
@@ -408,6 +408,19 @@ impl Scenario {
                 return bad(&format!("start.joint_positions_by_specimen_rad.{k}"), "expected a specimen number and six finite angles".into());
             }
         }
+        // Signed parameters (any sign is valid): only their own consistency.
+        let signed: [(&str, &Param); 5] = [
+            ("start.tool_offset_m[0]", &self.start.tool_offset_m[0]),
+            ("start.tool_offset_m[1]", &self.start.tool_offset_m[1]),
+            ("start.tool_offset_m[2]", &self.start.tool_offset_m[2]),
+            ("operator.direction_x", &self.operator.direction_x),
+            ("operator.direction_z", &self.operator.direction_z),
+        ];
+        for (field, param) in signed {
+            if let Some(problem) = param.problem() {
+                return bad(field, problem);
+            }
+        }
         for (i, w) in self.start.joint_offset_rad.iter().flatten().enumerate() {
             if let Some(problem) = w.problem() {
                 return bad(&format!("start.joint_offset_rad[{i}]"), problem);
@@ -421,10 +434,12 @@ impl Scenario {
         Ok(())
     }
 
-    /// The project root a scenario's relative paths refer to: the parent of its folder
-    /// (`scenarios/x.toml` → `.`).
+    /// The folder a scenario's relative paths (`robot.urdf`, `specimens_dir`,
+    /// `controller.identified`) refer to: the folder of the scenario file itself, so a
+    /// scenario copied elsewhere keeps working when its paths are written relative to it
+    /// (`scenarios/x.toml` names `../robots/…`).
     pub fn base_dir(path: &Path) -> PathBuf {
-        path.parent().and_then(|p| p.parent()).map(Path::to_path_buf).filter(|p| !p.as_os_str().is_empty()).unwrap_or_else(|| PathBuf::from("."))
+        path.parent().map(Path::to_path_buf).filter(|p| !p.as_os_str().is_empty()).unwrap_or_else(|| PathBuf::from("."))
     }
 
     /// The specimens this scenario runs, from `catalogue`.

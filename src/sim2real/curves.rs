@@ -144,7 +144,7 @@ impl RealBench {
         let (train, val, test) = match test {
             Some(t) => {
                 let s = dataset::split(&windows, Protocol::ByCut, Fractions { val: 0.1, test: 0.0 }, 0);
-                let td: Dataset = dataset::load_root(t).map_err(|e| e.to_string())?;
+                let td: Dataset = dataset::load_root_as(t, dataset::Role::Test).map_err(|e| e.to_string())?;
                 (s.train, windows.subset(&s.val), dataset::make_windows(&td, window))
             }
             None => {
@@ -179,7 +179,7 @@ pub struct SyntheticBench {
 impl SyntheticBench {
     /// Loads and splits a synthetic root.
     pub fn load(root: &Path, window: &WindowConfig) -> Result<SyntheticBench, String> {
-        let data = dataset::load_root(root).map_err(|e| e.to_string())?;
+        let data = dataset::load_root_as(root, dataset::Role::Synthetic).map_err(|e| e.to_string())?;
         Self::from_windows(&dataset::make_windows(&data, window), root)
     }
 

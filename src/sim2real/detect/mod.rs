@@ -298,11 +298,11 @@ pub struct DetectRun {
 /// Runs the benchmark.
 pub fn run(args: &DetectArgs) -> Result<DetectRun, DetectError> {
     let (est, _) = blade_force::estimator_for(&args.scenario)?;
-    let syn = crate::dataset::load_root(&args.synthetic)?;
+    let syn = crate::dataset::load_root_as(&args.synthetic, crate::dataset::Role::Synthetic)?;
     let truth = synthetic_truth(&syn)?;
     let real = crate::dataset::load_root(&args.real)?;
     let test_root = match &args.test {
-        Some(t) => crate::dataset::load_root(t)?,
+        Some(t) => crate::dataset::load_root_as(t, crate::dataset::Role::Test)?,
         None => real.clone(),
     };
     let h = args.history_steps.max(1);

@@ -1,0 +1,157 @@
+//! Reliability findings of issue 12, each a test that failed on the code before the fix:
+//! validation gaps, resume verification, path rules, built-in defaults, error wording.
+
+mod common;
+
+use cutbench::sim::generate::{generate, GenerateArgs, Plan};
+use cutbench::sim::scenario::Scenario;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn cutbench(args: &[&str], cwd: &Path) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_cutbench")).args(args).current_dir(cwd).output().unwrap()
+}
+
+/// `scenarios/smoke.toml` with `edit` applied, written into `dir/scenarios/` (robots and
+/// specimens linked beside it, so its `../` paths resolve).
+fn smoke_variant(dir: &Path, name: &str, edit: impl Fn(String) -> String) -> PathBuf {
+    std::fs::create_dir_all(dir.join("scenarios")).unwrap();
+    for sub in ["robots", "specimens"] {
+        let link = dir.join(sub);
+        if !link.exists() {
+            std::os::unix::fs::symlink(root().join(sub), link).unwrap();
+        }
+    }
+    let p = dir.join("scenarios").join(name);
+    std::fs::write(&p, edit(std::fs::read_to_string(root().join("scenarios/smoke.toml")).unwrap())).unwrap();
+    p
+}
+
+#[test]
+fn a_negative_std_in_the_start_tool_offset_is_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let p = smoke_variant(d.path(), "v.toml", |t| t.replace("tool_offset_m = [0.0, 0.0, 0.0]", "tool_offset_m = [{ dist = \"normal\", mean = 0.0, std = -0.01 }, 0.0, 0.0]"));
+    let e = Scenario::from_file(&p).unwrap_err().to_string();
+    assert!(e.contains("v.toml") && e.contains("start.tool_offset_m[0]") && e.contains("std"), "{e}");
+}
+
+#[test]
+fn an_unknown_distribution_name_is_an_error_listing_the_valid_ones() {
+    let d = tempfile::tempdir().unwrap();
+    let p = smoke_variant(d.path(), "v.toml", |t| t.replacen("dist = \"normal\"", "dist = \"gaussian\"", 1));
+    let e = Scenario::from_file(&p).unwrap_err().to_string();
+    assert!(e.contains("gaussian") && e.contains("fixed, uniform, normal, lognormal"), "{e}");
+    let p = smoke_variant(d.path(), "w.toml", |t| t.replacen("std = 0.023", "sd = 0.023", 1));
+    let e = Scenario::from_file(&p).unwrap_err().to_string();
+    assert!(e.contains("unknown field `sd`") && e.contains("`std`"), "{e}");
+    // Plain numbers and tables with `null`-free bounds still read, from TOML and from JSON.
+    let ok: cutbench::sim::dist::Param = serde_json::from_str(r#"{"dist":"normal","mean":1.0,"std":0.5,"min":null,"max":2.0}"#).unwrap();
+    assert_eq!(ok.support(), (f64::NEG_INFINITY, 2.0));
+}
+
+#[test]
+fn threads_zero_is_refused_by_every_command_that_takes_it() {
+    let d = tempfile::tempdir().unwrap();
+    for cmd in [vec!["generate", "--scenario", "scenarios/smoke.toml", "--out"], vec!["ablate", "--quick", "--out"]] {
+        let out = d.path().join("out");
+        let mut args = cmd.clone();
+        let o = out.display().to_string();
+        args.extend([o.as_str(), "--threads", "0"]);
+        let r = cutbench(&args, &root());
+        assert!(!r.status.success());
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(err.contains("--threads") && err.contains("at least 1"), "{err}");
+        assert!(!out.exists(), "nothing written");
+    }
+}
+
+#[test]
+fn a_run_in_which_no_episode_reaches_the_rod_warns() {
+    let d = tempfile::tempdir().unwrap();
+    let p = smoke_variant(d.path(), "short.toml", |t| t.replace("max_duration_s = 60.0", "max_duration_s = 0.5"));
+    let r = generate(&GenerateArgs { scenario: p.clone(), out: d.path().join("o"), seed: None, threads: Some(2), shard: None, progress: false, force: false }).unwrap();
+    let w = r.warnings();
+    assert_eq!(w.len(), 1, "{w:?}");
+    assert!(w[0].contains("none of the 4 episodes reached the rod") && w[0].contains("max_duration_s"), "{w:?}");
+    let o = cutbench(&["generate", "--scenario", p.to_str().unwrap(), "--out", d.path().join("o2").to_str().unwrap(), "--no-progress"], d.path());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("warning: none of the 4 episodes reached the rod"));
+    // A normal run has no warning.
+    let r = generate(&GenerateArgs { scenario: root().join("scenarios/smoke.toml"), out: d.path().join("n"), seed: None, threads: Some(2), shard: Some((1, 2)), progress: false, force: false }).unwrap();
+    assert!(r.warnings().is_empty(), "{:?}", r.warnings());
+}
+
+#[test]
+fn resume_simulates_again_an_episode_whose_file_was_cut_short_or_edited() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("o");
+    let args = GenerateArgs { scenario: root().join("scenarios/smoke.toml"), out: out.clone(), seed: None, threads: Some(2), shard: None, progress: false, force: false };
+    generate(&args).unwrap();
+    let f = out.join("data/cut_1/cut_1_2/joint_3.csv");
+    let g = out.join("data/cut_12/cut_12_1/contact.csv");
+    let (orig_f, orig_g) = (std::fs::read(&f).unwrap(), std::fs::read(&g).unwrap());
+    // Cut the file short at a line boundary (a plain line count would not notice a lost row
+    // only if the count matched; the checksum notices any change).
+    let text = String::from_utf8(orig_f.clone()).unwrap();
+    let keep: String = text.lines().take(text.lines().count() - 3).map(|l| format!("{l}\n")).collect();
+    std::fs::write(&f, keep).unwrap();
+    let mut edited = orig_g.clone();
+    let k = edited.len() - 5;
+    edited[k] = if edited[k] == b'0' { b'1' } else { b'0' };
+    std::fs::write(&g, edited).unwrap();
+    let r = generate(&args).unwrap();
+    assert_eq!((r.simulated, r.skipped), (2, 2), "the two changed episodes are simulated again");
+    assert_eq!(std::fs::read(&f).unwrap(), orig_f, "restored byte for byte");
+    assert_eq!(std::fs::read(&g).unwrap(), orig_g);
+    let r = generate(&args).unwrap();
+    assert_eq!((r.simulated, r.skipped), (0, 4));
+}
+
+#[test]
+fn a_scenario_resolves_its_paths_relative_to_its_own_file() {
+    // A scenario copied into any folder, naming robots/ and specimens/ beside it.
+    let d = tempfile::tempdir().unwrap();
+    let exp = d.path().join("my_experiment");
+    std::fs::create_dir_all(&exp).unwrap();
+    for sub in ["robots", "specimens"] {
+        std::os::unix::fs::symlink(root().join(sub), exp.join(sub)).unwrap();
+    }
+    let text = std::fs::read_to_string(root().join("scenarios/smoke.toml")).unwrap().replace("\"../", "\"");
+    let p = exp.join("mine.toml");
+    std::fs::write(&p, text).unwrap();
+    let plan = Plan::load(&p, None).unwrap();
+    assert_eq!(plan.specimens.len(), 2);
+    assert_eq!(Scenario::base_dir(&p), exp);
+    assert_eq!(Scenario::base_dir(Path::new("x.toml")), PathBuf::from("."));
+}
+
+#[test]
+fn built_in_defaults_work_from_any_folder() {
+    let d = tempfile::tempdir().unwrap();
+    let real = common::real_root();
+    let out = d.path().join("f");
+    let o = cutbench(&["forces", "--root", real.to_str().unwrap(), "--out", out.to_str().unwrap()], d.path());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.join("forces.json").is_file());
+}
+
+#[test]
+fn a_missing_root_is_reported_with_the_flag_that_names_it_and_os_errors_once() {
+    let d = tempfile::tempdir().unwrap();
+    let o = cutbench(&["label-study", "--synthetic", "/nonexistent_syn", "--out", d.path().join("l").to_str().unwrap()], d.path());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("/nonexistent_syn") && err.contains("--synthetic") && err.contains("cutbench generate") && !err.contains("git clone"), "{err}");
+    let real = common::real_root();
+    let o = cutbench(&["reproduce", "--quick", "--real", real.to_str().unwrap(), "--test", "/nonexistent_test", "--out", d.path().join("r").to_str().unwrap()], d.path());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("/nonexistent_test") && err.contains("--test") && !err.contains("--real DIR"), "{err}");
+    // An OS error inside a file error is printed once.
+    let p = smoke_variant(d.path(), "nospec.toml", |t| t.replace("specimens_dir = \"../specimens\"", "specimens_dir = \"../no_such_folder\""));
+    let o = cutbench(&["generate", "--scenario", p.to_str().unwrap(), "--out", d.path().join("g").to_str().unwrap()], d.path());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("no_such_folder"), "{err}");
+    assert_eq!(err.matches("os error 2").count(), 1, "{err}");
+}
