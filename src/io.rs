@@ -15,3 +15,29 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     }
     std::fs::rename(&tmp, path)
 }
+
+/// Checks, before any work, that `out` can be an output folder: it is a folder (or does not
+/// exist yet) and it — or, when it does not exist, its nearest existing parent — accepts a new
+/// file. Nothing is left behind.
+pub fn check_output_folder(out: &Path) -> Result<(), String> {
+    if out.is_file() {
+        return Err(format!("{}: is a file, expected a folder for the output", out.display()));
+    }
+    let mut probe_dir = out.to_path_buf();
+    while !probe_dir.exists() {
+        match probe_dir.parent() {
+            Some(p) if !p.as_os_str().is_empty() => probe_dir = p.to_path_buf(),
+            _ => {
+                probe_dir = std::path::PathBuf::from(".");
+                break;
+            }
+        }
+    }
+    if !probe_dir.is_dir() {
+        return Err(format!("{}: {} is a file, so the output folder cannot be created", out.display(), probe_dir.display()));
+    }
+    let probe = probe_dir.join(format!(".cutbench-write-check-{}", std::process::id()));
+    std::fs::File::create(&probe).map_err(|e| format!("{}: cannot write into {} ({e}); choose another --out", out.display(), probe_dir.display()))?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
+}

@@ -250,16 +250,19 @@ struct ReplayCmd {
     /// One bag to replay (robot_data/cut_C/cut_C_R.bag).
     #[arg(long, conflicts_with = "all", required_unless_present = "all")]
     bag: Option<PathBuf>,
-    /// Specimen number C of --bag.
+    /// Specimen number C of --bag (default: from its file name cut_C_R.bag).
     #[arg(long, requires = "bag")]
     specimen: Option<u32>,
+    /// Repetition R of --bag (default: from its file name cut_C_R.bag).
+    #[arg(long, requires = "bag")]
+    repetition: Option<u32>,
     /// Replay every bag under --real/robot_data.
     #[arg(long)]
     all: bool,
     /// With --all: only the cuts `identify` holds out (even repetitions).
     #[arg(long, requires = "all")]
     held_out: bool,
-    /// Real dataset root (for --all). Default: $CUTBENCH_REAL_DATA, else ../shared/datasets/aml_robot_cutting_dataset.
+    /// Real dataset root (for --all; with --bag, its export of the cut is checked against the bag). Default: $CUTBENCH_REAL_DATA, else ../shared/datasets/aml_robot_cutting_dataset.
     #[arg(long, env = REAL_DATA_ENV)]
     real: Option<PathBuf>,
     /// Scenario whose controller, contact, sensor and geometry centres are used.
@@ -292,10 +295,20 @@ fn run_replay(cmd: ReplayCmd) -> Result<()> {
         return Ok(());
     }
     let bag_path = cmd.bag.expect("clap requires --bag without --all");
-    let spec_no = cmd.specimen.context("--specimen is needed with --bag")?;
-    let rep: u32 = bag_path.file_stem().and_then(|n| n.to_str()).and_then(|n| n.rsplit('_').next()).and_then(|n| n.parse().ok()).unwrap_or(1);
+    let (spec_no, rep, source) = replay::bag_identity(&bag_path, cmd.specimen, cmd.repetition).map_err(anyhow::Error::msg)?;
     let specimen = plan.catalogue.specimens().into_iter().find(|s| s.number == spec_no).with_context(|| format!("specimen {spec_no} is in no specimen file"))?;
     let bag = cutbench::sim2real::bag::read_bag(&bag_path)?;
+    let checked = replay::check_against_export(&bag, &real_root(cmd.real), spec_no, rep).map_err(anyhow::Error::msg)?;
+    eprintln!(
+        "replaying {} as cut_{spec_no}_{rep} ({} {}; {})",
+        bag_path.display(),
+        match source {
+            replay::Identity::FileName => "from the file name,",
+            replay::Identity::Flags => "from --specimen/--repetition,",
+        },
+        specimen.describe(),
+        if checked { "its joint states match the real export" } else { "no real export of that cut to check against" }
+    );
     let r = replay::replay(&plan, &bag, &specimen, rep, &bag_path).with_context(|| format!("{}: no joint states to replay", bag_path.display()))?;
     std::fs::create_dir_all(&cmd.out)?;
     cutbench::sim::compare::show_episode(&r.recorded, &r.simulated, &cmd.out.join(format!("replay_cut_{spec_no}_{rep}.png")))?;
@@ -649,6 +662,33 @@ fn error_chain(err: &anyhow::Error) -> String {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // Every command that writes a folder checks it before any work.
+    let out = match &cli.command {
+        Command::Reproduce(c) => Some(&c.out),
+        Command::Generate(c) => Some(&c.out),
+        Command::Compare(c) => Some(&c.out),
+        Command::ShowEpisode(_) => None,
+        Command::Gap(c) => Some(&c.out),
+        Command::LabelStudy(c) => Some(&c.out),
+        Command::Sim2real(c) => Some(&c.out),
+        Command::Replay(c) => Some(&c.out),
+        Command::Calibrate(c) => Some(&c.out),
+        Command::Ablate(c) => Some(&c.out),
+        Command::Identify(c) => Some(&c.out),
+        Command::Forces(c) => Some(&c.out),
+        Command::Detect(c) => Some(&c.out),
+    };
+    if let Some(Err(e)) = out.map(|o| cutbench::io::check_output_folder(o)) {
+        eprintln!("error: --out {e}");
+        return ExitCode::from(2);
+    }
+    // Ctrl-C: say what is kept (episodes are written whole, results atomically) and exit 130.
+    let _ = ctrlc::set_handler(|| {
+        let n = cutbench::sim::generate::EPISODES_WRITTEN.load(std::sync::atomic::Ordering::Relaxed);
+        let episodes = if n > 0 { format!("{n} episodes were written whole; ") } else { String::new() };
+        eprintln!("\ninterrupted: {episodes}finished outputs are kept and no file is left half-written; rerun the same command to resume");
+        std::process::exit(130);
+    });
     let result = match cli.command {
         Command::Reproduce(cmd) => run_reproduce(cmd),
         Command::Generate(cmd) => run_generate(cmd),

@@ -155,3 +155,83 @@ fn a_missing_root_is_reported_with_the_flag_that_names_it_and_os_errors_once() {
     assert!(err.contains("no_such_folder"), "{err}");
     assert_eq!(err.matches("os error 2").count(), 1, "{err}");
 }
+
+#[test]
+fn duplicate_thickness_or_material_labels_are_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let spec = d.path().join("specimens");
+    std::fs::create_dir_all(&spec).unwrap();
+    let lvl = std::fs::read_to_string(root().join("specimens/lvl.toml")).unwrap();
+    // Two thickness entries with label 1.
+    std::fs::write(spec.join("lvl.toml"), lvl.replacen("label = 2               # 5/16 in", "label = 1               # 5/16 in", 1)).unwrap();
+    let e = cutbench::sim::specimen::Catalogue::from_dir(&spec).unwrap_err().to_string();
+    assert!(e.contains("lvl.toml") && e.contains("thickness[2].label") && e.contains("already thickness[1]"), "{e}");
+    // Two files with one material label.
+    std::fs::write(spec.join("lvl.toml"), &lvl).unwrap();
+    let maple = std::fs::read_to_string(root().join("specimens/maple.toml")).unwrap().replace("material_label = 1", "material_label = 0");
+    std::fs::write(spec.join("maple.toml"), maple).unwrap();
+    let e = cutbench::sim::specimen::Catalogue::from_dir(&spec).unwrap_err().to_string();
+    assert!(e.contains("maple.toml") && e.contains("material_label") && e.contains("LVL"), "{e}");
+}
+
+#[test]
+fn replay_takes_the_cut_from_the_file_name_or_the_flags_and_checks_the_bag() {
+    use cutbench::sim2real::replay::{bag_identity, check_against_export, Identity};
+    let real = common::real_root();
+    let bag_path = real.join("robot_data/cut_4/cut_4_2.bag");
+    assert_eq!(bag_identity(&bag_path, None, None).unwrap(), (4, 2, Identity::FileName));
+    assert_eq!(bag_identity(&bag_path, Some(4), Some(2)).unwrap(), (4, 2, Identity::FileName));
+    assert!(bag_identity(&bag_path, Some(11), None).unwrap_err().contains("--specimen 11"));
+    assert!(bag_identity(Path::new("/x/mybag.bag"), Some(4), None).unwrap_err().contains("--repetition R"));
+    assert_eq!(bag_identity(Path::new("/x/mybag.bag"), Some(4), Some(2)).unwrap(), (4, 2, Identity::Flags));
+    let bag = cutbench::sim2real::bag::read_bag(&bag_path).unwrap();
+    assert!(check_against_export(&bag, &real, 4, 2).unwrap());
+    assert!(check_against_export(&bag, &real, 4, 3).unwrap_err().contains("cut_4_3"));
+    assert!(!check_against_export(&bag, Path::new("/nonexistent"), 4, 2).unwrap());
+    // The command refuses a contradicting flag before replaying, and says what it replays.
+    let d = tempfile::tempdir().unwrap();
+    let o = cutbench(&["replay", "--bag", bag_path.to_str().unwrap(), "--specimen", "11", "--out", d.path().join("a").to_str().unwrap()], &root());
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("file name says specimen 4 repetition 2"));
+    let o = cutbench(&["replay", "--bag", bag_path.to_str().unwrap(), "--real", real.to_str().unwrap(), "--out", d.path().join("b").to_str().unwrap()], &root());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success() && err.contains("as cut_4_2 (from the file name") && err.contains("match the real export"), "{err}");
+}
+
+#[test]
+fn an_output_that_is_a_file_or_cannot_be_written_is_refused_before_any_work() {
+    let d = tempfile::tempdir().unwrap();
+    let file = d.path().join("a_file");
+    std::fs::write(&file, "keep me").unwrap();
+    let real = common::real_root();
+    for out in [file.clone(), PathBuf::from("/proc/cutbench_cannot_write_here")] {
+        let start = std::time::Instant::now();
+        let o = cutbench(&["reproduce", "--quick", "--real", real.to_str().unwrap(), "--out", out.to_str().unwrap()], d.path());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains("--out") && err.contains(out.to_str().unwrap()), "{err}");
+        assert!(start.elapsed().as_secs_f64() < 5.0, "refused before training");
+    }
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "keep me");
+}
+
+#[test]
+fn ctrl_c_says_what_was_kept_and_exits_130() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("o");
+    let child = Command::new(env!("CARGO_BIN_EXE_cutbench"))
+        .args(["generate", "--scenario", "scenarios/paper_twin.toml", "--out", out.to_str().unwrap(), "--threads", "1", "--no-progress"])
+        .current_dir(root())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait for a first finished episode, then interrupt.
+    let t0 = std::time::Instant::now();
+    while !out.join("data/cut_1/cut_1_1/episode.json").exists() && t0.elapsed().as_secs() < 60 {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(err.contains("interrupted") && err.contains("episodes were written whole") && err.contains("rerun the same command to resume"), "{err}");
+    assert!(cutbench::sim::generate::complete(&out.join("data/cut_1/cut_1_1")), "the finished episode is kept");
+}

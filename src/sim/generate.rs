@@ -205,6 +205,9 @@ pub fn episode_files(ep: &Episode) -> Vec<(String, String)> {
     files
 }
 
+/// Episodes written by this process (every `generate` call), for the Ctrl-C message.
+pub static EPISODES_WRITTEN: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
 fn write_episode(out: &Path, ep: &Episode) -> Result<(), GenerateError> {
     let dir = cut_dir(out, ep.params.specimen, ep.params.repetition);
     let parent = dir.parent().expect("cut dir has a parent");
@@ -225,7 +228,9 @@ fn write_episode(out: &Path, ep: &Episode) -> Result<(), GenerateError> {
     if dir.exists() {
         std::fs::remove_dir_all(&dir).map_err(io(&dir))?;
     }
-    std::fs::rename(&tmp, &dir).map_err(io(&dir))
+    std::fs::rename(&tmp, &dir).map_err(io(&dir))?;
+    EPISODES_WRITTEN.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    Ok(())
 }
 
 /// A loaded scenario with everything it refers to.

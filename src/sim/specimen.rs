@@ -190,6 +190,9 @@ impl Material {
             if t.specimen == 0 {
                 return Err(invalid(&format!("thickness[{i}].specimen"), "specimen numbers start at 1".into()));
             }
+            if let Some(k) = m.thickness[..i].iter().position(|o| o.label == t.label) {
+                return Err(invalid(&format!("thickness[{i}].label"), format!("{} ({}) is already thickness[{k}]: one specimen per thickness of a material", t.label, THICKNESS_NAMES[t.label])));
+            }
         }
         Ok(m)
     }
@@ -218,6 +221,11 @@ impl Catalogue {
             pairs.push((Material::from_file(&f)?, f));
         }
         pairs.sort_by_key(|(m, _)| m.material_label);
+        for w in pairs.windows(2) {
+            if w[0].0.material_label == w[1].0.material_label {
+                return Err(SpecimenError::from(DataFileError::invalid(&w[1].1, "material_label", format!("{} is also the label of {} ({})", w[1].0.material_label, w[0].0.name, w[0].1.display()))));
+            }
+        }
         let mut seen: Vec<(u32, PathBuf)> = Vec::new();
         for (m, p) in &pairs {
             for t in &m.thickness {
