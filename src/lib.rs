@@ -14,6 +14,7 @@ pub mod eval;
 pub mod io;
 pub mod models;
 pub mod plot;
+pub mod progress;
 pub mod reproduce;
 pub mod robot;
 pub mod sim;

@@ -167,6 +167,15 @@ fn a_saved_model_reloads_with_identical_outputs() {
         };
         let path = dir.path().join(spec.label().replace(' ', "_"));
         checkpoint::save(&path, &meta, &vm).unwrap();
+        {
+            // The weights get the permissions any new file gets (the user's umask), not 0600.
+            use std::os::unix::fs::PermissionsExt;
+            let mode = |f: &str| std::fs::metadata(path.join(f)).unwrap().permissions().mode() & 0o777;
+            let fresh = path.join("fresh");
+            std::fs::write(&fresh, "x").unwrap();
+            assert_eq!(mode("model.safetensors"), mode("fresh"));
+            std::fs::remove_file(&fresh).unwrap();
+        }
         let (meta2, model2, _) = checkpoint::load(&path).unwrap();
         assert_eq!(meta2, meta);
         let out = |m: &Model| {

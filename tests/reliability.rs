@@ -235,3 +235,16 @@ fn ctrl_c_says_what_was_kept_and_exits_130() {
     assert!(err.contains("interrupted") && err.contains("episodes were written whole") && err.contains("rerun the same command to resume"), "{err}");
     assert!(cutbench::sim::generate::complete(&out.join("data/cut_1/cut_1_1")), "the finished episode is kept");
 }
+
+#[test]
+fn progress_is_plain_lines_when_stderr_is_not_a_terminal() {
+    let d = tempfile::tempdir().unwrap();
+    let o = cutbench(&["generate", "--scenario", "scenarios/smoke.toml", "--out", d.path().join("o").to_str().unwrap()], &root());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success());
+    let line = err.lines().find(|l| l.starts_with("generate [")).unwrap_or_else(|| panic!("no progress line in {err:?}"));
+    assert!(line.contains("episodes") && !line.contains('\r') && !line.contains('\u{1b}'), "{line:?}");
+    // --no-progress: nothing.
+    let o = cutbench(&["generate", "--scenario", "scenarios/smoke.toml", "--out", d.path().join("p").to_str().unwrap(), "--no-progress"], &root());
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("generate ["));
+}

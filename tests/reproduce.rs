@@ -162,4 +162,7 @@ fn quick_mode_on_the_real_data_is_identical_with_one_and_two_threads() {
     assert_eq!(json["data"]["n_cuts_per_split"]["test"], 12);
     // The cutting detector beats chance by a wide margin even in quick mode.
     assert!(json["classification"]["cutting"]["baseline"]["f1"].as_f64().unwrap() > 0.5);
+    // Quick mode says it is a smoke test, in results.md and on stdout.
+    let md = std::fs::read_to_string(d.path().join("t1/results.md")).unwrap();
+    assert!(md.contains("Quick mode is a smoke test"), "{md}");
 }

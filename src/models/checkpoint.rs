@@ -68,10 +68,14 @@ pub fn save(dir: &Path, meta: &CheckpointMeta, varmap: &VarMap) -> Result<(), Ch
     let weights = dir.join(WEIGHTS_FILE);
     let tmp = dir.join(format!("{WEIGHTS_FILE}.tmp"));
     varmap.save(&tmp).map_err(|e| CheckpointError::Weights { path: weights.clone(), message: e.to_string() })?;
-    std::fs::rename(&tmp, &weights).map_err(|source| CheckpointError::Io { path: weights.clone(), source })?;
     let config = dir.join(CONFIG_FILE);
     let json = serde_json::to_string_pretty(meta).map_err(|e| CheckpointError::Json { path: config.clone(), message: e.to_string() })?;
-    crate::io::write_atomic(&config, json.as_bytes()).map_err(|source| CheckpointError::Io { path: config, source })
+    crate::io::write_atomic(&config, json.as_bytes()).map_err(|source| CheckpointError::Io { path: config.clone(), source })?;
+    // candle writes the weights owner-only (0600); give them the permissions a new file gets
+    // under the user's umask, those of the config file just written.
+    let perms = std::fs::metadata(&config).map_err(|source| CheckpointError::Io { path: config.clone(), source })?.permissions();
+    std::fs::set_permissions(&tmp, perms).map_err(|source| CheckpointError::Io { path: tmp.clone(), source })?;
+    std::fs::rename(&tmp, &weights).map_err(|source| CheckpointError::Io { path: weights.clone(), source })
 }
 
 /// Reads a checkpoint folder written by [`save`] and rebuilds its model.

@@ -23,7 +23,7 @@ use crate::models::train::{self, Data, TrainReport};
 use crate::models::{self, map_rows, ModelSpec};
 use crate::seed::derive_seed;
 pub use config::ReproduceConfig;
-use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -283,11 +283,7 @@ fn bar(multi: &MultiProgress, len: u64, template: &str) -> ProgressBar {
 /// Runs the experiment and writes `results.json`, `results.md`, figures and checkpoints.
 pub fn run(args: &ReproduceArgs) -> Result<Outcome, ReproduceError> {
     let cfg = &args.config;
-    let multi = MultiProgress::with_draw_target(if args.progress {
-        ProgressDrawTarget::stderr()
-    } else {
-        ProgressDrawTarget::hidden()
-    });
+    let multi = MultiProgress::with_draw_target(crate::progress::target(args.progress));
     let data = dataset::load_root(&args.real)?;
     let all = dataset::make_windows(&data, &cfg.window);
     let (train_w, val_w, test_w) = match &args.test {

@@ -157,6 +157,9 @@ pub fn results_markdown(args: &ReproduceArgs, outcome: &Outcome) -> String {
     let mut s = String::new();
     let d = &outcome.data;
     let _ = writeln!(s, "# cutbench reproduce — scenario `{}`, protocol `{}`, seed {}\n", args.config.name, args.protocol.name(), args.config.seed);
+    if args.config.name == "quick" {
+        let _ = writeln!(s, "> **Quick mode is a smoke test**: {} epochs at most and a small sweep, so the scores below are near chance and not comparable to the paper's column. Run without `--quick` for the paper sweep.\n", args.config.train.max_epochs);
+    }
     let _ = writeln!(
         s,
         "Data: `{}`{}; {} cuts; windows train/val/test {}/{}/{} (cuts {}/{}/{}); H = {}; {:.1} % of windows span an export gap (gap policy `{:?}`); {:.1} % of test windows flagged cutting.\n",

@@ -13,7 +13,7 @@ use super::identified::IdentifiedModel;
 use super::scenario::{EpisodeParams, IdentifiedRef, Scenario, ScenarioError};
 use super::specimen::{Catalogue, Specimen};
 use crate::robot::{Kinematics, RobotError, RobotModel};
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -355,7 +355,7 @@ pub fn generate_plan(plan: &Plan, args: &GenerateArgs) -> Result<GenerateReport,
     } else {
         write_manifest(plan, &args.out)?;
     }
-    let pb = ProgressBar::with_draw_target(Some(todo.len() as u64), if args.progress { ProgressDrawTarget::stderr() } else { ProgressDrawTarget::hidden() });
+    let pb = ProgressBar::with_draw_target(Some(todo.len() as u64), crate::progress::target(args.progress));
     pb.set_style(ProgressStyle::with_template("generate [{bar:30}] {pos}/{len} episodes ({elapsed}, eta {eta}) {msg}").unwrap_or_else(|_| ProgressStyle::default_bar()));
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.threads.unwrap_or(0))

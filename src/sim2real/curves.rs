@@ -24,7 +24,7 @@ use crate::models::train::{train, Data, TrainConfig};
 use crate::models::{build, map_rows, Decoder, LstmConfig, Model, ModelSpec, VaeConfig, VqVaeConfig};
 use crate::seed::{self, derive_seed};
 use candle_nn::VarMap;
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use indicatif::{ProgressBar, ProgressStyle};
 use rand::seq::SliceRandom;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -301,7 +301,7 @@ pub type Raw = BTreeMap<String, BTreeMap<String, BTreeMap<String, BTreeMap<Strin
 
 /// A progress bar counting trainings (hidden unless `show`).
 pub fn trainings_bar(what: &str, total: u64, show: bool) -> ProgressBar {
-    let pb = ProgressBar::with_draw_target(Some(total), if show { ProgressDrawTarget::stderr() } else { ProgressDrawTarget::hidden() });
+    let pb = ProgressBar::with_draw_target(Some(total), crate::progress::target(show));
     pb.set_style(ProgressStyle::with_template(&format!("{what} [{{bar:30}}] {{pos}}/{{len}} trainings ({{elapsed}}, eta {{eta}}) {{msg}}")).unwrap_or_else(|_| ProgressStyle::default_bar()));
     pb
 }

@@ -254,7 +254,7 @@ pub fn replay_all(plan: &Plan, real: &Path, which: BagSelection, progress: bool)
     }
     bags.sort();
     let specimens = plan.catalogue.specimens();
-    let pb = indicatif::ProgressBar::with_draw_target(Some(bags.len() as u64), if progress { indicatif::ProgressDrawTarget::stderr() } else { indicatif::ProgressDrawTarget::hidden() });
+    let pb = indicatif::ProgressBar::with_draw_target(Some(bags.len() as u64), crate::progress::target(progress));
     let results: Vec<Result<Option<(CutReplay, Errors)>, BagError>> = bags
         .par_iter()
         .map(|(spec, rep, path)| {

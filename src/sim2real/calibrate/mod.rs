@@ -217,7 +217,7 @@ fn pooled(outcomes: &[Option<objective::Outcome>]) -> Errors {
 }
 
 fn bar(show: bool, len: u64) -> indicatif::ProgressBar {
-    let pb = indicatif::ProgressBar::with_draw_target(Some(len), if show { indicatif::ProgressDrawTarget::stderr() } else { indicatif::ProgressDrawTarget::hidden() });
+    let pb = indicatif::ProgressBar::with_draw_target(Some(len), crate::progress::target(show));
     pb.set_style(indicatif::ProgressStyle::with_template("calibrate [{bar:30}] {pos}/~{len} bag replays ({elapsed}) {msg}").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()));
     pb
 }

@@ -312,7 +312,7 @@ pub fn run(args: &DetectArgs) -> Result<DetectRun, DetectError> {
     if train_idx.is_empty() || test_idx.is_empty() {
         return Err(DetectError::Data { path: args.real.clone(), problem: "no real training (odd repetitions) or test (even repetitions) cuts".into() });
     }
-    let pb = indicatif::ProgressBar::with_draw_target(None, if args.progress { indicatif::ProgressDrawTarget::stderr() } else { indicatif::ProgressDrawTarget::hidden() });
+    let pb = indicatif::ProgressBar::with_draw_target(None, crate::progress::target(args.progress));
     pb.enable_steady_tick(std::time::Duration::from_millis(200));
     pb.set_message("aligning the F/T logs");
     let real_labels = labels::ft_labels(&est, &real)?;

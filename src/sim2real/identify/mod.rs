@@ -129,7 +129,7 @@ pub fn identify(args: &IdentifyArgs) -> Result<Identification, IdentifyError> {
     let model = RobotModel::load(&args.scenario.robot, &base).map_err(|e| IdentifyError::Robot(e.to_string()))?;
     let kin = Kinematics::new(&model).map_err(|e| IdentifyError::Robot(e.to_string()))?;
     let dynamics = Dynamics::new(&model).map_err(|e| IdentifyError::Robot(e.to_string()))?;
-    let pb = indicatif::ProgressBar::with_draw_target(None, if args.progress { indicatif::ProgressDrawTarget::stderr() } else { indicatif::ProgressDrawTarget::hidden() });
+    let pb = indicatif::ProgressBar::with_draw_target(None, crate::progress::target(args.progress));
     pb.enable_steady_tick(std::time::Duration::from_millis(200));
     pb.set_message("reading bags");
     let cuts = data::load_cuts(&args.real, &model)?;
