@@ -17,13 +17,10 @@ use std::time::Instant;
 
 /// Peer figures recorded in `../shared/reference/paper_reproduction.md` (PyTorch 2.15 CPU,
 /// one thread, batch 128, H = 5, 10,257 windows), for comparison only: not measured here.
-const PEER_WINDOWS_PER_S: [(&str, f64); 4] =
-    [("vae-both", 37_700.0), ("vae-recon", 49_800.0), ("vqvae-both", 36_500.0), ("lstm", 23_800.0)];
+const PEER_WINDOWS_PER_S: [(&str, f64); 4] = [("vae-both", 37_700.0), ("vae-recon", 49_800.0), ("vqvae-both", 36_500.0), ("lstm", 23_800.0)];
 
 fn main() {
-    let root = std::env::var_os("CUTBENCH_REAL_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/datasets/aml_robot_cutting_dataset")));
+    let root = std::env::var_os("CUTBENCH_REAL_DATA").map(PathBuf::from).unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/datasets/aml_robot_cutting_dataset")));
     let ds = dataset::load_root(&root).unwrap_or_else(|e| panic!("{e}"));
     let w = dataset::make_windows(&ds, &WindowConfig::default());
     let s = dataset::split(&w, Protocol::ByCut, Fractions::default(), 0);
@@ -48,16 +45,7 @@ fn main() {
     for (name, spec) in &specs {
         let (model, vm) = build(spec, 0).unwrap();
         let t0 = Instant::now();
-        let rep = train(
-            &model,
-            &vm,
-            Data { x: &xtr, y: &ytr, input_dim: dim, target_dim: 12 },
-            Data { x: &xva, y: &yva, input_dim: dim, target_dim: 12 },
-            &cfg,
-            0,
-            &ProgressBar::hidden(),
-        )
-        .unwrap();
+        let rep = train(&model, &vm, Data { x: &xtr, y: &ytr, input_dim: dim, target_dim: 12 }, Data { x: &xva, y: &yva, input_dim: dim, target_dim: 12 }, &cfg, 0, &ProgressBar::hidden()).unwrap();
         let secs = t0.elapsed().as_secs_f64();
         let wps = (rep.epochs_run * tr.len()) as f64 / secs;
         let peer = PEER_WINDOWS_PER_S.iter().find(|(n, _)| n == name).map(|p| p.1).unwrap();

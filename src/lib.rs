@@ -17,6 +17,6 @@ pub mod plot;
 pub mod progress;
 pub mod reproduce;
 pub mod robot;
+pub mod seed;
 pub mod sim;
 pub mod sim2real;
-pub mod seed;

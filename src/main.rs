@@ -150,7 +150,8 @@ struct IdentifyCmd {
 fn run_identify(cmd: IdentifyCmd) -> Result<()> {
     use cutbench::sim2real::identify;
     let scenario = cutbench::sim::scenario::Scenario::from_file(&cmd.scenario)?;
-    let args = identify::IdentifyArgs { real: real_root(cmd.real), scenario: &scenario, scenario_path: cmd.scenario.clone(), out: cmd.out.clone(), max_iters: cmd.max_iters, progress: !cmd.no_progress };
+    let args =
+        identify::IdentifyArgs { real: real_root(cmd.real), scenario: &scenario, scenario_path: cmd.scenario.clone(), out: cmd.out.clone(), max_iters: cmd.max_iters, progress: !cmd.no_progress };
     let start = std::time::Instant::now();
     let id = identify::identify(&args).context("identify")?;
     identify::write(&cmd.out, &id, &args)?;
@@ -519,15 +520,7 @@ fn parse_shard(s: &str) -> std::result::Result<(usize, usize), String> {
 }
 
 fn run_generate(cmd: GenerateCmd) -> Result<()> {
-    let args = cutbench::sim::generate::GenerateArgs {
-        scenario: cmd.scenario,
-        out: cmd.out,
-        seed: cmd.seed,
-        threads: cmd.threads,
-        shard: cmd.shard,
-        progress: !cmd.no_progress,
-        force: cmd.force,
-    };
+    let args = cutbench::sim::generate::GenerateArgs { scenario: cmd.scenario, out: cmd.out, seed: cmd.seed, threads: cmd.threads, shard: cmd.shard, progress: !cmd.no_progress, force: cmd.force };
     let start = std::time::Instant::now();
     let report = cutbench::sim::generate::generate(&args).with_context(|| format!("generate {}", args.scenario.display()))?;
     let eps = &report.manifest.episodes;
@@ -624,14 +617,7 @@ fn run_reproduce(cmd: ReproduceCmd) -> Result<()> {
         anyhow::ensure!(h >= 1, "--history-steps {h}: expected at least 1");
         cfg.window.history_steps = h;
     }
-    let args = ReproduceArgs {
-        real: real_root(cmd.real),
-        test: cmd.test,
-        protocol: cmd.protocol,
-        out: cmd.out,
-        config: cfg,
-        progress: !cmd.no_progress,
-    };
+    let args = ReproduceArgs { real: real_root(cmd.real), test: cmd.test, protocol: cmd.protocol, out: cmd.out, config: cfg, progress: !cmd.no_progress };
     if args.protocol.leaks() && args.test.is_none() {
         eprintln!("warning: --protocol random splits windows, not cuts: neighbouring windows of one cut land in train and test, which inflates scores (see results.md)");
     }

@@ -156,14 +156,7 @@ pub struct BarGroup {
 /// drawable point.
 pub fn line_chart(path: &Path, chart: &LineChart) -> Result<(), PlotError> {
     if prepare_lines(chart).is_none() {
-        return Err(empty(
-            path,
-            format!(
-                "none of the {} series of \"{}\" has a drawable point",
-                chart.series.len(),
-                chart.title
-            ),
-        ));
+        return Err(empty(path, format!("none of the {} series of \"{}\" has a drawable point", chart.series.len(), chart.title)));
     }
     let colors: Vec<RGBColor> = (0..chart.series.len()).map(palette).collect();
     render(path, &LineFigure { chart, colors })
@@ -176,60 +169,16 @@ pub fn line_chart(path: &Path, chart: &LineChart) -> Result<(), PlotError> {
 /// one legend is drawn under the title; otherwise each panel gets its own legend.
 /// Charts without data are drawn as "no data" panels. Returns [`PlotError::Empty`] when
 /// no chart has a drawable point.
-pub fn line_chart_grid(
-    path: &Path,
-    title: &str,
-    charts: &[LineChart],
-    cols: usize,
-) -> Result<(), PlotError> {
+pub fn line_chart_grid(path: &Path, title: &str, charts: &[LineChart], cols: usize) -> Result<(), PlotError> {
     if !charts.iter().any(|c| prepare_lines(c).is_some()) {
-        return Err(empty(
-            path,
-            format!("none of the {} charts has a drawable point", charts.len()),
-        ));
+        return Err(empty(path, format!("none of the {} charts has a drawable point", charts.len())));
     }
     let names = distinct_names(charts.iter().flat_map(|c| c.series.iter().map(|s| &s.name)));
     let shared = names.len() <= PALETTE.len();
-    let colors: Vec<Vec<RGBColor>> = charts
-        .iter()
-        .map(|c| {
-            c.series
-                .iter()
-                .enumerate()
-                .map(|(i, s)| {
-                    if shared {
-                        palette(name_index(&names, &s.name))
-                    } else {
-                        palette(i)
-                    }
-                })
-                .collect()
-        })
-        .collect();
-    let legend = if shared {
-        names
-            .iter()
-            .enumerate()
-            .map(|(i, n)| LegendEntry {
-                name: n.clone(),
-                color: palette(i),
-                swatch: Swatch::LineMarker,
-            })
-            .collect()
-    } else {
-        Vec::new()
-    };
+    let colors: Vec<Vec<RGBColor>> = charts.iter().map(|c| c.series.iter().enumerate().map(|(i, s)| if shared { palette(name_index(&names, &s.name)) } else { palette(i) }).collect()).collect();
+    let legend = if shared { names.iter().enumerate().map(|(i, n)| LegendEntry { name: n.clone(), color: palette(i), swatch: Swatch::LineMarker }).collect() } else { Vec::new() };
     let grid = GridLayout::new(title, charts.len(), cols, &legend);
-    render(
-        path,
-        &LineGridFigure {
-            grid,
-            charts,
-            colors,
-            legend,
-            per_panel_legend: !shared,
-        },
-    )
+    render(path, &LineGridFigure { grid, charts, colors, legend, per_panel_legend: !shared })
 }
 
 /// 2-D scatter, one colour per group, legend (used for PCA of latent spaces: free vs cutting).
@@ -237,13 +186,7 @@ pub fn line_chart_grid(
 /// The figure is 900×600 pixels; points are small translucent discs so that dense
 /// clouds stay readable. The legend sits inside the plot, in the corner that covers the
 /// fewest points. Returns [`PlotError::Empty`] when no group has a finite point.
-pub fn scatter(
-    path: &Path,
-    title: &str,
-    x_label: &str,
-    y_label: &str,
-    groups: &[ScatterGroup],
-) -> Result<(), PlotError> {
+pub fn scatter(path: &Path, title: &str, x_label: &str, y_label: &str, groups: &[ScatterGroup]) -> Result<(), PlotError> {
     let mut xs = MinMax::default();
     let mut ys = MinMax::default();
     for g in groups {
@@ -255,25 +198,9 @@ pub fn scatter(
         }
     }
     let (Some(xr), Some(yr)) = (xs.get(), ys.get()) else {
-        return Err(empty(
-            path,
-            format!(
-                "none of the {} scatter groups has a finite point",
-                groups.len()
-            ),
-        ));
+        return Err(empty(path, format!("none of the {} scatter groups has a finite point", groups.len())));
     };
-    render(
-        path,
-        &ScatterFigure {
-            title,
-            x_label,
-            y_label,
-            groups,
-            x_range: padded_range(xr.0, xr.1, false),
-            y_range: padded_range(yr.0, yr.1, false),
-        },
-    )
+    render(path, &ScatterFigure { title, x_label, y_label, groups, x_range: padded_range(xr.0, xr.1, false), y_range: padded_range(yr.0, yr.1, false) })
 }
 
 /// Time-series panels: rows = channels (e.g. position, velocity, torque), cols = joints (6).
@@ -288,13 +215,7 @@ pub fn scatter(
 /// trace order within each panel and each panel gets its own legend. Spans that are not finite or lie outside the data's time range are ignored; the
 /// bounds may come in either order. Panels without data are drawn as "no data" panels.
 /// Returns [`PlotError::Empty`] when no trace has a drawable sample.
-pub fn time_series_grid(
-    path: &Path,
-    title: &str,
-    panels: &[Panel],
-    cols: usize,
-    shaded: &[(f64, f64)],
-) -> Result<(), PlotError> {
+pub fn time_series_grid(path: &Path, title: &str, panels: &[Panel], cols: usize, shaded: &[(f64, f64)]) -> Result<(), PlotError> {
     let mut ts = MinMax::default();
     for p in panels {
         for tr in &p.traces {
@@ -306,50 +227,15 @@ pub fn time_series_grid(
         }
     }
     let Some(tr) = ts.get() else {
-        return Err(empty(
-            path,
-            format!("none of the {} panels has a finite sample", panels.len()),
-        ));
+        return Err(empty(path, format!("none of the {} panels has a finite sample", panels.len())));
     };
     let names = distinct_names(panels.iter().flat_map(|p| p.traces.iter().map(|t| &t.name)));
     let shared = names.len() <= PALETTE.len();
-    let legend = if shared {
-        names
-            .iter()
-            .enumerate()
-            .map(|(i, n)| LegendEntry {
-                name: n.clone(),
-                color: palette(i),
-                swatch: Swatch::Line,
-            })
-            .collect()
-    } else {
-        Vec::new()
-    };
-    let x_range = if degenerate(tr.0, tr.1, false) {
-        padded_range(tr.0, tr.1, false)
-    } else {
-        tr
-    };
-    let spans: Vec<(f64, f64)> = shaded
-        .iter()
-        .filter(|(a, b)| usable(*a) && usable(*b))
-        .map(|&(a, b)| (a.min(b).max(x_range.0), a.max(b).min(x_range.1)))
-        .filter(|(a, b)| a < b)
-        .collect();
+    let legend = if shared { names.iter().enumerate().map(|(i, n)| LegendEntry { name: n.clone(), color: palette(i), swatch: Swatch::Line }).collect() } else { Vec::new() };
+    let x_range = if degenerate(tr.0, tr.1, false) { padded_range(tr.0, tr.1, false) } else { tr };
+    let spans: Vec<(f64, f64)> = shaded.iter().filter(|(a, b)| usable(*a) && usable(*b)).map(|&(a, b)| (a.min(b).max(x_range.0), a.max(b).min(x_range.1))).filter(|(a, b)| a < b).collect();
     let grid = GridLayout::new(title, panels.len(), cols, &legend);
-    render(
-        path,
-        &TimeSeriesFigure {
-            grid,
-            panels,
-            names,
-            legend,
-            per_panel_legend: !shared,
-            x_range,
-            spans,
-        },
-    )
+    render(path, &TimeSeriesFigure { grid, panels, names, legend, per_panel_legend: !shared, x_range, spans })
 }
 
 /// Grouped bar chart: categories on x, one bar per series within each category (e.g. F1
@@ -361,13 +247,7 @@ pub fn time_series_grid(
 /// printed on the bars when they fit, category labels turn vertical when they do not
 /// fit side by side, and the legend is drawn above the plot so it never covers a bar.
 /// Returns [`PlotError::Empty`] when there is no group or no finite value.
-pub fn bar_chart(
-    path: &Path,
-    title: &str,
-    y_label: &str,
-    series_names: &[String],
-    groups: &[BarGroup],
-) -> Result<(), PlotError> {
+pub fn bar_chart(path: &Path, title: &str, y_label: &str, series_names: &[String], groups: &[BarGroup]) -> Result<(), PlotError> {
     let mut vs = MinMax::default();
     for g in groups {
         for &v in &g.values {
@@ -377,17 +257,9 @@ pub fn bar_chart(
         }
     }
     let Some((lo, hi)) = vs.get() else {
-        return Err(empty(
-            path,
-            format!("none of the {} bar groups has a finite value", groups.len()),
-        ));
+        return Err(empty(path, format!("none of the {} bar groups has a finite value", groups.len())));
     };
-    let n_series = groups
-        .iter()
-        .map(|g| g.values.len())
-        .max()
-        .unwrap_or(0)
-        .max(series_names.len());
+    let n_series = groups.iter().map(|g| g.values.len()).max().unwrap_or(0).max(series_names.len());
     let legend: Vec<LegendEntry> = (0..n_series)
         .map(|j| LegendEntry {
             name: match series_names.get(j) {
@@ -403,25 +275,11 @@ pub fn bar_chart(
         (0.0, 1.0)
     } else {
         let span = hi - lo;
-        (
-            if lo < 0.0 { lo - 0.08 * span } else { 0.0 },
-            if hi > 0.0 { hi + 0.08 * span } else { 0.0 },
-        )
+        (if lo < 0.0 { lo - 0.08 * span } else { 0.0 }, if hi > 0.0 { hi + 0.08 * span } else { 0.0 })
     };
     // Wider figure when the bars would get thinner than ~12 px.
     let width = (groups.len() * n_series.max(1) * 16 + 200).clamp(SINGLE_W as usize, 4000) as u32;
-    render(
-        path,
-        &BarFigure {
-            title,
-            y_label,
-            groups,
-            n_series,
-            legend,
-            y_range,
-            width,
-        },
-    )
+    render(path, &BarFigure { title, y_label, groups, n_series, legend, y_range, width })
 }
 
 // ---------------------------------------------------------------------------------------
@@ -435,18 +293,13 @@ const PANEL_H: u32 = 300;
 /// Largest accepted figure side in pixels (protects against absurd grids).
 const MAX_SIDE: u32 = 30_000;
 
-static FONT_BYTES: &[u8] = include_bytes!(concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/assets/fonts/DejaVuSans.ttf"
-));
+static FONT_BYTES: &[u8] = include_bytes!(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/fonts/DejaVuSans.ttf"));
 const FONT: &str = "sans-serif";
 
 /// Registers the embedded font with plotters, once per process.
 fn ensure_font() -> Result<(), String> {
     static REGISTERED: OnceLock<bool> = OnceLock::new();
-    let ok = *REGISTERED.get_or_init(|| {
-        plotters::style::register_font(FONT, FontStyle::Normal, FONT_BYTES).is_ok()
-    });
+    let ok = *REGISTERED.get_or_init(|| plotters::style::register_font(FONT, FontStyle::Normal, FONT_BYTES).is_ok());
     if ok {
         Ok(())
     } else {
@@ -455,10 +308,7 @@ fn ensure_font() -> Result<(), String> {
 }
 
 fn empty(path: &Path, what: String) -> PlotError {
-    PlotError::Empty {
-        path: path.to_path_buf(),
-        what,
-    }
+    PlotError::Empty { path: path.to_path_buf(), what }
 }
 
 /// Converts any displayable error into the message of a [`PlotError::Draw`].
@@ -488,46 +338,26 @@ enum Format {
 
 /// Draws `fig` into a temporary file beside `path`, then renames it onto `path`.
 fn render<F: Figure>(path: &Path, fig: &F) -> Result<(), PlotError> {
-    let fail = |message: String| PlotError::Draw {
-        path: path.to_path_buf(),
-        message,
-    };
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(|e| e.to_ascii_lowercase())
-        .unwrap_or_default();
+    let fail = |message: String| PlotError::Draw { path: path.to_path_buf(), message };
+    let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).unwrap_or_default();
     let format = match ext.as_str() {
         "png" => Format::Png,
         "svg" => Format::Svg,
-        _ => {
-            return Err(fail(format!(
-                "unsupported file extension {:?} (expected .png or .svg)",
-                ext
-            )))
-        }
+        _ => return Err(fail(format!("unsupported file extension {:?} (expected .png or .svg)", ext))),
     };
-    let file_name = path
-        .file_name()
-        .and_then(|n| n.to_str())
-        .ok_or_else(|| fail("the path has no (UTF-8) file name".to_string()))?;
+    let file_name = path.file_name().and_then(|n| n.to_str()).ok_or_else(|| fail("the path has no (UTF-8) file name".to_string()))?;
     let tmp = path.with_file_name(format!(".{file_name}.tmp.{ext}"));
     ensure_font().map_err(fail)?;
     let (w, h) = fig.size();
     if w == 0 || h == 0 || w > MAX_SIDE || h > MAX_SIDE {
-        return Err(fail(format!(
-            "figure size {w}x{h} px is outside 1..={MAX_SIDE} px per side"
-        )));
+        return Err(fail(format!("figure size {w}x{h} px is outside 1..={MAX_SIDE} px per side")));
     }
     let result = match format {
         Format::Png => {
             // The backend is dropped at the end of this block; after a failed draw its
             // drop handler may still write the partial image to `tmp`, removed below.
             let root = BitMapBackend::new(&tmp, (w, h)).into_drawing_area();
-            fig.draw(&root).and_then(|()| {
-                root.present()
-                    .map_err(|e| format!("cannot write the temporary file {}: {e}", tmp.display()))
-            })
+            fig.draw(&root).and_then(|()| root.present().map_err(|e| format!("cannot write the temporary file {}: {e}", tmp.display())))
         }
         Format::Svg => {
             let mut svg = String::new();
@@ -535,10 +365,7 @@ fn render<F: Figure>(path: &Path, fig: &F) -> Result<(), PlotError> {
                 let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
                 fig.draw(&root).and_then(|()| root.present().msg())
             };
-            drawn.and_then(|()| {
-                std::fs::write(&tmp, svg.as_bytes())
-                    .map_err(|e| format!("cannot write the temporary file {}: {e}", tmp.display()))
-            })
+            drawn.and_then(|()| std::fs::write(&tmp, svg.as_bytes()).map_err(|e| format!("cannot write the temporary file {}: {e}", tmp.display())))
         }
     };
     if let Err(message) = result {
@@ -547,10 +374,7 @@ fn render<F: Figure>(path: &Path, fig: &F) -> Result<(), PlotError> {
     }
     if let Err(e) = std::fs::rename(&tmp, path) {
         let _ = std::fs::remove_file(&tmp);
-        return Err(fail(format!(
-            "cannot move {} into place: {e}",
-            tmp.display()
-        )));
+        return Err(fail(format!("cannot move {} into place: {e}", tmp.display())));
     }
     Ok(())
 }
@@ -594,10 +418,7 @@ fn text_size(text: &str, px: u32) -> (i32, i32) {
     if text.is_empty() {
         return (0, 0);
     }
-    font(px)
-        .box_size(text)
-        .map(|(w, h)| (w as i32, h as i32))
-        .unwrap_or((0, 0))
+    font(px).box_size(text).map(|(w, h)| (w as i32, h as i32)).unwrap_or((0, 0))
 }
 
 /// Sizes of one chart: the single 900×600 charts and the 400×300 grid panels.
@@ -613,29 +434,9 @@ struct Look {
     margin: i32,
 }
 
-const BIG: Look = Look {
-    title: 24,
-    label: 17,
-    tick: 14,
-    legend: 15,
-    x_labels: 10,
-    y_labels: 10,
-    line: 2,
-    marker: 3,
-    margin: 14,
-};
+const BIG: Look = Look { title: 24, label: 17, tick: 14, legend: 15, x_labels: 10, y_labels: 10, line: 2, marker: 3, margin: 14 };
 
-const SMALL: Look = Look {
-    title: 15,
-    label: 13,
-    tick: 12,
-    legend: 12,
-    x_labels: 6,
-    y_labels: 6,
-    line: 1,
-    marker: 2,
-    margin: 8,
-};
+const SMALL: Look = Look { title: 15, label: 13, tick: 12, legend: 12, x_labels: 6, y_labels: 6, line: 1, marker: 2, margin: 8 };
 
 // ---------------------------------------------------------------------------------------
 // Axes
@@ -662,20 +463,11 @@ impl ValueAxis {
             (false, false) => (0.0, 1.0),
             (false, true) => (1.0, 10.0),
         };
-        let mut axis = Self {
-            lo,
-            hi,
-            log,
-            step: nice_step((hi - lo) / (labels.max(2) - 1) as f64),
-        };
+        let mut axis = Self { lo, hi, log, step: nice_step((hi - lo) / (labels.max(2) - 1) as f64) };
         // The mesh asks for exactly these labelled ticks; format them with the digits
         // their actual spacing needs.
         let ticks = axis.key_points(labels.max(2));
-        let min_gap = ticks
-            .windows(2)
-            .map(|w| (w[1] - w[0]).abs())
-            .filter(|d| *d > 0.0)
-            .fold(f64::INFINITY, f64::min);
+        let min_gap = ticks.windows(2).map(|w| (w[1] - w[0]).abs()).filter(|d| *d > 0.0).fold(f64::INFINITY, f64::min);
         if min_gap.is_finite() {
             axis.step = min_gap;
         }
@@ -822,11 +614,7 @@ fn sci(v: f64, decimals: usize) -> String {
     let s = format!("{:.*e}", decimals, v);
     match s.split_once('e') {
         Some((mant, exp)) => {
-            let mant = if mant.contains('.') {
-                mant.trim_end_matches('0').trim_end_matches('.')
-            } else {
-                mant
-            };
+            let mant = if mant.contains('.') { mant.trim_end_matches('0').trim_end_matches('.') } else { mant };
             format!("{mant}e{exp}")
         }
         None => s,
@@ -836,11 +624,7 @@ fn sci(v: f64, decimals: usize) -> String {
 /// `v` with `sig` significant digits, trailing zeros trimmed; scientific outside 1e-3..1e5.
 fn fmt_sig(v: f64, sig: usize) -> String {
     if v == 0.0 || !v.is_finite() {
-        return if v.is_finite() {
-            "0".into()
-        } else {
-            format!("{v}")
-        };
+        return if v.is_finite() { "0".into() } else { format!("{v}") };
     }
     let sig = sig.max(1);
     let e = v.abs().log10().floor() as i32;
@@ -954,10 +738,7 @@ fn padded_range(lo: f64, hi: f64, log: bool) -> (f64, f64) {
         } else {
             // Kept within 1e-305..1e305 (so neither bound underflows to 0 or overflows).
             let p = 0.05 * (b - a);
-            (
-                10f64.powf((a - p).max(-305.0).min(a)),
-                10f64.powf((b + p).min(305.0).max(b)),
-            )
+            (10f64.powf((a - p).max(-305.0).min(a)), 10f64.powf((b + p).min(305.0).max(b)))
         }
     } else if degenerate(lo, hi, false) {
         let c = 0.5 * (lo + hi);
@@ -980,11 +761,7 @@ fn user_range(r: Option<(f64, f64)>, log: bool) -> Option<(f64, f64)> {
     if log && lo < LOG_MIN {
         return None;
     }
-    Some(if degenerate(lo, hi, log) {
-        padded_range(lo, hi, log)
-    } else {
-        (lo, hi)
-    })
+    Some(if degenerate(lo, hi, log) { padded_range(lo, hi, log) } else { (lo, hi) })
 }
 
 /// Splits points into runs of consecutive drawable points.
@@ -1074,11 +851,7 @@ const MAX_MARKERS: usize = 40;
 
 fn prepare_lines(chart: &LineChart) -> Option<PreparedLines> {
     let log = chart.log_y;
-    let raw: Vec<Vec<Vec<(f64, f64)>>> = chart
-        .series
-        .iter()
-        .map(|s| runs(s.points.iter().copied(), log))
-        .collect();
+    let raw: Vec<Vec<Vec<(f64, f64)>>> = chart.series.iter().map(|s| runs(s.points.iter().copied(), log)).collect();
     let mut xs = MinMax::default();
     let mut ys = MinMax::default();
     for &(x, y) in raw.iter().flatten().flatten() {
@@ -1106,19 +879,11 @@ fn prepare_lines(chart: &LineChart) -> Option<PreparedLines> {
         }
         markers.push(m);
         all_runs.push(match fixed {
-            Some(r) => series
-                .iter()
-                .flat_map(|run| clip_run(run, r, log))
-                .collect(),
+            Some(r) => series.iter().flat_map(|run| clip_run(run, r, log)).collect(),
             None => series.clone(),
         });
     }
-    Some(PreparedLines {
-        runs: all_runs,
-        markers,
-        x_range,
-        y_range,
-    })
+    Some(PreparedLines { runs: all_runs, markers, x_range, y_range })
 }
 
 /// Distinct non-empty names in order of first appearance.
@@ -1170,79 +935,39 @@ fn row_height(font_px: u32) -> i32 {
 
 /// Size of a framed, one-entry-per-row legend box.
 fn legend_box_size(entries: &[LegendEntry], font_px: u32) -> (i32, i32) {
-    let text_w = entries
-        .iter()
-        .map(|e| text_size(&e.name, font_px).0)
-        .max()
-        .unwrap_or(0);
-    (
-        2 * LEGEND_PAD + SWATCH_W + SWATCH_GAP + text_w,
-        2 * LEGEND_PAD - 4 + entries.len() as i32 * row_height(font_px),
-    )
+    let text_w = entries.iter().map(|e| text_size(&e.name, font_px).0).max().unwrap_or(0);
+    (2 * LEGEND_PAD + SWATCH_W + SWATCH_GAP + text_w, 2 * LEGEND_PAD - 4 + entries.len() as i32 * row_height(font_px))
 }
 
-fn draw_swatch<DB: DrawingBackend>(
-    area: &DrawingArea<DB, Shift>,
-    e: &LegendEntry,
-    x: i32,
-    yc: i32,
-) -> Result<(), String> {
+fn draw_swatch<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, e: &LegendEntry, x: i32, yc: i32) -> Result<(), String> {
     let c = e.color;
     match e.swatch {
         Swatch::LineMarker | Swatch::Line => {
-            area.draw(&PathElement::new(
-                vec![(x, yc), (x + SWATCH_W, yc)],
-                c.stroke_width(2),
-            ))
-            .msg()?;
+            area.draw(&PathElement::new(vec![(x, yc), (x + SWATCH_W, yc)], c.stroke_width(2))).msg()?;
             if let Swatch::LineMarker = e.swatch {
-                area.draw(&Circle::new((x + SWATCH_W / 2, yc), 3, c.filled()))
-                    .msg()?;
+                area.draw(&Circle::new((x + SWATCH_W / 2, yc), 3, c.filled())).msg()?;
             }
         }
         Swatch::Dot => {
-            area.draw(&Circle::new((x + SWATCH_W / 2, yc), 4, c.filled()))
-                .msg()?;
+            area.draw(&Circle::new((x + SWATCH_W / 2, yc), 4, c.filled())).msg()?;
         }
         Swatch::Bar => {
-            area.draw(&Rectangle::new(
-                [(x + 3, yc - 6), (x + SWATCH_W - 3, yc + 6)],
-                c.filled(),
-            ))
-            .msg()?;
+            area.draw(&Rectangle::new([(x + 3, yc - 6), (x + SWATCH_W - 3, yc + 6)], c.filled())).msg()?;
         }
     }
     Ok(())
 }
 
 /// Draws a framed legend box with its top-left corner at `(x, y)` of `area`.
-fn draw_legend_box<DB: DrawingBackend>(
-    area: &DrawingArea<DB, Shift>,
-    entries: &[LegendEntry],
-    font_px: u32,
-    (x, y): (i32, i32),
-) -> Result<(), String> {
+fn draw_legend_box<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, entries: &[LegendEntry], font_px: u32, (x, y): (i32, i32)) -> Result<(), String> {
     let (w, h) = legend_box_size(entries, font_px);
-    area.draw(&Rectangle::new(
-        [(x, y), (x + w, y + h)],
-        WHITE.mix(0.85).filled(),
-    ))
-    .msg()?;
-    area.draw(&Rectangle::new(
-        [(x, y), (x + w, y + h)],
-        RGBColor(170, 170, 170).stroke_width(1),
-    ))
-    .msg()?;
+    area.draw(&Rectangle::new([(x, y), (x + w, y + h)], WHITE.mix(0.85).filled())).msg()?;
+    area.draw(&Rectangle::new([(x, y), (x + w, y + h)], RGBColor(170, 170, 170).stroke_width(1))).msg()?;
     let style = text_style(font_px).pos(Pos::new(HPos::Left, VPos::Center));
     for (i, e) in entries.iter().enumerate() {
         let yc = y + LEGEND_PAD - 2 + i as i32 * row_height(font_px) + row_height(font_px) / 2;
         draw_swatch(area, e, x + LEGEND_PAD, yc)?;
-        area.draw_text(
-            &e.name,
-            &style,
-            (x + LEGEND_PAD + SWATCH_W + SWATCH_GAP, yc),
-        )
-        .msg()?;
+        area.draw_text(&e.name, &style, (x + LEGEND_PAD + SWATCH_W + SWATCH_GAP, yc)).msg()?;
     }
     Ok(())
 }
@@ -1272,29 +997,17 @@ fn strip_entry_width(e: &LegendEntry, font_px: u32) -> i32 {
 }
 
 /// Draws a horizontal legend strip (rows centred) filling `area`.
-fn draw_legend_strip<DB: DrawingBackend>(
-    area: &DrawingArea<DB, Shift>,
-    entries: &[LegendEntry],
-    font_px: u32,
-) -> Result<(), String> {
+fn draw_legend_strip<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, entries: &[LegendEntry], font_px: u32) -> Result<(), String> {
     let (w, _) = area.dim_in_pixel();
     let style = text_style(font_px).pos(Pos::new(HPos::Left, VPos::Center));
-    for (r, row) in strip_rows(entries, font_px, w as i32 - 40)
-        .iter()
-        .enumerate()
-    {
-        let total: i32 = row
-            .iter()
-            .map(|&i| strip_entry_width(&entries[i], font_px))
-            .sum::<i32>()
-            - 22;
+    for (r, row) in strip_rows(entries, font_px, w as i32 - 40).iter().enumerate() {
+        let total: i32 = row.iter().map(|&i| strip_entry_width(&entries[i], font_px)).sum::<i32>() - 22;
         let mut x = (w as i32 - total) / 2;
         let yc = r as i32 * row_height(font_px) + row_height(font_px) / 2;
         for &i in row {
             let e = &entries[i];
             draw_swatch(area, e, x, yc)?;
-            area.draw_text(&e.name, &style, (x + SWATCH_W + SWATCH_GAP, yc))
-                .msg()?;
+            area.draw_text(&e.name, &style, (x + SWATCH_W + SWATCH_GAP, yc)).msg()?;
             x += strip_entry_width(e, font_px);
         }
     }
@@ -1308,23 +1021,11 @@ fn legend_corner(pts: &[(i32, i32)], (w, h): (i32, i32), (pw, ph): (i32, i32)) -
     let inset = 8;
     let (right, bottom) = (pw - w - inset, ph - h - inset);
     let (mid_x, mid_y) = ((pw - w) / 2, (ph - h) / 2);
-    let corners = [
-        (right, inset),
-        (inset, inset),
-        (right, bottom),
-        (inset, bottom),
-        (right, mid_y),
-        (inset, mid_y),
-        (mid_x, inset),
-        (mid_x, bottom),
-    ];
+    let corners = [(right, inset), (inset, inset), (right, bottom), (inset, bottom), (right, mid_y), (inset, mid_y), (mid_x, inset), (mid_x, bottom)];
     let mut best = corners[0];
     let mut best_n = usize::MAX;
     for c in corners {
-        let n = pts
-            .iter()
-            .filter(|&&(x, y)| x >= c.0 - 4 && x <= c.0 + w + 4 && y >= c.1 - 4 && y <= c.1 + h + 4)
-            .count();
+        let n = pts.iter().filter(|&&(x, y)| x >= c.0 - 4 && x <= c.0 + w + 4 && y >= c.1 - 4 && y <= c.1 + h + 4).count();
         if n < best_n {
             best_n = n;
             best = c;
@@ -1334,18 +1035,9 @@ fn legend_corner(pts: &[(i32, i32)], (w, h): (i32, i32), (pw, ph): (i32, i32)) -
 }
 
 /// Pixel samples (within a `pw`×`ph` plot area, y downwards) along the runs.
-fn sample_pixels(
-    runs: &[Vec<(f64, f64)>],
-    xa: &ValueAxis,
-    ya: &ValueAxis,
-    (pw, ph): (i32, i32),
-    out: &mut Vec<(i32, i32)>,
-) {
+fn sample_pixels(runs: &[Vec<(f64, f64)>], xa: &ValueAxis, ya: &ValueAxis, (pw, ph): (i32, i32), out: &mut Vec<(i32, i32)>) {
     for run in runs {
-        let px: Vec<(i32, i32)> = run
-            .iter()
-            .map(|&(x, y)| (xa.px(x, pw), ph - ya.px(y, ph)))
-            .collect();
+        let px: Vec<(i32, i32)> = run.iter().map(|&(x, y)| (xa.px(x, pw), ph - ya.px(y, ph))).collect();
         if let Some(&first) = px.first() {
             out.push(first);
         }
@@ -1368,12 +1060,7 @@ type ValueChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<ValueAxis, ValueAxis>
 
 /// Width of the left label area: widest tick label plus the rotated axis label.
 fn y_area_width(ya: &ValueAxis, look: &Look, has_desc: bool) -> u32 {
-    let widest = ya
-        .key_points(look.y_labels)
-        .iter()
-        .map(|v| text_size(&ya.format_ext(v), look.tick).0)
-        .max()
-        .unwrap_or(0);
+    let widest = ya.key_points(look.y_labels).iter().map(|v| text_size(&ya.format_ext(v), look.tick).0).max().unwrap_or(0);
     (widest + 14 + if has_desc { look.label as i32 + 10 } else { 0 }).max(30) as u32
 }
 
@@ -1390,11 +1077,7 @@ fn value_chart<'a, DB: DrawingBackend>(
     (x_desc, y_desc): (&str, &str),
 ) -> Result<ValueChart<'a, DB>, String> {
     let mut builder = ChartBuilder::on(area);
-    builder
-        .margin(look.margin)
-        .margin_right(look.margin + 10)
-        .x_label_area_size(x_area_height(look, !x_desc.is_empty()))
-        .y_label_area_size(y_area_width(&ya, look, !y_desc.is_empty()));
+    builder.margin(look.margin).margin_right(look.margin + 10).x_label_area_size(x_area_height(look, !x_desc.is_empty())).y_label_area_size(y_area_width(&ya, look, !y_desc.is_empty()));
     if !title.is_empty() {
         builder.caption(title, text_style(look.title));
     }
@@ -1419,74 +1102,28 @@ fn value_chart<'a, DB: DrawingBackend>(
 }
 
 /// A panel without data: its title and a grey "no data".
-fn draw_no_data<DB: DrawingBackend>(
-    area: &DrawingArea<DB, Shift>,
-    title: &str,
-    look: &Look,
-) -> Result<(), String> {
+fn draw_no_data<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, title: &str, look: &Look) -> Result<(), String> {
     let (w, h) = area.dim_in_pixel();
     let (w, h) = (w as i32, h as i32);
     if !title.is_empty() {
-        area.draw_text(
-            title,
-            &text_style(look.title).pos(Pos::new(HPos::Center, VPos::Top)),
-            (w / 2, look.margin),
-        )
-        .msg()?;
+        area.draw_text(title, &text_style(look.title).pos(Pos::new(HPos::Center, VPos::Top)), (w / 2, look.margin)).msg()?;
     }
-    area.draw(&Rectangle::new(
-        [
-            (look.margin, look.margin + look.title as i32 + 10),
-            (w - look.margin, h - look.margin),
-        ],
-        RGBColor(200, 200, 200).stroke_width(1),
-    ))
-    .msg()?;
-    area.draw_text(
-        "no data",
-        &font(look.label)
-            .color(&FAINT)
-            .pos(Pos::new(HPos::Center, VPos::Center)),
-        (w / 2, h / 2),
-    )
-    .msg()
+    area.draw(&Rectangle::new([(look.margin, look.margin + look.title as i32 + 10), (w - look.margin, h - look.margin)], RGBColor(200, 200, 200).stroke_width(1))).msg()?;
+    area.draw_text("no data", &font(look.label).color(&FAINT).pos(Pos::new(HPos::Center, VPos::Center)), (w / 2, h / 2)).msg()
 }
 
 /// Draws one line chart on `area`; `colors[i]` is the colour of series `i`.
-fn draw_line_panel<DB: DrawingBackend>(
-    area: &DrawingArea<DB, Shift>,
-    chart: &LineChart,
-    look: &Look,
-    colors: &[RGBColor],
-    legend: bool,
-) -> Result<(), String> {
+fn draw_line_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, chart: &LineChart, look: &Look, colors: &[RGBColor], legend: bool) -> Result<(), String> {
     let Some(prep) = prepare_lines(chart) else {
         return draw_no_data(area, &chart.title, look);
     };
     let xa = ValueAxis::new(prep.x_range, false, look.x_labels);
     let ya = ValueAxis::new(prep.y_range, chart.log_y, look.y_labels);
-    let mut ctx = value_chart(
-        area,
-        look,
-        &chart.title,
-        (xa.clone(), ya.clone()),
-        (&chart.x_label, &chart.y_label),
-    )?;
+    let mut ctx = value_chart(area, look, &chart.title, (xa.clone(), ya.clone()), (&chart.x_label, &chart.y_label))?;
     for (i, (series_runs, markers)) in prep.runs.iter().zip(&prep.markers).enumerate() {
         let c = colors.get(i).copied().unwrap_or_else(|| palette(i));
-        ctx.draw_series(
-            series_runs
-                .iter()
-                .filter(|r| r.len() >= 2)
-                .map(|r| PathElement::new(r.clone(), c.stroke_width(look.line))),
-        )
-        .msg()?;
-        ctx.draw_series(
-            markers
-                .iter()
-                .map(|&p| Circle::new(p, look.marker, c.filled())),
-        )
-        .msg()?;
+        ctx.draw_series(series_runs.iter().filter(|r| r.len() >= 2).map(|r| PathElement::new(r.clone(), c.stroke_width(look.line)))).msg()?;
+        ctx.draw_series(markers.iter().map(|&p| Circle::new(p, look.marker, c.filled()))).msg()?;
     }
     if legend {
         let entries: Vec<LegendEntry> = chart
@@ -1494,11 +1131,7 @@ fn draw_line_panel<DB: DrawingBackend>(
             .iter()
             .enumerate()
             .filter(|(_, s)| !s.name.is_empty())
-            .map(|(i, s)| LegendEntry {
-                name: s.name.clone(),
-                color: colors.get(i).copied().unwrap_or_else(|| palette(i)),
-                swatch: Swatch::LineMarker,
-            })
+            .map(|(i, s)| LegendEntry { name: s.name.clone(), color: colors.get(i).copied().unwrap_or_else(|| palette(i)), swatch: Swatch::LineMarker })
             .collect();
         if !entries.is_empty() {
             let plot = ctx.plotting_area().strip_coord_spec();
@@ -1552,51 +1185,29 @@ impl GridLayout {
         let cols = cols.clamp(1, n.max(1));
         let rows = n.div_ceil(cols).max(1);
         let width = cols as u32 * PANEL_W;
-        let title_h = if title.is_empty() {
-            8
-        } else {
-            GRID_TITLE_PX + 22
-        };
+        let title_h = if title.is_empty() { 8 } else { GRID_TITLE_PX + 22 };
         let legend_h = if legend.is_empty() {
             0
         } else {
             let rows = strip_rows(legend, GRID_LEGEND_PX, width as i32 - 40).len() as u32;
             rows * row_height(GRID_LEGEND_PX) as u32 + 6
         };
-        Self {
-            title: title.to_string(),
-            n,
-            rows,
-            cols,
-            title_h,
-            legend_h,
-        }
+        Self { title: title.to_string(), n, rows, cols, title_h, legend_h }
     }
 
     fn size(&self) -> (u32, u32) {
         let w = (self.cols as u64 * PANEL_W as u64).min(u32::MAX as u64) as u32;
-        let h = (self.rows as u64 * PANEL_H as u64 + (self.title_h + self.legend_h) as u64)
-            .min(u32::MAX as u64) as u32;
+        let h = (self.rows as u64 * PANEL_H as u64 + (self.title_h + self.legend_h) as u64).min(u32::MAX as u64) as u32;
         (w, h)
     }
 
     /// Fills the root, draws the header and returns the panel areas (row by row).
-    fn split<DB: DrawingBackend>(
-        &self,
-        root: &DrawingArea<DB, Shift>,
-        legend: &[LegendEntry],
-    ) -> Result<Vec<DrawingArea<DB, Shift>>, String> {
+    fn split<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, legend: &[LegendEntry]) -> Result<Vec<DrawingArea<DB, Shift>>, String> {
         root.fill(&WHITE).msg()?;
         let (header, body) = root.split_vertically(self.title_h + self.legend_h);
         if !self.title.is_empty() {
             let (w, _) = header.dim_in_pixel();
-            header
-                .draw_text(
-                    &self.title,
-                    &text_style(GRID_TITLE_PX).pos(Pos::new(HPos::Center, VPos::Center)),
-                    (w as i32 / 2, self.title_h as i32 / 2 + 2),
-                )
-                .msg()?;
+            header.draw_text(&self.title, &text_style(GRID_TITLE_PX).pos(Pos::new(HPos::Center, VPos::Center)), (w as i32 / 2, self.title_h as i32 / 2 + 2)).msg()?;
         }
         if !legend.is_empty() {
             let (_, strip) = header.split_vertically(self.title_h);
@@ -1647,47 +1258,18 @@ impl Figure for ScatterFigure<'_> {
         let look = &BIG;
         let xa = ValueAxis::new(self.x_range, false, look.x_labels);
         let ya = ValueAxis::new(self.y_range, false, look.y_labels);
-        let mut ctx = value_chart(
-            root,
-            look,
-            self.title,
-            (xa.clone(), ya.clone()),
-            (self.x_label, self.y_label),
-        )?;
+        let mut ctx = value_chart(root, look, self.title, (xa.clone(), ya.clone()), (self.x_label, self.y_label))?;
         let (pw, ph) = ctx.plotting_area().dim_in_pixel();
         let dim = (pw as i32, ph as i32);
         let mut pts = Vec::new();
         for (i, g) in self.groups.iter().enumerate() {
             let c = palette(i);
-            let finite: Vec<(f64, f64)> = g
-                .points
-                .iter()
-                .copied()
-                .filter(|&(x, y)| usable(x) && usable(y))
-                .collect();
-            ctx.draw_series(
-                finite
-                    .iter()
-                    .map(|&p| Circle::new(p, 3, c.mix(0.6).filled())),
-            )
-            .msg()?;
-            pts.extend(
-                finite
-                    .iter()
-                    .map(|&(x, y)| (xa.px(x, dim.0), dim.1 - ya.px(y, dim.1))),
-            );
+            let finite: Vec<(f64, f64)> = g.points.iter().copied().filter(|&(x, y)| usable(x) && usable(y)).collect();
+            ctx.draw_series(finite.iter().map(|&p| Circle::new(p, 3, c.mix(0.6).filled()))).msg()?;
+            pts.extend(finite.iter().map(|&(x, y)| (xa.px(x, dim.0), dim.1 - ya.px(y, dim.1))));
         }
-        let entries: Vec<LegendEntry> = self
-            .groups
-            .iter()
-            .enumerate()
-            .filter(|(_, g)| !g.name.is_empty())
-            .map(|(i, g)| LegendEntry {
-                name: g.name.clone(),
-                color: palette(i),
-                swatch: Swatch::Dot,
-            })
-            .collect();
+        let entries: Vec<LegendEntry> =
+            self.groups.iter().enumerate().filter(|(_, g)| !g.name.is_empty()).map(|(i, g)| LegendEntry { name: g.name.clone(), color: palette(i), swatch: Swatch::Dot }).collect();
         if !entries.is_empty() {
             let plot = ctx.plotting_area().strip_coord_spec();
             let size = legend_box_size(&entries, look.legend);
@@ -1708,17 +1290,9 @@ struct TimeSeriesFigure<'a> {
 }
 
 impl TimeSeriesFigure<'_> {
-    fn draw_panel<DB: DrawingBackend>(
-        &self,
-        area: &DrawingArea<DB, Shift>,
-        panel: &Panel,
-    ) -> Result<(), String> {
+    fn draw_panel<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>, panel: &Panel) -> Result<(), String> {
         let look = &SMALL;
-        let trace_runs: Vec<Vec<Vec<(f64, f64)>>> = panel
-            .traces
-            .iter()
-            .map(|t| runs(t.t_s.iter().copied().zip(t.values.iter().copied()), false))
-            .collect();
+        let trace_runs: Vec<Vec<Vec<(f64, f64)>>> = panel.traces.iter().map(|t| runs(t.t_s.iter().copied().zip(t.values.iter().copied()), false)).collect();
         let mut ys = MinMax::default();
         for &(_, y) in trace_runs.iter().flatten().flatten() {
             ys.add(y);
@@ -1729,19 +1303,8 @@ impl TimeSeriesFigure<'_> {
         let xa = ValueAxis::new(self.x_range, false, look.x_labels);
         let ya = ValueAxis::new(padded_range(lo, hi, false), false, look.y_labels);
         let (ylo, yhi) = (ya.lo, ya.hi);
-        let mut ctx = value_chart(
-            area,
-            look,
-            &panel.title,
-            (xa.clone(), ya.clone()),
-            ("time [s]", &panel.y_label),
-        )?;
-        ctx.draw_series(
-            self.spans
-                .iter()
-                .map(|&(a, b)| Rectangle::new([(a, ylo), (b, yhi)], SHADE.mix(0.16).filled())),
-        )
-        .msg()?;
+        let mut ctx = value_chart(area, look, &panel.title, (xa.clone(), ya.clone()), ("time [s]", &panel.y_label))?;
+        ctx.draw_series(self.spans.iter().map(|&(a, b)| Rectangle::new([(a, ylo), (b, yhi)], SHADE.mix(0.16).filled()))).msg()?;
         let color = |i: usize, t: &Trace| {
             if self.per_panel_legend {
                 palette(i)
@@ -1751,27 +1314,11 @@ impl TimeSeriesFigure<'_> {
         };
         for (i, (t, rs)) in panel.traces.iter().zip(&trace_runs).enumerate() {
             let c = color(i, t);
-            ctx.draw_series(rs.iter().map(|r| {
-                if r.len() >= 2 {
-                    PathElement::new(r.clone(), c.stroke_width(look.line)).into_dyn()
-                } else {
-                    Circle::new(r[0], 2, c.filled()).into_dyn()
-                }
-            }))
-            .msg()?;
+            ctx.draw_series(rs.iter().map(|r| if r.len() >= 2 { PathElement::new(r.clone(), c.stroke_width(look.line)).into_dyn() } else { Circle::new(r[0], 2, c.filled()).into_dyn() })).msg()?;
         }
         if self.per_panel_legend {
-            let entries: Vec<LegendEntry> = panel
-                .traces
-                .iter()
-                .enumerate()
-                .filter(|(_, t)| !t.name.is_empty())
-                .map(|(i, t)| LegendEntry {
-                    name: t.name.clone(),
-                    color: color(i, t),
-                    swatch: Swatch::Line,
-                })
-                .collect();
+            let entries: Vec<LegendEntry> =
+                panel.traces.iter().enumerate().filter(|(_, t)| !t.name.is_empty()).map(|(i, t)| LegendEntry { name: t.name.clone(), color: color(i, t), swatch: Swatch::Line }).collect();
             if !entries.is_empty() {
                 let plot = ctx.plotting_area().strip_coord_spec();
                 let (pw, ph) = plot.dim_in_pixel();
@@ -1823,22 +1370,12 @@ impl Figure for BarFigure<'_> {
         let look = &BIG;
         let (w, h) = root.dim_in_pixel();
         // Header: title, then the legend strip.
-        let title_h = if self.title.is_empty() {
-            6
-        } else {
-            look.title + 20
-        };
+        let title_h = if self.title.is_empty() { 6 } else { look.title + 20 };
         let legend_rows = strip_rows(&self.legend, look.legend, w as i32 - 40).len() as u32;
         let legend_h = legend_rows * row_height(look.legend) as u32 + 4;
         let (header, body) = root.split_vertically(title_h + legend_h);
         if !self.title.is_empty() {
-            header
-                .draw_text(
-                    self.title,
-                    &text_style(look.title).pos(Pos::new(HPos::Center, VPos::Center)),
-                    (w as i32 / 2, title_h as i32 / 2 + 4),
-                )
-                .msg()?;
+            header.draw_text(self.title, &text_style(look.title).pos(Pos::new(HPos::Center, VPos::Center)), (w as i32 / 2, title_h as i32 / 2 + 4)).msg()?;
         }
         let (_, strip) = header.split_vertically(title_h);
         draw_legend_strip(&strip, &self.legend, look.legend)?;
@@ -1849,39 +1386,15 @@ impl Figure for BarFigure<'_> {
         let n = self.groups.len();
         let plot_w = w as i32 - y_area as i32 - 2 * look.margin - 10;
         let slot = plot_w / n.max(1) as i32;
-        let widest = self
-            .groups
-            .iter()
-            .map(|g| text_size(&g.category, look.tick).0)
-            .max()
-            .unwrap_or(0);
+        let widest = self.groups.iter().map(|g| text_size(&g.category, look.tick).0).max().unwrap_or(0);
         let vertical = widest > slot - 8;
         // Vertical labels use a smaller font and take at most 40 % of the height.
         let vtick = look.tick - 2;
         let max_label_h = (h as i32 * 2 / 5).max(40);
-        let vwidest = self
-            .groups
-            .iter()
-            .map(|g| text_size(&g.category, vtick).0)
-            .max()
-            .unwrap_or(0);
-        let x_area = if vertical {
-            (vwidest + 16).min(max_label_h) as u32
-        } else {
-            look.tick + 16
-        };
-        let xa = CategoryAxis {
-            names: self.groups.iter().map(|g| g.category.clone()).collect(),
-            hide_labels: vertical,
-        };
-        let mut ctx = ChartBuilder::on(&body)
-            .margin(look.margin)
-            .margin_top(4)
-            .margin_right(look.margin + 10)
-            .x_label_area_size(x_area)
-            .y_label_area_size(y_area)
-            .build_cartesian_2d(xa, ya)
-            .msg()?;
+        let vwidest = self.groups.iter().map(|g| text_size(&g.category, vtick).0).max().unwrap_or(0);
+        let x_area = if vertical { (vwidest + 16).min(max_label_h) as u32 } else { look.tick + 16 };
+        let xa = CategoryAxis { names: self.groups.iter().map(|g| g.category.clone()).collect(), hide_labels: vertical };
+        let mut ctx = ChartBuilder::on(&body).margin(look.margin).margin_top(4).margin_right(look.margin + 10).x_label_area_size(x_area).y_label_area_size(y_area).build_cartesian_2d(xa, ya).msg()?;
         let mut mesh = ctx.configure_mesh();
         mesh.disable_x_mesh()
             .x_labels(n.max(1))
@@ -1917,47 +1430,23 @@ impl Figure for BarFigure<'_> {
                     Some((x0 + 0.06 * bar_w, x0 + 0.94 * bar_w, v))
                 })
                 .collect();
-            ctx.draw_series(
-                bars.iter()
-                    .map(|&(x0, x1, v)| Rectangle::new([(x0, 0.0), (x1, v)], c.filled())),
-            )
-            .msg()?;
+            ctx.draw_series(bars.iter().map(|&(x0, x1, v)| Rectangle::new([(x0, 0.0), (x1, v)], c.filled()))).msg()?;
             // Values on the bars, where they fit.
-            let labels: Vec<(f64, f64, String)> = bars
-                .iter()
-                .map(|&(x0, x1, v)| (0.5 * (x0 + x1), v, fmt_sig(v, 3)))
-                .filter(|(_, _, s)| (text_size(s, value_px).0 as f64) < bar_px * 0.94 + 2.0)
-                .collect();
+            let labels: Vec<(f64, f64, String)> =
+                bars.iter().map(|&(x0, x1, v)| (0.5 * (x0 + x1), v, fmt_sig(v, 3))).filter(|(_, _, s)| (text_size(s, value_px).0 as f64) < bar_px * 0.94 + 2.0).collect();
             ctx.draw_series(labels.iter().map(|(xc, v, s)| {
-                let (dy, vpos) = if *v >= 0.0 {
-                    (-3, VPos::Bottom)
-                } else {
-                    (3, VPos::Top)
-                };
-                EmptyElement::at((*xc, *v))
-                    + Text::new(
-                        s.clone(),
-                        (0, dy),
-                        font(value_px)
-                            .color(&RGBColor(50, 50, 50))
-                            .pos(Pos::new(HPos::Center, vpos)),
-                    )
+                let (dy, vpos) = if *v >= 0.0 { (-3, VPos::Bottom) } else { (3, VPos::Top) };
+                EmptyElement::at((*xc, *v)) + Text::new(s.clone(), (0, dy), font(value_px).color(&RGBColor(50, 50, 50)).pos(Pos::new(HPos::Center, vpos)))
             }))
             .msg()?;
         }
         if self.y_range.0 < 0.0 {
-            ctx.draw_series(std::iter::once(PathElement::new(
-                vec![(0.0, 0.0), (n.max(1) as f64, 0.0)],
-                RGBColor(60, 60, 60).stroke_width(1),
-            )))
-            .msg()?;
+            ctx.draw_series(std::iter::once(PathElement::new(vec![(0.0, 0.0), (n.max(1) as f64, 0.0)], RGBColor(60, 60, 60).stroke_width(1)))).msg()?;
         }
         if vertical {
             // Vertical category labels, drawn under the axis, reading bottom to top,
             // right-aligned to the axis.
-            let style = text_style(vtick)
-                .transform(FontTransform::Rotate270)
-                .pos(Pos::new(HPos::Right, VPos::Center));
+            let style = text_style(vtick).transform(FontTransform::Rotate270).pos(Pos::new(HPos::Right, VPos::Center));
             for (i, g) in self.groups.iter().enumerate() {
                 let (px, py) = ctx.backend_coord(&(i as f64 + 0.5, self.y_range.0));
                 let label = ellipsize(&g.category, vtick, max_label_h - 16);
@@ -1978,11 +1467,7 @@ fn ellipsize(text: &str, px: u32, max_w: i32) -> String {
     for keep in (0..chars.len()).rev() {
         let head = keep.div_ceil(2);
         let tail = keep - head;
-        let s: String = chars[..head]
-            .iter()
-            .chain(std::iter::once(&'…'))
-            .chain(&chars[chars.len() - tail..])
-            .collect();
+        let s: String = chars[..head].iter().chain(std::iter::once(&'…')).chain(&chars[chars.len() - tail..]).collect();
         if text_size(&s, px).0 <= max_w {
             return s;
         }
@@ -1996,51 +1481,24 @@ mod tests {
 
     #[test]
     fn padded_ranges_are_never_empty() {
-        for &(lo, hi) in &[
-            (0.0, 0.0),
-            (5.0, 5.0),
-            (-1e-300, -1e-300),
-            (1e300, 1e300),
-            (1.0, 1.0 + 1e-12),
-        ] {
+        for &(lo, hi) in &[(0.0, 0.0), (5.0, 5.0), (-1e-300, -1e-300), (1e300, 1e300), (1.0, 1.0 + 1e-12)] {
             let (a, b) = padded_range(lo, hi, false);
-            assert!(
-                a < b && a.is_finite() && b.is_finite(),
-                "{lo} {hi} -> {a} {b}"
-            );
+            assert!(a < b && a.is_finite() && b.is_finite(), "{lo} {hi} -> {a} {b}");
         }
         let (a, b) = padded_range(3.0, 3.0, true);
         assert!(a > 0.0 && a < 3.0 && b > 3.0);
-        for &(lo, hi) in &[
-            (1e-300, 1e300),
-            (1e-300, 1e-300),
-            (1e300, 1e300),
-            (1e-300, 1.0),
-        ] {
+        for &(lo, hi) in &[(1e-300, 1e300), (1e-300, 1e-300), (1e300, 1e300), (1e-300, 1.0)] {
             let (a, b) = padded_range(lo, hi, true);
-            assert!(
-                a > 0.0 && a <= lo && b >= hi && b.is_finite(),
-                "{lo} {hi} -> {a} {b}"
-            );
+            assert!(a > 0.0 && a <= lo && b >= hi && b.is_finite(), "{lo} {hi} -> {a} {b}");
         }
     }
 
     #[test]
     fn log_ticks_always_give_labels() {
-        for &(lo, hi) in &[
-            (2.0, 8.0),
-            (1e-5, 1e5),
-            (1e-300, 1e300),
-            (0.9, 1.1),
-            (1000.0, 1010.0),
-            (0.5, 50.0),
-        ] {
+        for &(lo, hi) in &[(2.0, 8.0), (1e-5, 1e5), (1e-300, 1e300), (0.9, 1.1), (1000.0, 1010.0), (0.5, 50.0)] {
             let t = log_ticks(lo, hi, 10, false);
             assert!(t.len() >= 2 && t.len() <= 12, "{lo} {hi}: {t:?}");
-            assert!(
-                t.iter().all(|v| *v >= lo * 0.999 && *v <= hi * 1.001),
-                "{lo} {hi}: {t:?}"
-            );
+            assert!(t.iter().all(|v| *v >= lo * 0.999 && *v <= hi * 1.001), "{lo} {hi}: {t:?}");
         }
     }
 
@@ -2058,16 +1516,7 @@ mod tests {
 
     #[test]
     fn tick_labels_are_distinct() {
-        let ranges = [
-            (0.58, 1.02),
-            (0.0, 1.0),
-            (-3.3, 7.1),
-            (0.699, 0.951),
-            (1e-9, 3e-9),
-            (1e12, 1.02e12),
-            (-0.001, 0.001),
-            (999.9, 1000.1),
-        ];
+        let ranges = [(0.58, 1.02), (0.0, 1.0), (-3.3, 7.1), (0.699, 0.951), (1e-9, 3e-9), (1e12, 1.02e12), (-0.001, 0.001), (999.9, 1000.1)];
         for &r in &ranges {
             for labels in [4, 6, 10] {
                 for log in [false, true] {
@@ -2079,11 +1528,7 @@ mod tests {
                     let texts: Vec<String> = ticks.iter().map(|v| a.format_ext(v)).collect();
                     let mut unique = texts.clone();
                     unique.dedup();
-                    assert_eq!(
-                        unique.len(),
-                        texts.len(),
-                        "{r:?} log={log} {labels}: {texts:?}"
-                    );
+                    assert_eq!(unique.len(), texts.len(), "{r:?} log={log} {labels}: {texts:?}");
                     assert!(ticks.len() >= 2, "{r:?} log={log} {labels}: {texts:?}");
                 }
             }

@@ -158,7 +158,12 @@ fn a_bad_experiment_names_the_file_and_field() {
     // A base that does not randomise the ablated family is refused before anything runs.
     let base = d.path().join("scenarios");
     std::fs::create_dir_all(&base).unwrap();
-    let fixed = std::fs::read_to_string(project("scenarios/paper_twin.toml")).unwrap().replace("randomize = [\"contact_stiffness\", ", "randomize = [").replace("specimens_dir = \"../specimens\"", &format!("specimens_dir = \"{}\"", project("specimens").display())).replace("urdf = \"../robots/", &format!("urdf = \"{}/robots/", env!("CARGO_MANIFEST_DIR"))).replace("identified = \"../robots/", &format!("identified = \"{}/robots/", env!("CARGO_MANIFEST_DIR")));
+    let fixed = std::fs::read_to_string(project("scenarios/paper_twin.toml"))
+        .unwrap()
+        .replace("randomize = [\"contact_stiffness\", ", "randomize = [")
+        .replace("specimens_dir = \"../specimens\"", &format!("specimens_dir = \"{}\"", project("specimens").display()))
+        .replace("urdf = \"../robots/", &format!("urdf = \"{}/robots/", env!("CARGO_MANIFEST_DIR")))
+        .replace("identified = \"../robots/", &format!("identified = \"{}/robots/", env!("CARGO_MANIFEST_DIR")));
     std::fs::write(base.join("base.toml"), fixed).unwrap();
     std::fs::write(&exp, text.replace(&project("scenarios/paper_twin.toml").display().to_string(), &base.join("base.toml").display().to_string())).unwrap();
     let out = d.path().join("out");

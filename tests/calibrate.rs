@@ -109,7 +109,17 @@ fn calibrate_runs_end_to_end_and_writes_a_usable_specimen_folder_and_scenario() 
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    for f in ["lvl.toml", "maple.toml", "oak.toml", "birch.toml", "hardwood.toml", "calibration/calibration.json", "calibration/calibration.md", "calibration/replay_torque.png", "calibration/scenario.toml"] {
+    for f in [
+        "lvl.toml",
+        "maple.toml",
+        "oak.toml",
+        "birch.toml",
+        "hardwood.toml",
+        "calibration/calibration.json",
+        "calibration/calibration.md",
+        "calibration/replay_torque.png",
+        "calibration/scenario.toml",
+    ] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
     let c: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("calibration/calibration.json")).unwrap()).unwrap();

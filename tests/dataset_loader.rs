@@ -227,10 +227,14 @@ fn the_real_dataset_loads_and_validates() {
     let ds = load_root(&root).unwrap();
     assert_eq!(ds.specimens(), (1..=12).collect::<Vec<u32>>());
     // Label table of the dataset README.
-    let labels: Vec<(u32, usize, usize)> = ds.specimens().iter().map(|&s| {
-        let c = ds.cuts.iter().find(|c| c.specimen == s).unwrap();
-        (s, c.material, c.thickness)
-    }).collect();
+    let labels: Vec<(u32, usize, usize)> = ds
+        .specimens()
+        .iter()
+        .map(|&s| {
+            let c = ds.cuts.iter().find(|c| c.specimen == s).unwrap();
+            (s, c.material, c.thickness)
+        })
+        .collect();
     assert_eq!(labels[0], (1, 0, 0));
     assert_eq!(labels[4], (5, 0, 4));
     assert_eq!(labels[11], (12, 4, 3));

@@ -86,7 +86,15 @@ fn the_simulators_contact_force_is_recovered_from_its_torques() {
 fn a_shifted_force_log_is_aligned_at_its_offset() {
     // Robot rows at 10 Hz with jitter; a contact bump at 6.2 s; the F/T log starts 3.7 s earlier.
     let time_s: Vec<f64> = (0..150).map(|k| k as f64 * 0.1 + 0.004 * ((k * 7) % 5) as f64).collect();
-    let bump = |t: f64| if (6.2..7.4).contains(&t) { 15.0 + 5.0 * (t - 6.2) } else if (11.0..11.6).contains(&t) { 8.0 } else { 0.3 };
+    let bump = |t: f64| {
+        if (6.2..7.4).contains(&t) {
+            15.0 + 5.0 * (t - 6.2)
+        } else if (11.0..11.6).contains(&t) {
+            8.0
+        } else {
+            0.3
+        }
+    };
     let mag: Vec<f64> = time_s.iter().map(|&t| bump(t)).collect();
     let windows: Vec<(f64, f64)> = (0..200).map(|w| w as f64 * 0.1 + 0.05 - 3.7).map(|t| (bump(t) + 0.1 * (t * 3.0).sin(), if bump(t) > 1.0 { 5.0 } else { 0.2 })).collect();
     let a = align::align(&windows, &time_s, &mag).unwrap();

@@ -182,10 +182,14 @@ fn synthetic_cut(fw: &FirmwareParams, servo: &ServoParams, torque: &TorqueModel,
         contact_window: None,
     };
     cut.ref_q = firmware_fit::open_loop(&Map::Identified(fw.clone()), &cut, kin, vl);
-    (cut.ref_p, cut.ref_r) = cut.ref_q.iter().map(|q| {
-        let f = kin.tool(q);
-        (f.position, f.rotation)
-    }).unzip();
+    (cut.ref_p, cut.ref_r) = cut
+        .ref_q
+        .iter()
+        .map(|q| {
+            let f = kin.tool(q);
+            (f.position, f.rotation)
+        })
+        .unzip();
     // The servo at 1 ms: delayed, lagged reference (linear between references).
     let dt = 0.001;
     let n = (secs / dt) as usize;

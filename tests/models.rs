@@ -99,12 +99,7 @@ fn vae_kl_term_matches_hand_computation() {
     let Model::Vae(vae) = &model else { unreachable!() };
     let (mu, logvar) = vae.encode(&x).unwrap();
     let (mu, logvar) = (mu.to_vec2::<f32>().unwrap(), logvar.to_vec2::<f32>().unwrap());
-    let kl: f64 = mu
-        .iter()
-        .zip(&logvar)
-        .map(|(m, l)| m.iter().zip(l).map(|(&m, &l)| 0.5 * ((m * m) as f64 + (l as f64).exp() - l as f64 - 1.0)).sum::<f64>())
-        .sum::<f64>()
-        / 9.0;
+    let kl: f64 = mu.iter().zip(&logvar).map(|(m, l)| m.iter().zip(l).map(|(&m, &l)| 0.5 * ((m * m) as f64 + (l as f64).exp() - l as f64 - 1.0)).sum::<f64>()).sum::<f64>() / 9.0;
     let loss = vae.loss(&x, &y, None).unwrap();
     let reported = loss.parts.iter().find(|(n, _)| *n == "kl").unwrap().1.to_scalar::<f32>().unwrap() as f64;
     assert!((reported - kl).abs() < 1e-5 * kl.max(1.0), "{reported} vs {kl}");
@@ -150,21 +145,8 @@ fn a_saved_model_reloads_with_identical_outputs() {
     let x = t(&x, DIM);
     for spec in specs() {
         let (_, _, model, vm) = short_run(&spec);
-        let norm = Normalizer {
-            input_mean: vec![0.0; 18],
-            input_std: vec![1.0; 18],
-            target_mean: vec![0.0; 12],
-            target_std: vec![1.0; 12],
-            n_fit: 1,
-        };
-        let meta = CheckpointMeta {
-            spec: spec.clone(),
-            normalizer: norm,
-            window: WindowConfig::default(),
-            seed: 7,
-            report: None,
-            cutbench_version: "test".into(),
-        };
+        let norm = Normalizer { input_mean: vec![0.0; 18], input_std: vec![1.0; 18], target_mean: vec![0.0; 12], target_std: vec![1.0; 12], n_fit: 1 };
+        let meta = CheckpointMeta { spec: spec.clone(), normalizer: norm, window: WindowConfig::default(), seed: 7, report: None, cutbench_version: "test".into() };
         let path = dir.path().join(spec.label().replace(' ', "_"));
         checkpoint::save(&path, &meta, &vm).unwrap();
         {

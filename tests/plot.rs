@@ -23,52 +23,28 @@ fn out_dir(test: &str) -> OutDir {
         None => {
             let tmp = tempfile::tempdir().unwrap();
             let dir = tmp.path().to_path_buf();
-            OutDir {
-                _tmp: Some(tmp),
-                dir,
-            }
+            OutDir { _tmp: Some(tmp), dir }
         }
     }
 }
 
 fn assert_png(path: &Path) -> Vec<u8> {
     let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    assert!(
-        bytes.starts_with(&PNG_SIGNATURE),
-        "{} is not a PNG",
-        path.display()
-    );
-    assert!(
-        bytes.len() > 5_000,
-        "{} is only {} bytes",
-        path.display(),
-        bytes.len()
-    );
+    assert!(bytes.starts_with(&PNG_SIGNATURE), "{} is not a PNG", path.display());
+    assert!(bytes.len() > 5_000, "{} is only {} bytes", path.display(), bytes.len());
     bytes
 }
 
 fn assert_svg(path: &Path) -> Vec<u8> {
     let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    assert!(
-        bytes.starts_with(b"<svg"),
-        "{} is not an SVG",
-        path.display()
-    );
-    assert!(
-        bytes.len() > 5_000,
-        "{} is only {} bytes",
-        path.display(),
-        bytes.len()
-    );
+    assert!(bytes.starts_with(b"<svg"), "{} is not an SVG", path.display());
+    assert!(bytes.len() > 5_000, "{} is only {} bytes", path.display(), bytes.len());
     bytes
 }
 
 /// Only the target remains in the directory: no temporary file is left behind.
 fn assert_only(dir: &Path, names: &[&str]) {
-    let mut found: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
+    let mut found: Vec<String> = std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
     found.sort();
     let mut want: Vec<String> = names.iter().map(|s| s.to_string()).collect();
     want.sort();
@@ -76,24 +52,13 @@ fn assert_only(dir: &Path, names: &[&str]) {
 }
 
 /// Draws with `draw` twice (to two names) and checks the files are identical.
-fn check_deterministic(
-    dir: &Path,
-    ext: &str,
-    draw: impl Fn(&Path) -> Result<(), PlotError>,
-) -> Vec<u8> {
+fn check_deterministic(dir: &Path, ext: &str, draw: impl Fn(&Path) -> Result<(), PlotError>) -> Vec<u8> {
     let a = dir.join(format!("a.{ext}"));
     let b = dir.join(format!("b.{ext}"));
     draw(&a).unwrap();
     draw(&b).unwrap();
-    let (ba, bb) = if ext == "png" {
-        (assert_png(&a), assert_png(&b))
-    } else {
-        (assert_svg(&a), assert_svg(&b))
-    };
-    assert!(
-        ba == bb,
-        "drawing the same figure twice gave different bytes"
-    );
+    let (ba, bb) = if ext == "png" { (assert_png(&a), assert_png(&b)) } else { (assert_svg(&a), assert_svg(&b)) };
+    assert!(ba == bb, "drawing the same figure twice gave different bytes");
     // Redrawing onto an existing file replaces it with the same bytes.
     draw(&a).unwrap();
     assert!(std::fs::read(&a).unwrap() == ba);
@@ -110,20 +75,9 @@ fn loss_chart() -> LineChart {
         x_label: "epoch".into(),
         y_label: "loss".into(),
         series: vec![
-            Series {
-                name: "train".into(),
-                points: curve(30, |x| 1.0 / (1.0 + 0.3 * x) + 0.02),
-            },
-            Series {
-                name: "validation".into(),
-                points: curve(30, |x| {
-                    1.1 / (1.0 + 0.25 * x) + 0.05 + 0.01 * (x * 1.7).sin()
-                }),
-            },
-            Series {
-                name: "baseline".into(),
-                points: vec![(0.0, 0.6), (29.0, 0.6)],
-            },
+            Series { name: "train".into(), points: curve(30, |x| 1.0 / (1.0 + 0.3 * x) + 0.02) },
+            Series { name: "validation".into(), points: curve(30, |x| 1.1 / (1.0 + 0.25 * x) + 0.05 + 0.01 * (x * 1.7).sin()) },
+            Series { name: "baseline".into(), points: vec![(0.0, 0.6), (29.0, 0.6)] },
         ],
         log_y: false,
         y_range: None,
@@ -140,9 +94,7 @@ fn assert_empty(r: Result<(), PlotError>) {
 fn assert_draw_error(r: Result<(), PlotError>, path: &Path) {
     match r {
         Err(e @ PlotError::Draw { .. }) => {
-            let PlotError::Draw { path: p, .. } = &e else {
-                unreachable!()
-            };
+            let PlotError::Draw { path: p, .. } = &e else { unreachable!() };
             assert_eq!(p, path);
             assert!(e.to_string().contains(&path.display().to_string()), "{e}");
         }
@@ -189,35 +141,17 @@ fn line_chart_constant_and_single_point_series() {
         title: "Constant".into(),
         x_label: "x".into(),
         y_label: "y".into(),
-        series: vec![
-            Series {
-                name: "flat".into(),
-                points: curve(10, |_| 2.5),
-            },
-            Series {
-                name: "one point".into(),
-                points: vec![(4.0, 2.5)],
-            },
-        ],
+        series: vec![Series { name: "flat".into(), points: curve(10, |_| 2.5) }, Series { name: "one point".into(), points: vec![(4.0, 2.5)] }],
         log_y: false,
         y_range: None,
     };
     check_deterministic(&out.dir, "png", |p| line_chart(p, &chart));
     // A single point at zero, x and y constant.
-    let single = LineChart {
-        series: vec![Series {
-            name: "zero".into(),
-            points: vec![(0.0, 0.0)],
-        }],
-        ..chart.clone()
-    };
+    let single = LineChart { series: vec![Series { name: "zero".into(), points: vec![(0.0, 0.0)] }], ..chart.clone() };
     line_chart(&out.dir.join("single.png"), &single).unwrap();
     assert_png(&out.dir.join("single.png"));
     // Constant on a log axis.
-    let log = LineChart {
-        log_y: true,
-        ..chart
-    };
+    let log = LineChart { log_y: true, ..chart };
     line_chart(&out.dir.join("log.png"), &log).unwrap();
     assert_png(&out.dir.join("log.png"));
 }
@@ -230,10 +164,7 @@ fn line_chart_fixed_y_range_and_odd_ranges() {
     chart.y_range = Some((0.5, 0.2)); // reversed on purpose: sorted
     check_deterministic(&out.dir, "png", |p| line_chart(p, &chart));
     // Degenerate or unusable ranges fall back to something drawable.
-    for (i, r) in [(0.3, 0.3), (f64::NAN, 1.0), (0.0, f64::INFINITY)]
-        .into_iter()
-        .enumerate()
-    {
+    for (i, r) in [(0.3, 0.3), (f64::NAN, 1.0), (0.0, f64::INFINITY)].into_iter().enumerate() {
         chart.y_range = Some(r);
         let p = out.dir.join(format!("range{i}.png"));
         line_chart(&p, &chart).unwrap();
@@ -245,49 +176,21 @@ fn line_chart_fixed_y_range_and_odd_ranges() {
     line_chart(&out.dir.join("log_range.png"), &chart).unwrap();
     // Huge and tiny magnitudes.
     let extreme = LineChart {
-        series: vec![
-            Series {
-                name: "huge".into(),
-                points: curve(20, |x| 1e12 + x * 1e9),
-            },
-            Series {
-                name: "tiny".into(),
-                points: curve(20, |x| 1e-9 * x),
-            },
-        ],
+        series: vec![Series { name: "huge".into(), points: curve(20, |x| 1e12 + x * 1e9) }, Series { name: "tiny".into(), points: curve(20, |x| 1e-9 * x) }],
         y_range: None,
         ..loss_chart()
     };
     line_chart(&out.dir.join("extreme.png"), &extreme).unwrap();
     assert_png(&out.dir.join("extreme.png"));
-    let nearly_constant = LineChart {
-        series: vec![Series {
-            name: "nearly constant".into(),
-            points: curve(20, |x| 1000.0 + x * 1e-12),
-        }],
-        ..extreme
-    };
+    let nearly_constant = LineChart { series: vec![Series { name: "nearly constant".into(), points: curve(20, |x| 1000.0 + x * 1e-12) }], ..extreme };
     line_chart(&out.dir.join("nearly_constant.png"), &nearly_constant).unwrap();
     // The ends of the f64 range, linear and log: drawn, no panic, no hang.
     let ends = LineChart {
-        series: vec![Series {
-            name: "ends".into(),
-            points: vec![
-                (-1e300, -1e300),
-                (0.0, 1e-300),
-                (1e300, 1e300),
-                (2.0, f64::MAX),
-                (3.0, f64::MIN_POSITIVE),
-                (4.0, 5e-324),
-            ],
-        }],
+        series: vec![Series { name: "ends".into(), points: vec![(-1e300, -1e300), (0.0, 1e-300), (1e300, 1e300), (2.0, f64::MAX), (3.0, f64::MIN_POSITIVE), (4.0, 5e-324)] }],
         ..nearly_constant
     };
     line_chart(&out.dir.join("ends.png"), &ends).unwrap();
-    let log_ends = LineChart {
-        log_y: true,
-        ..ends
-    };
+    let log_ends = LineChart { log_y: true, ..ends };
     line_chart(&out.dir.join("log_ends.png"), &log_ends).unwrap();
     assert_png(&out.dir.join("log_ends.png"));
 }
@@ -299,22 +202,10 @@ fn line_chart_empty_inputs() {
     let mut chart = loss_chart();
     chart.series.clear();
     assert_empty(line_chart(&p, &chart));
-    chart.series = vec![
-        Series {
-            name: "nothing".into(),
-            points: vec![],
-        },
-        Series {
-            name: "nan".into(),
-            points: vec![(f64::NAN, 1.0), (1.0, f64::NAN), (f64::INFINITY, 0.0)],
-        },
-    ];
+    chart.series = vec![Series { name: "nothing".into(), points: vec![] }, Series { name: "nan".into(), points: vec![(f64::NAN, 1.0), (1.0, f64::NAN), (f64::INFINITY, 0.0)] }];
     assert_empty(line_chart(&p, &chart));
     // On a log axis, non-positive values alone are nothing to plot.
-    chart.series = vec![Series {
-        name: "non-positive".into(),
-        points: vec![(0.0, 0.0), (1.0, -2.0)],
-    }];
+    chart.series = vec![Series { name: "non-positive".into(), points: vec![(0.0, 0.0), (1.0, -2.0)] }];
     chart.log_y = true;
     assert_empty(line_chart(&p, &chart));
     assert!(!p.exists());
@@ -351,12 +242,7 @@ fn grid_charts() -> Vec<LineChart> {
             series: ["LSTM", "TCN", "Transformer"]
                 .iter()
                 .enumerate()
-                .map(|(j, name)| Series {
-                    name: name.to_string(),
-                    points: curve(8, |x| {
-                        0.95 - 0.04 * x * (1.0 + 0.3 * j as f64) / (1.0 + k as f64 * 0.2)
-                    }),
-                })
+                .map(|(j, name)| Series { name: name.to_string(), points: curve(8, |x| 0.95 - 0.04 * x * (1.0 + 0.3 * j as f64) / (1.0 + k as f64 * 0.2)) })
                 .collect(),
             log_y: k == 4,
             y_range: if k == 0 { Some((0.0, 1.0)) } else { None },
@@ -369,12 +255,8 @@ fn line_chart_grid_png_and_svg() {
     let out = out_dir("line_chart_grid");
     let mut charts = grid_charts();
     charts[2].series[1].points[3].1 = f64::NAN;
-    check_deterministic(&out.dir, "png", |p| {
-        line_chart_grid(p, "F1 against noise", &charts, 3)
-    });
-    check_deterministic(&out.dir, "svg", |p| {
-        line_chart_grid(p, "F1 against noise", &charts, 3)
-    });
+    check_deterministic(&out.dir, "png", |p| line_chart_grid(p, "F1 against noise", &charts, 3));
+    check_deterministic(&out.dir, "svg", |p| line_chart_grid(p, "F1 against noise", &charts, 3));
 }
 
 #[test]
@@ -392,12 +274,7 @@ fn line_chart_grid_odd_inputs() {
     let many: Vec<LineChart> = (0..4)
         .map(|k| LineChart {
             title: format!("chart {k}"),
-            series: (0..4)
-                .map(|j| Series {
-                    name: format!("s{k}-{j}"),
-                    points: curve(5, |x| x * j as f64 + k as f64),
-                })
-                .collect(),
+            series: (0..4).map(|j| Series { name: format!("s{k}-{j}"), points: curve(5, |x| x * j as f64 + k as f64) }).collect(),
             ..LineChart::default()
         })
         .collect();
@@ -417,9 +294,7 @@ fn line_chart_grid_odd_inputs() {
 
 /// Deterministic pseudo-random numbers in [0, 1).
 fn lcg(seed: &mut u64) -> f64 {
-    *seed = seed
-        .wrapping_mul(6364136223846793005)
-        .wrapping_add(1442695040888963407);
+    *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
     (*seed >> 11) as f64 / (1u64 << 53) as f64
 }
 
@@ -435,16 +310,7 @@ fn pca_groups() -> Vec<ScatterGroup> {
             })
             .collect()
     };
-    vec![
-        ScatterGroup {
-            name: "free".into(),
-            points: blob(-1.5, 0.3, 0.6, 300),
-        },
-        ScatterGroup {
-            name: "cutting".into(),
-            points: blob(1.2, -0.4, 0.8, 300),
-        },
-    ]
+    vec![ScatterGroup { name: "free".into(), points: blob(-1.5, 0.3, 0.6, 300) }, ScatterGroup { name: "cutting".into(), points: blob(1.2, -0.4, 0.8, 300) }]
 }
 
 #[test]
@@ -453,32 +319,22 @@ fn scatter_png_and_svg() {
     let mut groups = pca_groups();
     groups[0].points.push((f64::NAN, 0.0));
     groups[1].points.push((0.0, f64::INFINITY));
-    check_deterministic(&out.dir, "png", |p| {
-        scatter(p, "Latent space (PCA)", "PC 1", "PC 2", &groups)
-    });
-    check_deterministic(&out.dir, "svg", |p| {
-        scatter(p, "Latent space (PCA)", "PC 1", "PC 2", &groups)
-    });
+    check_deterministic(&out.dir, "png", |p| scatter(p, "Latent space (PCA)", "PC 1", "PC 2", &groups));
+    check_deterministic(&out.dir, "svg", |p| scatter(p, "Latent space (PCA)", "PC 1", "PC 2", &groups));
 }
 
 #[test]
 fn scatter_edge_cases() {
     let out = out_dir("scatter_edge");
     // A single point (zero-width ranges in both directions).
-    let one = vec![ScatterGroup {
-        name: "one".into(),
-        points: vec![(3.0, 3.0)],
-    }];
+    let one = vec![ScatterGroup { name: "one".into(), points: vec![(3.0, 3.0)] }];
     let p = out.dir.join("one.png");
     scatter(&p, "one", "x", "y", &one).unwrap();
     assert_png(&p);
 
     let p = out.dir.join("empty.png");
     assert_empty(scatter(&p, "t", "x", "y", &[]));
-    let nan = vec![ScatterGroup {
-        name: "nan".into(),
-        points: vec![(f64::NAN, f64::NAN)],
-    }];
+    let nan = vec![ScatterGroup { name: "nan".into(), points: vec![(f64::NAN, f64::NAN)] }];
     assert_empty(scatter(&p, "t", "x", "y", &nan));
     let p = missing_dir_target(&out.dir, "s.png");
     assert_draw_error(scatter(&p, "t", "x", "y", &pca_groups()), &p);
@@ -487,18 +343,12 @@ fn scatter_edge_cases() {
 // --- time_series_grid --------------------------------------------------------------------
 
 fn joint_panels() -> Vec<Panel> {
-    let channels = [
-        ("position", "q [rad]"),
-        ("velocity", "dq [rad/s]"),
-        ("torque", "tau [N m]"),
-    ];
+    let channels = [("position", "q [rad]"), ("velocity", "dq [rad/s]"), ("torque", "tau [N m]")];
     let mut panels = Vec::new();
     for (c, (channel, unit)) in channels.iter().enumerate() {
         for j in 0..6 {
             let t: Vec<f64> = (0..400).map(|i| i as f64 * 0.01).collect();
-            let f = |t: f64, phase: f64| {
-                (t * (1.0 + j as f64 * 0.3) + phase).sin() * (1.0 + c as f64) + 0.2 * j as f64
-            };
+            let f = |t: f64, phase: f64| (t * (1.0 + j as f64 * 0.3) + phase).sin() * (1.0 + c as f64) + 0.2 * j as f64;
             let cutting = |t: f64| {
                 if (1.0..2.5).contains(&t) {
                     0.8 * (t * 40.0).sin()
@@ -510,19 +360,8 @@ fn joint_panels() -> Vec<Panel> {
                 title: format!("{channel}, joint {}", j + 1),
                 y_label: unit.to_string(),
                 traces: vec![
-                    Trace {
-                        name: "real".into(),
-                        t_s: t.clone(),
-                        values: t
-                            .iter()
-                            .map(|&t| f(t, 0.0) + if c == 2 { cutting(t) } else { 0.0 })
-                            .collect(),
-                    },
-                    Trace {
-                        name: "synthetic".into(),
-                        t_s: t.clone(),
-                        values: t.iter().map(|&t| f(t, 0.15)).collect(),
-                    },
+                    Trace { name: "real".into(), t_s: t.clone(), values: t.iter().map(|&t| f(t, 0.0) + if c == 2 { cutting(t) } else { 0.0 }).collect() },
+                    Trace { name: "synthetic".into(), t_s: t.clone(), values: t.iter().map(|&t| f(t, 0.15)).collect() },
                 ],
             });
         }
@@ -538,12 +377,8 @@ fn time_series_grid_png_and_svg() {
     panels[5].traces[1].values[100] = f64::INFINITY;
     panels[7].traces[1].values.truncate(200); // length mismatch
     let spans = [(1.0, 2.5), (3.5, 3.2), (f64::NAN, 1.0), (10.0, 12.0)];
-    check_deterministic(&out.dir, "png", |p| {
-        time_series_grid(p, "Episode 3: real vs synthetic", &panels, 6, &spans)
-    });
-    check_deterministic(&out.dir, "svg", |p| {
-        time_series_grid(p, "Episode 3: real vs synthetic", &panels, 6, &spans)
-    });
+    check_deterministic(&out.dir, "png", |p| time_series_grid(p, "Episode 3: real vs synthetic", &panels, 6, &spans));
+    check_deterministic(&out.dir, "svg", |p| time_series_grid(p, "Episode 3: real vs synthetic", &panels, 6, &spans));
 }
 
 #[test]
@@ -551,63 +386,20 @@ fn time_series_grid_edge_cases() {
     let out = out_dir("time_series_grid_edge");
     // Constant traces, one single sample, one empty panel.
     let panels = vec![
-        Panel {
-            title: "constant".into(),
-            y_label: "v".into(),
-            traces: vec![Trace {
-                name: "flat".into(),
-                t_s: vec![0.0, 1.0, 2.0],
-                values: vec![1.0, 1.0, 1.0],
-            }],
-        },
-        Panel {
-            title: "one sample".into(),
-            y_label: "v".into(),
-            traces: vec![Trace {
-                name: "dot".into(),
-                t_s: vec![1.0],
-                values: vec![0.0],
-            }],
-        },
-        Panel {
-            title: "empty".into(),
-            y_label: "v".into(),
-            traces: vec![],
-        },
+        Panel { title: "constant".into(), y_label: "v".into(), traces: vec![Trace { name: "flat".into(), t_s: vec![0.0, 1.0, 2.0], values: vec![1.0, 1.0, 1.0] }] },
+        Panel { title: "one sample".into(), y_label: "v".into(), traces: vec![Trace { name: "dot".into(), t_s: vec![1.0], values: vec![0.0] }] },
+        Panel { title: "empty".into(), y_label: "v".into(), traces: vec![] },
     ];
     let p = out.dir.join("edge.png");
     time_series_grid(&p, "edge cases", &panels, 2, &[]).unwrap();
     assert_png(&p);
     // All samples at one instant: the time axis is padded.
-    let instant = vec![Panel {
-        title: "instant".into(),
-        y_label: "v".into(),
-        traces: vec![Trace {
-            name: "x".into(),
-            t_s: vec![0.5, 0.5],
-            values: vec![1.0, 2.0],
-        }],
-    }];
-    time_series_grid(
-        &out.dir.join("instant.png"),
-        "instant",
-        &instant,
-        1,
-        &[(0.0, 1.0)],
-    )
-    .unwrap();
+    let instant = vec![Panel { title: "instant".into(), y_label: "v".into(), traces: vec![Trace { name: "x".into(), t_s: vec![0.5, 0.5], values: vec![1.0, 2.0] }] }];
+    time_series_grid(&out.dir.join("instant.png"), "instant", &instant, 1, &[(0.0, 1.0)]).unwrap();
 
     let p = out.dir.join("empty.png");
     assert_empty(time_series_grid(&p, "t", &[], 6, &[]));
-    let nan = vec![Panel {
-        title: "nan".into(),
-        y_label: "v".into(),
-        traces: vec![Trace {
-            name: "nan".into(),
-            t_s: vec![0.0, 1.0],
-            values: vec![f64::NAN, f64::NAN],
-        }],
-    }];
+    let nan = vec![Panel { title: "nan".into(), y_label: "v".into(), traces: vec![Trace { name: "nan".into(), t_s: vec![0.0, 1.0], values: vec![f64::NAN, f64::NAN] }] }];
     assert_empty(time_series_grid(&p, "t", &nan, 6, &[(0.0, 1.0)]));
     let p = missing_dir_target(&out.dir, "ts.svg");
     assert_draw_error(time_series_grid(&p, "t", &joint_panels(), 6, &[]), &p);
@@ -623,12 +415,7 @@ fn f1_groups() -> Vec<BarGroup> {
     ["cut detection", "contact", "wood type", "saw wear"]
         .iter()
         .enumerate()
-        .map(|(i, c)| BarGroup {
-            category: c.to_string(),
-            values: (0..3)
-                .map(|j| 0.55 + 0.1 * j as f64 + 0.05 * i as f64)
-                .collect(),
-        })
+        .map(|(i, c)| BarGroup { category: c.to_string(), values: (0..3).map(|j| 0.55 + 0.1 * j as f64 + 0.05 * i as f64).collect() })
         .collect()
 }
 
@@ -636,12 +423,8 @@ fn f1_groups() -> Vec<BarGroup> {
 fn bar_chart_png_and_svg() {
     let out = out_dir("bar_chart");
     let groups = f1_groups();
-    check_deterministic(&out.dir, "png", |p| {
-        bar_chart(p, "F1 per task", "F1", &models(), &groups)
-    });
-    check_deterministic(&out.dir, "svg", |p| {
-        bar_chart(p, "F1 per task", "F1", &models(), &groups)
-    });
+    check_deterministic(&out.dir, "png", |p| bar_chart(p, "F1 per task", "F1", &models(), &groups));
+    check_deterministic(&out.dir, "svg", |p| bar_chart(p, "F1 per task", "F1", &models(), &groups));
 }
 
 #[test]
@@ -657,33 +440,19 @@ fn bar_chart_edge_cases() {
     bar_chart(&p, "odd", "score", &models()[..2], &groups).unwrap();
     assert_png(&p);
     // All zero.
-    let zeros = vec![BarGroup {
-        category: "zero".into(),
-        values: vec![0.0, 0.0],
-    }];
+    let zeros = vec![BarGroup { category: "zero".into(), values: vec![0.0, 0.0] }];
     bar_chart(&out.dir.join("zeros.png"), "zeros", "v", &models(), &zeros).unwrap();
     // Long category names and many categories: vertical labels.
-    let long: Vec<BarGroup> = (0..12)
-        .map(|i| BarGroup {
-            category: format!("a rather long task name number {i}"),
-            values: vec![0.1 * i as f64, 0.05 * i as f64],
-        })
-        .collect();
+    let long: Vec<BarGroup> = (0..12).map(|i| BarGroup { category: format!("a rather long task name number {i}"), values: vec![0.1 * i as f64, 0.05 * i as f64] }).collect();
     let p = out.dir.join("long.png");
     bar_chart(&p, "long names", "F1", &models()[..2], &long).unwrap();
     assert_png(&p);
 
     let p = out.dir.join("empty.png");
     assert_empty(bar_chart(&p, "t", "v", &models(), &[]));
-    let nan = vec![BarGroup {
-        category: "nan".into(),
-        values: vec![f64::NAN],
-    }];
+    let nan = vec![BarGroup { category: "nan".into(), values: vec![f64::NAN] }];
     assert_empty(bar_chart(&p, "t", "v", &models(), &nan));
-    let no_values = vec![BarGroup {
-        category: "none".into(),
-        values: vec![],
-    }];
+    let no_values = vec![BarGroup { category: "none".into(), values: vec![] }];
     assert_empty(bar_chart(&p, "t", "v", &models(), &no_values));
     let p = missing_dir_target(&out.dir, "bars.png");
     assert_draw_error(bar_chart(&p, "t", "v", &models(), &f1_groups()), &p);
@@ -691,14 +460,8 @@ fn bar_chart_edge_cases() {
 
 #[test]
 fn errors_display_the_path() {
-    let e = PlotError::Empty {
-        path: PathBuf::from("plots/x.png"),
-        what: "no series".into(),
-    };
+    let e = PlotError::Empty { path: PathBuf::from("plots/x.png"), what: "no series".into() };
     assert_eq!(e.to_string(), "nothing to plot in plots/x.png: no series");
-    let e = PlotError::Draw {
-        path: PathBuf::from("plots/x.png"),
-        message: "boom".into(),
-    };
+    let e = PlotError::Draw { path: PathBuf::from("plots/x.png"), message: "boom".into() };
     assert_eq!(e.to_string(), "cannot draw plots/x.png: boom");
 }

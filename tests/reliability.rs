@@ -80,7 +80,8 @@ fn a_run_in_which_no_episode_reaches_the_rod_warns() {
     let o = cutbench(&["generate", "--scenario", p.to_str().unwrap(), "--out", d.path().join("o2").to_str().unwrap(), "--no-progress"], d.path());
     assert!(String::from_utf8_lossy(&o.stderr).contains("warning: none of the 4 episodes reached the rod"));
     // A normal run has no warning.
-    let r = generate(&GenerateArgs { scenario: root().join("scenarios/smoke.toml"), out: d.path().join("n"), seed: None, threads: Some(2), shard: Some((1, 2)), progress: false, force: false }).unwrap();
+    let r =
+        generate(&GenerateArgs { scenario: root().join("scenarios/smoke.toml"), out: d.path().join("n"), seed: None, threads: Some(2), shard: Some((1, 2)), progress: false, force: false }).unwrap();
     assert!(r.warnings().is_empty(), "{:?}", r.warnings());
 }
 

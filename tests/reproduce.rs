@@ -145,14 +145,7 @@ fn quick_mode_on_the_real_data_is_identical_with_one_and_two_threads() {
     let mut outs = Vec::new();
     for threads in ["1", "2"] {
         let out = d.path().join(format!("t{threads}"));
-        let o = cutbench()
-            .args(["reproduce", "--quick", "--no-progress", "--real"])
-            .arg(&root)
-            .arg("--out")
-            .arg(&out)
-            .env("RAYON_NUM_THREADS", threads)
-            .output()
-            .unwrap();
+        let o = cutbench().args(["reproduce", "--quick", "--no-progress", "--real"]).arg(&root).arg("--out").arg(&out).env("RAYON_NUM_THREADS", threads).output().unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         outs.push(std::fs::read(out.join("results.json")).unwrap());
     }

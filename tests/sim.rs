@@ -311,13 +311,10 @@ fn thicker_rods_give_larger_cutting_torques() {
     // Same scenario, randomisation off, 3/16 in vs 7/16 in LVL: the j1 and j4 torque signature
     // (mean |τ − median| over rows in ground-truth contact) grows with thickness.
     let d = tempfile::tempdir().unwrap();
-    let text = scenario_text()
-        .replace("specimens = [1, 12]", "specimens = [1, 5]")
-        .replace("repetitions = 2", "repetitions = 3")
-        .replace(
-            "randomize = [\"contact_stiffness\", \"contact_damping\", \"removal\", \"vibration\", \"operator_speed\", \"operator_timing\", \"controller\", \"sensor_noise\", \"geometry\"]",
-            "randomize = []",
-        );
+    let text = scenario_text().replace("specimens = [1, 12]", "specimens = [1, 5]").replace("repetitions = 2", "repetitions = 3").replace(
+        "randomize = [\"contact_stiffness\", \"contact_damping\", \"removal\", \"vibration\", \"operator_speed\", \"operator_timing\", \"controller\", \"sensor_noise\", \"geometry\"]",
+        "randomize = []",
+    );
     let scenarios = d.path().join("scenarios");
     std::fs::create_dir_all(&scenarios).unwrap();
     for sub in ["specimens", "robots"] {

@@ -51,10 +51,7 @@ fn queries() -> Vec<f64> {
 fn assert_close(what: &str, got: &[f64], want: &[f64], tol: f64) {
     assert_eq!(got.len(), want.len(), "{what}: length");
     for (k, (&g, &w)) in got.iter().zip(want).enumerate() {
-        assert!(
-            (g - w).abs() <= tol * w.abs().max(1.0),
-            "{what}[{k}]: got {g}, sklearn {w}"
-        );
+        assert!((g - w).abs() <= tol * w.abs().max(1.0), "{what}[{k}]: got {g}, sklearn {w}");
     }
 }
 
@@ -67,10 +64,7 @@ const SK_GAMMA: f64 = 0.244_574_886_805_760_48;
 const SK_BIN_N_SUPPORT: [usize; 2] = [16, 16];
 const SK_BIN_N_ITER: usize = 51;
 const SK_BIN_RHO: f64 = 4.151054971426e-01;
-const SK_BIN_SUPPORT: [usize; 32] = [
-    0, 4, 5, 7, 10, 12, 17, 27, 28, 30, 33, 34, 38, 40, 50, 57, 1, 8, 13, 16, 18, 20, 23, 26, 31,
-    35, 45, 46, 51, 55, 56, 58,
-];
+const SK_BIN_SUPPORT: [usize; 32] = [0, 4, 5, 7, 10, 12, 17, 27, 28, 30, 33, 34, 38, 40, 50, 57, 1, 8, 13, 16, 18, 20, 23, 26, 31, 35, 45, 46, 51, 55, 56, 58];
 const SK_BIN_DECISION_TRAIN: [f64; 60] = [
     -6.592542533990e-01,
     9.996153999023e-01,
@@ -133,28 +127,16 @@ const SK_BIN_DECISION_TRAIN: [f64; 60] = [
     6.717317199009e-01,
     1.243292082405e+00,
 ];
-const SK_BIN_DECISION_QUERY: [f64; 5] = [
-    1.377564175962e+00,
-    7.899672917984e-02,
-    -1.366513011665e+00,
-    -1.551533803242e+00,
-    -7.925144097626e-01,
-];
+const SK_BIN_DECISION_QUERY: [f64; 5] = [1.377564175962e+00, 7.899672917984e-02, -1.366513011665e+00, -1.551533803242e+00, -7.925144097626e-01];
 const SK_BIN_PREDICT_QUERY: [usize; 5] = [1, 1, 0, 0, 0];
 
 // scikit-learn 1.9.1, SVC(kernel="rbf", C=1.0, gamma="scale",
 //                         decision_function_shape="ovo").fit(X, y3):
 const SK_3_N_SUPPORT: [usize; 3] = [16, 19, 13];
 const SK_3_N_ITER: [usize; 3] = [51, 33, 31];
-const SK_3_RHO: [f64; 3] = [
-    -1.646677210827e-01,
-    -2.348627766222e-01,
-    -4.009511534550e-01,
-];
-const SK_3_PREDICT_TRAIN: [usize; 60] = [
-    1, 2, 0, 0, 2, 0, 1, 1, 0, 1, 0, 2, 1, 0, 0, 0, 2, 1, 0, 2, 1, 2, 1, 0, 0, 0, 2, 1, 0, 2, 1, 1,
-    1, 1, 0, 0, 0, 1, 0, 1, 1, 0, 1, 1, 2, 0, 0, 2, 0, 1, 1, 0, 1, 1, 2, 1, 0, 2, 0, 1,
-];
+const SK_3_RHO: [f64; 3] = [-1.646677210827e-01, -2.348627766222e-01, -4.009511534550e-01];
+const SK_3_PREDICT_TRAIN: [usize; 60] =
+    [1, 2, 0, 0, 2, 0, 1, 1, 0, 1, 0, 2, 1, 0, 0, 0, 2, 1, 0, 2, 1, 2, 1, 0, 0, 0, 2, 1, 0, 2, 1, 1, 1, 1, 0, 0, 0, 1, 0, 1, 1, 0, 1, 1, 2, 0, 0, 2, 0, 1, 1, 0, 1, 1, 2, 1, 0, 2, 0, 1];
 const SK_3_DECISION_QUERY_OVO: [f64; 15] = [
     1.502764848516e+00,
     1.401543249776e+00,
@@ -184,11 +166,7 @@ fn binary_matches_sklearn() {
     assert_eq!(model.n_support(), 32);
     assert_eq!(model.support_indices(), &SK_BIN_SUPPORT);
     assert!(model.converged());
-    assert!(
-        model.iterations().abs_diff(SK_BIN_N_ITER) <= 2,
-        "iterations {} vs sklearn {SK_BIN_N_ITER}",
-        model.iterations()
-    );
+    assert!(model.iterations().abs_diff(SK_BIN_N_ITER) <= 2, "iterations {} vs sklearn {SK_BIN_N_ITER}", model.iterations());
     assert_close("rho", &model.rho(), &[SK_BIN_RHO], 1e-4);
     let train = model.decision_function_binary(&x).unwrap();
     assert_close("decision(train)", &train, &SK_BIN_DECISION_TRAIN, 1e-4);
@@ -212,20 +190,11 @@ fn three_class_matches_sklearn() {
     assert_eq!(model.n_support_per_class(), &SK_3_N_SUPPORT);
     assert_eq!(model.n_support(), SK_3_N_SUPPORT.iter().sum::<usize>());
     let sk_iter: usize = SK_3_N_ITER.iter().sum();
-    assert!(
-        model.iterations().abs_diff(sk_iter) <= 3,
-        "iterations {} vs sklearn {sk_iter}",
-        model.iterations()
-    );
+    assert!(model.iterations().abs_diff(sk_iter) <= 3, "iterations {} vs sklearn {sk_iter}", model.iterations());
     assert_close("rho", &model.rho(), &SK_3_RHO, 1e-4);
     assert_eq!(model.predict(&x), SK_3_PREDICT_TRAIN);
     let q = queries();
-    assert_close(
-        "decision_ovo(query)",
-        &model.decision_values_ovo(&q),
-        &SK_3_DECISION_QUERY_OVO,
-        1e-4,
-    );
+    assert_close("decision_ovo(query)", &model.decision_values_ovo(&q), &SK_3_DECISION_QUERY_OVO, 1e-4);
     assert_eq!(model.predict(&q), SK_3_PREDICT_QUERY);
     assert!(model.decision_function_binary(&q).is_none());
 }
@@ -245,11 +214,7 @@ fn two_points_closed_form() {
     let y = [4, 9];
     let k = (-1.0f64).exp();
     for (c, a) in [(1.0, 1.0), (10.0, 1.0 / (1.0 - k))] {
-        let params = SvmParams {
-            c,
-            gamma: Gamma::Value(0.5),
-            ..SvmParams::default()
-        };
+        let params = SvmParams { c, gamma: Gamma::Value(0.5), ..SvmParams::default() };
         let model = fit(&x, 2, &y, &params).unwrap();
         assert_eq!(model.classes(), &[4, 9]);
         assert_eq!(model.n_support(), 2);
@@ -258,12 +223,7 @@ fn two_points_closed_form() {
         let dec = model.decision_function_binary(&x).unwrap();
         let want = a * (1.0 - k);
         // Q is stored in f32, so the step is exact only to f32 precision.
-        assert!(
-            (dec[0] + want).abs() < 1e-6,
-            "C={c}: {} vs {}",
-            dec[0],
-            -want
-        );
+        assert!((dec[0] + want).abs() < 1e-6, "C={c}: {} vs {}", dec[0], -want);
         assert!((dec[1] - want).abs() < 1e-6, "C={c}: {} vs {want}", dec[1]);
         assert_eq!(model.predict(&x), vec![4, 9]);
         // The midpoint is on the boundary: decision 0 votes for the second class.
@@ -301,10 +261,7 @@ fn single_class_is_rejected() {
 fn bad_parameters_are_rejected() {
     let (x, yb, _) = dataset();
     for c in [0.0, -1.0, f64::NAN, f64::INFINITY] {
-        let params = SvmParams {
-            c,
-            ..SvmParams::default()
-        };
+        let params = SvmParams { c, ..SvmParams::default() };
         match fit(&x, 3, &yb, &params) {
             Err(SvmError::BadParam { name: "c", value }) => {
                 assert!(value.to_bits() == c.to_bits())
@@ -313,36 +270,17 @@ fn bad_parameters_are_rejected() {
         }
     }
     for g in [0.0, -0.5, f64::NAN] {
-        let params = SvmParams {
-            gamma: Gamma::Value(g),
-            ..SvmParams::default()
-        };
-        assert!(matches!(
-            fit(&x, 3, &yb, &params),
-            Err(SvmError::BadParam { name: "gamma", .. })
-        ));
+        let params = SvmParams { gamma: Gamma::Value(g), ..SvmParams::default() };
+        assert!(matches!(fit(&x, 3, &yb, &params), Err(SvmError::BadParam { name: "gamma", .. })));
     }
-    let params = SvmParams {
-        tol: 0.0,
-        ..SvmParams::default()
-    };
-    assert!(matches!(
-        fit(&x, 3, &yb, &params),
-        Err(SvmError::BadParam { name: "tol", .. })
-    ));
+    let params = SvmParams { tol: 0.0, ..SvmParams::default() };
+    assert!(matches!(fit(&x, 3, &yb, &params), Err(SvmError::BadParam { name: "tol", .. })));
 }
 
 #[test]
 fn shape_errors() {
     let p = SvmParams::default();
-    assert_eq!(
-        fit(&[1.0, 2.0, 3.0], 2, &[0, 1], &p).unwrap_err(),
-        SvmError::ShapeMismatch {
-            x_len: 3,
-            n_samples: 2,
-            n_features: 2
-        }
-    );
+    assert_eq!(fit(&[1.0, 2.0, 3.0], 2, &[0, 1], &p).unwrap_err(), SvmError::ShapeMismatch { x_len: 3, n_samples: 2, n_features: 2 });
     assert_eq!(fit(&[], 3, &[], &p).unwrap_err(), SvmError::Empty);
     assert_eq!(fit(&[], 0, &[0, 1], &p).unwrap_err(), SvmError::Empty);
 }
@@ -378,10 +316,7 @@ fn fitting_is_deterministic() {
     let b = fit(&x, 3, &y3, &p).unwrap();
     assert_eq!(json(&a), json(&b));
     let (xb, yb) = blobs(1500, 11);
-    assert_eq!(
-        json(&fit(&xb, 5, &yb, &p).unwrap()),
-        json(&fit(&xb, 5, &yb, &p).unwrap())
-    );
+    assert_eq!(json(&fit(&xb, 5, &yb, &p).unwrap()), json(&fit(&xb, 5, &yb, &p).unwrap()));
 }
 
 #[test]
@@ -389,15 +324,9 @@ fn result_independent_of_threads_and_cache_size() {
     let (x, y) = blobs(1500, 3);
     let reference = json(&fit(&x, 5, &y, &SvmParams::default()).unwrap());
     // A cache of two rows forces constant eviction and recomputation.
-    let tiny_cache = SvmParams {
-        cache_mb: 0,
-        ..SvmParams::default()
-    };
+    let tiny_cache = SvmParams { cache_mb: 0, ..SvmParams::default() };
     assert_eq!(json(&fit(&x, 5, &y, &tiny_cache).unwrap()), reference);
-    let one_thread = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build()
-        .unwrap();
+    let one_thread = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
     let single = one_thread.install(|| json(&fit(&x, 5, &y, &SvmParams::default()).unwrap()));
     assert_eq!(single, reference);
 }
@@ -406,20 +335,8 @@ fn result_independent_of_threads_and_cache_size() {
 fn shrinking_does_not_change_the_solution() {
     let (x, y) = blobs(1200, 2);
     let with = fit(&x, 5, &y, &SvmParams::default()).unwrap();
-    let without = fit(
-        &x,
-        5,
-        &y,
-        &SvmParams {
-            shrinking: false,
-            ..SvmParams::default()
-        },
-    )
-    .unwrap();
-    let (dw, dwo) = (
-        with.decision_values_ovo(&x),
-        without.decision_values_ovo(&x),
-    );
+    let without = fit(&x, 5, &y, &SvmParams { shrinking: false, ..SvmParams::default() }).unwrap();
+    let (dw, dwo) = (with.decision_values_ovo(&x), without.decision_values_ovo(&x));
     // Both stop within tol = 1e-3 of optimality, so they agree to about that.
     assert_close("shrinking vs not", &dw, &dwo, 1e-2);
     assert!(with.n_support().abs_diff(without.n_support()) <= with.n_support() / 50 + 1);
@@ -437,12 +354,7 @@ fn serde_round_trip() {
     assert_eq!(back.n_support_per_class(), model.n_support_per_class());
     assert_eq!(back.iterations(), model.iterations());
     assert_close("rho", &back.rho(), &model.rho(), 1e-12);
-    assert_close(
-        "decision",
-        &back.decision_values_ovo(&x),
-        &model.decision_values_ovo(&x),
-        1e-12,
-    );
+    assert_close("decision", &back.decision_values_ovo(&x), &model.decision_values_ovo(&x), 1e-12);
     assert_eq!(back.predict(&x), model.predict(&x));
 }
 
@@ -534,9 +446,5 @@ fn blobs_reach_high_accuracy() {
     // Overlapping blobs: a sizeable but not total fraction of support vectors.
     let frac_sv = model.n_support() as f64 / 2000.0;
     assert!((0.05..0.6).contains(&frac_sv), "support fraction {frac_sv}");
-    eprintln!(
-        "blobs: 2000 x 5 in {elapsed:?}, {} SV, {} iterations, accuracy {acc}",
-        model.n_support(),
-        model.iterations()
-    );
+    eprintln!("blobs: 2000 x 5 in {elapsed:?}, {} SV, {} iterations, accuracy {acc}", model.n_support(), model.iterations());
 }

@@ -52,8 +52,6 @@ pub fn kept_rows(velocity_rad_per_s: &[[f64; N_JOINTS]]) -> Vec<usize> {
     let moving = |v: &[f64; N_JOINTS]| v.iter().any(|x| x.abs() > STILL_THRESHOLD_RAD_PER_S);
     match velocity_rad_per_s.iter().position(|v| v.iter().any(|x| x.abs() >= STILL_THRESHOLD_RAD_PER_S)) {
         None => Vec::new(),
-        Some(first) => std::iter::once(first)
-            .chain((first + 1..velocity_rad_per_s.len()).filter(|&i| moving(&velocity_rad_per_s[i])))
-            .collect(),
+        Some(first) => std::iter::once(first).chain((first + 1..velocity_rad_per_s.len()).filter(|&i| moving(&velocity_rad_per_s[i]))).collect(),
     }
 }

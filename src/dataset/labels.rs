@@ -10,13 +10,7 @@ pub const MATERIALS: [&str; 5] = ["LVL", "Maple", "Oak", "Birch", "Hardwood"];
 pub const THICKNESS_NAMES: [&str; 5] = ["3/16 in", "1/4 in", "5/16 in", "3/8 in", "7/16 in"];
 
 /// Nominal rod thickness in metres, indexed by the thickness label.
-pub const THICKNESS_M: [f64; 5] = [
-    3.0 / 16.0 * 0.0254,
-    4.0 / 16.0 * 0.0254,
-    5.0 / 16.0 * 0.0254,
-    6.0 / 16.0 * 0.0254,
-    7.0 / 16.0 * 0.0254,
-];
+pub const THICKNESS_M: [f64; 5] = [3.0 / 16.0 * 0.0254, 4.0 / 16.0 * 0.0254, 5.0 / 16.0 * 0.0254, 6.0 / 16.0 * 0.0254, 7.0 / 16.0 * 0.0254];
 
 /// Number of material classes.
 pub const N_MATERIALS: usize = MATERIALS.len();

@@ -18,15 +18,7 @@ use std::path::{Path, PathBuf};
 pub const N_JOINTS: usize = 6;
 
 /// Column names of a joint file, in file order (used in error messages).
-pub const COLUMNS: [&str; 7] = [
-    "position_rad",
-    "velocity_rad_per_s",
-    "torque_nm",
-    "time_s",
-    "cutting_flag",
-    "material_label",
-    "thickness_label",
-];
+pub const COLUMNS: [&str; 7] = ["position_rad", "velocity_rad_per_s", "torque_nm", "time_s", "cutting_flag", "material_label", "thickness_label"];
 
 /// One repetition of one specimen: the joint states at 10 Hz and its labels.
 #[derive(Clone, Debug)]
@@ -127,7 +119,9 @@ pub enum Role {
 pub fn load_root_as(root: &Path, role: Role) -> Result<Dataset, DatasetError> {
     load_root(root).map_err(|e| match (e, role) {
         (DatasetError::MissingRoot { path }, Role::Test) => DatasetError::MissingRootAs { path, hint: "pass a real root in the AML Robot Cutting Dataset's layout with --test DIR" },
-        (DatasetError::MissingRoot { path }, Role::Synthetic) => DatasetError::MissingRootAs { path, hint: "write one with `cutbench generate --scenario FILE --out DIR` and pass it with --synthetic DIR" },
+        (DatasetError::MissingRoot { path }, Role::Synthetic) => {
+            DatasetError::MissingRootAs { path, hint: "write one with `cutbench generate --scenario FILE --out DIR` and pass it with --synthetic DIR" }
+        }
         (e, _) => e,
     })
 }
@@ -146,18 +140,11 @@ fn numbered_dirs(dir: &Path, specimen: Option<u32>) -> Result<Vec<(u32, PathBuf)
         let rest = &name["cut_".len()..];
         let number = match specimen {
             None => rest.parse::<u32>().ok(),
-            Some(c) => rest
-                .strip_prefix(&format!("{c}_"))
-                .and_then(|r| r.parse::<u32>().ok()),
+            Some(c) => rest.strip_prefix(&format!("{c}_")).and_then(|r| r.parse::<u32>().ok()),
         };
         match number {
             Some(n) => out.push((n, path)),
-            None => {
-                return Err(DatasetError::BadFolderName {
-                    path,
-                    expected: if specimen.is_none() { "cut_C" } else { "cut_C_R (C = the parent's specimen number)" },
-                })
-            }
+            None => return Err(DatasetError::BadFolderName { path, expected: if specimen.is_none() { "cut_C" } else { "cut_C_R (C = the parent's specimen number)" } }),
         }
     }
     out.sort();
@@ -174,8 +161,7 @@ fn read_joint_file(path: &Path) -> Result<Vec<Row>, DatasetError> {
     if !path.is_file() {
         return Err(DatasetError::MissingJoint { path: path.to_path_buf() });
     }
-    let text = std::fs::read_to_string(path)
-        .map_err(|source| DatasetError::Io { path: path.to_path_buf(), source })?;
+    let text = std::fs::read_to_string(path).map_err(|source| DatasetError::Io { path: path.to_path_buf(), source })?;
     let mut rows = Vec::new();
     for (i, raw) in text.lines().enumerate() {
         let line = i + 1;
@@ -188,12 +174,7 @@ fn read_joint_file(path: &Path) -> Result<Vec<Row>, DatasetError> {
         }
         let mut values = [0.0; 7];
         for (k, text) in fields.iter().enumerate() {
-            let v: f64 = text.trim().parse().map_err(|_| DatasetError::NotNumeric {
-                path: path.to_path_buf(),
-                line,
-                field: COLUMNS[k],
-                text: text.trim().to_string(),
-            })?;
+            let v: f64 = text.trim().parse().map_err(|_| DatasetError::NotNumeric { path: path.to_path_buf(), line, field: COLUMNS[k], text: text.trim().to_string() })?;
             if !v.is_finite() {
                 return Err(DatasetError::NonFinite { path: path.to_path_buf(), line, field: COLUMNS[k], value: v });
             }
@@ -256,13 +237,7 @@ pub fn load_cut(dir: &Path, specimen: u32, repetition: u32) -> Result<Cut, Datas
             for (col, expected) in [(5, material), (6, thickness)] {
                 let code = label(path, row, col, if col == 5 { N_MATERIALS - 1 } else { N_THICKNESSES - 1 })?;
                 if code != expected {
-                    return Err(DatasetError::LabelNotConstant {
-                        path: path.clone(),
-                        line: row.line,
-                        field: COLUMNS[col],
-                        value: v[col],
-                        expected: expected as f64,
-                    });
+                    return Err(DatasetError::LabelNotConstant { path: path.clone(), line: row.line, field: COLUMNS[col], value: v[col], expected: expected as f64 });
                 }
             }
             if j == 0 {
@@ -271,13 +246,7 @@ pub fn load_cut(dir: &Path, specimen: u32, repetition: u32) -> Result<Cut, Datas
             } else {
                 for (col, reference) in [(3, cut.time_s[i]), (4, if cut.cutting[i] { 1.0 } else { 0.0 })] {
                     if v[col] != reference {
-                        return Err(DatasetError::JointDisagreement {
-                            path: path.clone(),
-                            line: row.line,
-                            field: COLUMNS[col],
-                            value: v[col],
-                            expected: reference,
-                        });
+                        return Err(DatasetError::JointDisagreement { path: path.clone(), line: row.line, field: COLUMNS[col], value: v[col], expected: reference });
                     }
                 }
             }
@@ -292,10 +261,7 @@ pub fn load_cut(dir: &Path, specimen: u32, repetition: u32) -> Result<Cut, Datas
 /// Every cut of a specimen must carry the same material and thickness labels.
 fn check_specimen_labels(cuts: &[Cut]) -> Result<(), DatasetError> {
     for (i, cut) in cuts.iter().enumerate() {
-        if let Some(other) = cuts[..i]
-            .iter()
-            .find(|o| o.specimen == cut.specimen && (o.material, o.thickness) != (cut.material, cut.thickness))
-        {
+        if let Some(other) = cuts[..i].iter().find(|o| o.specimen == cut.specimen && (o.material, o.thickness) != (cut.material, cut.thickness)) {
             return Err(DatasetError::SpecimenLabelConflict {
                 path: cut.path.clone(),
                 specimen: cut.specimen,

@@ -35,7 +35,11 @@ fn mean_std(sum: &[f64], sum_sq: &[f64], n: f64) -> (Vec<f64>, Vec<f64>) {
         .map(|(q, m)| {
             let var = (q / n - m * m).max(0.0);
             let s = var.sqrt();
-            if s > MIN_STD { s } else { 1.0 }
+            if s > MIN_STD {
+                s
+            } else {
+                1.0
+            }
         })
         .collect();
     (mean, std)
@@ -82,33 +86,17 @@ impl Normalizer {
 
     /// Normalised inputs as f32, same layout as [`Windows::x`].
     pub fn inputs(&self, w: &Windows) -> Vec<f32> {
-        w.x.chunks_exact(CHANNELS)
-            .flat_map(|row| {
-                row.iter()
-                    .enumerate()
-                    .map(|(c, v)| ((v - self.input_mean[c]) / self.input_std[c]) as f32)
-                    .collect::<Vec<_>>()
-            })
-            .collect()
+        w.x.chunks_exact(CHANNELS).flat_map(|row| row.iter().enumerate().map(|(c, v)| ((v - self.input_mean[c]) / self.input_std[c]) as f32).collect::<Vec<_>>()).collect()
     }
 
     /// Normalised inputs as f64 (for the SVM baseline on raw windows).
     pub fn inputs_f64(&self, w: &Windows) -> Vec<f64> {
-        w.x.chunks_exact(CHANNELS)
-            .flat_map(|row| {
-                row.iter().enumerate().map(|(c, v)| (v - self.input_mean[c]) / self.input_std[c]).collect::<Vec<_>>()
-            })
-            .collect()
+        w.x.chunks_exact(CHANNELS).flat_map(|row| row.iter().enumerate().map(|(c, v)| (v - self.input_mean[c]) / self.input_std[c]).collect::<Vec<_>>()).collect()
     }
 
     /// Normalised target deltas as f32, `len × 12`.
     pub fn targets(&self, w: &Windows) -> Vec<f32> {
-        target_deltas(w)
-            .chunks_exact(TARGET_DIM)
-            .flat_map(|row| {
-                (0..TARGET_DIM).map(|k| ((row[k] - self.target_mean[k]) / self.target_std[k]) as f32).collect::<Vec<_>>()
-            })
-            .collect()
+        target_deltas(w).chunks_exact(TARGET_DIM).flat_map(|row| (0..TARGET_DIM).map(|k| ((row[k] - self.target_mean[k]) / self.target_std[k]) as f32).collect::<Vec<_>>()).collect()
     }
 
     /// Turns normalised predicted deltas back into next positions and velocities (physical units).
@@ -116,11 +104,7 @@ impl Normalizer {
         delta_norm
             .chunks_exact(TARGET_DIM)
             .zip(w.last.chunks_exact(TARGET_DIM))
-            .flat_map(|(d, last)| {
-                (0..TARGET_DIM)
-                    .map(|k| last[k] + d[k] as f64 * self.target_std[k] + self.target_mean[k])
-                    .collect::<Vec<_>>()
-            })
+            .flat_map(|(d, last)| (0..TARGET_DIM).map(|k| last[k] + d[k] as f64 * self.target_std[k] + self.target_mean[k]).collect::<Vec<_>>())
             .collect()
     }
 }

@@ -76,7 +76,11 @@ fn held_out(n: usize, f: f64) -> usize {
         return 0;
     }
     let k = (n as f64 * f).round() as usize;
-    if n >= 3 { k.max(1) } else { k }
+    if n >= 3 {
+        k.max(1)
+    } else {
+        k
+    }
 }
 
 /// Splits `windows` by `protocol` with the given fractions and seed.
@@ -87,11 +91,7 @@ pub fn split(windows: &Windows, protocol: Protocol, fractions: Fractions, seed: 
             idx.shuffle(&mut seed::rng(seed, "split/random"));
             let n_test = held_out(idx.len(), fractions.test);
             let n_val = held_out(idx.len(), fractions.val);
-            Split {
-                test: idx[..n_test].to_vec(),
-                val: idx[n_test..n_test + n_val].to_vec(),
-                train: idx[n_test + n_val..].to_vec(),
-            }
+            Split { test: idx[..n_test].to_vec(), val: idx[n_test..n_test + n_val].to_vec(), train: idx[n_test + n_val..].to_vec() }
         }
         Protocol::ByCut | Protocol::LastCuts => {
             // (specimen -> sorted distinct cut indices); cut indices follow repetition order.
@@ -113,7 +113,16 @@ pub fn split(windows: &Windows, protocol: Protocol, fractions: Fractions, seed: 
                 let n_test = held_out(cuts.len(), fractions.test);
                 let n_val = held_out(cuts.len(), fractions.val);
                 for (k, &c) in cuts.iter().enumerate() {
-                    role.insert(c, if k < n_test { 2 } else if k < n_test + n_val { 1 } else { 0 });
+                    role.insert(
+                        c,
+                        if k < n_test {
+                            2
+                        } else if k < n_test + n_val {
+                            1
+                        } else {
+                            0
+                        },
+                    );
                 }
             }
             let mut s = Split::default();

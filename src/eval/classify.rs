@@ -43,14 +43,7 @@ pub struct Features<'a> {
 }
 
 /// Fits the SVM on `train` and scores it on `val` and `test`.
-pub fn classify(
-    task: Task,
-    dim: usize,
-    train: Features,
-    val: Features,
-    test: Features,
-    params: &SvmParams,
-) -> Result<TaskScores, SvmError> {
+pub fn classify(task: Task, dim: usize, train: Features, val: Features, test: Features, params: &SvmParams) -> Result<TaskScores, SvmError> {
     let model = fit(train.x, dim, train.y, params)?;
     let score = |f: Features| {
         if f.y.is_empty() {

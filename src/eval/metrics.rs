@@ -54,25 +54,18 @@ pub fn f1_scores(truth: &[usize], pred: &[usize], n_classes: usize) -> F1Scores 
     }
     let f1 = |c: usize| -> f64 {
         let denom = 2 * tp[c] + fp[c] + fn_[c];
-        if denom == 0 { 0.0 } else { 2.0 * tp[c] as f64 / denom as f64 }
+        if denom == 0 {
+            0.0
+        } else {
+            2.0 * tp[c] as f64 / denom as f64
+        }
     };
-    let per_class: Vec<Option<f64>> =
-        (0..k).map(|c| if tp[c] + fp[c] + fn_[c] == 0 { None } else { Some(f1(c)) }).collect();
+    let per_class: Vec<Option<f64>> = (0..k).map(|c| if tp[c] + fp[c] + fn_[c] == 0 { None } else { Some(f1(c)) }).collect();
     let present: Vec<f64> = per_class.iter().flatten().copied().collect();
     let macro_avg = if present.is_empty() { 0.0 } else { present.iter().sum::<f64>() / present.len() as f64 };
     let n = truth.len();
-    let weighted = if n == 0 {
-        0.0
-    } else {
-        (0..k).map(|c| f1(c) * (tp[c] + fn_[c]) as f64).sum::<f64>() / n as f64
-    };
-    F1Scores {
-        binary: if k > 1 { f1(1) } else { 0.0 },
-        macro_avg,
-        weighted,
-        accuracy: if n == 0 { 0.0 } else { correct as f64 / n as f64 },
-        per_class,
-    }
+    let weighted = if n == 0 { 0.0 } else { (0..k).map(|c| f1(c) * (tp[c] + fn_[c]) as f64).sum::<f64>() / n as f64 };
+    F1Scores { binary: if k > 1 { f1(1) } else { 0.0 }, macro_avg, weighted, accuracy: if n == 0 { 0.0 } else { correct as f64 / n as f64 }, per_class }
 }
 
 /// Root mean squared error over all entries.
@@ -96,10 +89,6 @@ pub fn mse(pred: &[f64], truth: &[f64]) -> f64 {
 
 /// RMSE restricted to columns `cols` of row-major `n × dim` matrices.
 pub fn rmse_columns(pred: &[f64], truth: &[f64], dim: usize, cols: std::ops::Range<usize>) -> f64 {
-    let (p, t): (Vec<f64>, Vec<f64>) = pred
-        .chunks_exact(dim)
-        .zip(truth.chunks_exact(dim))
-        .flat_map(|(p, t)| cols.clone().map(move |c| (p[c], t[c])))
-        .unzip();
+    let (p, t): (Vec<f64>, Vec<f64>) = pred.chunks_exact(dim).zip(truth.chunks_exact(dim)).flat_map(|(p, t)| cols.clone().map(move |c| (p[c], t[c]))).unzip();
     rmse(&p, &t)
 }

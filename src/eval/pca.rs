@@ -67,13 +67,6 @@ impl Pca {
     /// Projects row-major `n × dim` data onto the components: `n × k`.
     pub fn transform(&self, x: &[f64]) -> Vec<Vec<f64>> {
         let dim = self.mean.len();
-        x.chunks_exact(dim)
-            .map(|row| {
-                self.components
-                    .iter()
-                    .map(|c| c.iter().zip(row).zip(&self.mean).map(|((w, v), m)| w * (v - m)).sum())
-                    .collect()
-            })
-            .collect()
+        x.chunks_exact(dim).map(|row| self.components.iter().map(|c| c.iter().zip(row).zip(&self.mean).map(|((w, v), m)| w * (v - m)).sum()).collect()).collect()
     }
 }

@@ -109,14 +109,7 @@ pub struct SvmParams {
 
 impl Default for SvmParams {
     fn default() -> Self {
-        Self {
-            c: 1.0,
-            gamma: Gamma::Scale,
-            tol: 1e-3,
-            cache_mb: 512,
-            max_iter: 10_000_000,
-            shrinking: true,
-        }
+        Self { c: 1.0, gamma: Gamma::Scale, tol: 1e-3, cache_mb: 512, max_iter: 10_000_000, shrinking: true }
     }
 }
 
@@ -210,12 +203,7 @@ pub struct SvmModel {
 /// [`SvmError::ShapeMismatch`] if `x.len() != y.len() * n_features`; [`SvmError::Empty`] for
 /// no samples or no features; [`SvmError::NonFinite`] for a NaN/infinite entry;
 /// [`SvmError::SingleClass`] if `y` holds one class only.
-pub fn fit(
-    x: &[f64],
-    n_features: usize,
-    y: &[usize],
-    params: &SvmParams,
-) -> Result<SvmModel, SvmError> {
+pub fn fit(x: &[f64], n_features: usize, y: &[usize], params: &SvmParams) -> Result<SvmModel, SvmError> {
     check_positive("c", params.c)?;
     check_positive("tol", params.tol)?;
     if let Gamma::Value(g) = params.gamma {
@@ -223,20 +211,13 @@ pub fn fit(
     }
     let n = y.len();
     if n.checked_mul(n_features) != Some(x.len()) {
-        return Err(SvmError::ShapeMismatch {
-            x_len: x.len(),
-            n_samples: n,
-            n_features,
-        });
+        return Err(SvmError::ShapeMismatch { x_len: x.len(), n_samples: n, n_features });
     }
     if n == 0 || n_features == 0 {
         return Err(SvmError::Empty);
     }
     if let Some(pos) = x.iter().position(|v| !v.is_finite()) {
-        return Err(SvmError::NonFinite {
-            row: pos / n_features,
-            col: pos % n_features,
-        });
+        return Err(SvmError::NonFinite { row: pos / n_features, col: pos % n_features });
     }
     let mut classes = y.to_vec();
     classes.sort_unstable();
@@ -259,9 +240,7 @@ pub fn fit(
         members[ci].push(row);
     }
 
-    let pair_ids: Vec<(usize, usize)> = (0..k)
-        .flat_map(|a| (a + 1..k).map(move |b| (a, b)))
-        .collect();
+    let pair_ids: Vec<(usize, usize)> = (0..k).flat_map(|a| (a + 1..k).map(move |b| (a, b))).collect();
     let concurrency = pair_ids.len().min(rayon::current_num_threads()).max(1);
     let cache_bytes = params.cache_mb.saturating_mul(1 << 20) / concurrency;
 
@@ -273,9 +252,7 @@ pub fn fit(
             for &r in &rows {
                 xs.extend_from_slice(&x[r * n_features..(r + 1) * n_features]);
             }
-            let ys: Vec<f64> = (0..rows.len())
-                .map(|t| if t < members[a].len() { 1.0 } else { -1.0 })
-                .collect();
+            let ys: Vec<f64> = (0..rows.len()).map(|t| if t < members[a].len() { 1.0 } else { -1.0 }).collect();
             let q = QMatrix::new(xs, n_features, ys, gamma, cache_bytes);
             let sol = Solver::new(q, params.c, params.tol).solve(params.max_iter, params.shrinking);
             (rows, sol)
@@ -309,33 +286,12 @@ pub fn fit(
         .iter()
         .zip(solutions)
         .map(|(&(pos, neg), (rows, sol))| {
-            let (sv, coef) = rows
-                .iter()
-                .zip(&sol.alpha)
-                .filter(|(_, &a)| a != 0.0)
-                .map(|(&r, &a)| (sv_index[r], a))
-                .unzip();
-            PairModel {
-                pos,
-                neg,
-                sv,
-                coef,
-                rho: sol.rho,
-                iterations: sol.iterations,
-                converged: sol.converged,
-            }
+            let (sv, coef) = rows.iter().zip(&sol.alpha).filter(|(_, &a)| a != 0.0).map(|(&r, &a)| (sv_index[r], a)).unzip();
+            PairModel { pos, neg, sv, coef, rho: sol.rho, iterations: sol.iterations, converged: sol.converged }
         })
         .collect();
 
-    Ok(SvmModel {
-        classes,
-        n_features,
-        gamma,
-        support_vectors,
-        support,
-        n_support_per_class,
-        pairs,
-    })
+    Ok(SvmModel { classes, n_features, gamma, support_vectors, support, n_support_per_class, pairs })
 }
 
 impl SvmModel {
@@ -412,10 +368,7 @@ impl SvmModel {
     /// The class pairs `(classes[a], classes[b])` of the one-vs-one decision functions, in
     /// LIBSVM order.
     pub fn class_pairs(&self) -> Vec<(usize, usize)> {
-        self.pairs
-            .iter()
-            .map(|p| (self.classes[p.pos], self.classes[p.neg]))
-            .collect()
+        self.pairs.iter().map(|p| (self.classes[p.pos], self.classes[p.neg])).collect()
     }
 
     /// LIBSVM's ρ of every pair (scikit-learn's `intercept_` is `−ρ`, except for two
@@ -452,11 +405,7 @@ impl SvmModel {
         F: Fn(&[f64]) -> T + Sync,
     {
         let d = self.n_features;
-        assert!(
-            d > 0 && x.len().is_multiple_of(d),
-            "x has {} values, not a multiple of n_features = {d}",
-            x.len()
-        );
+        assert!(d > 0 && x.len().is_multiple_of(d), "x has {} values, not a multiple of n_features = {d}", x.len());
         let n_sv = self.support.len();
         x.par_chunks(d)
             .map_init(
@@ -472,10 +421,7 @@ impl SvmModel {
     /// LIBSVM's `svm_predict_values`: kernel values against every support vector, then
     /// `Σ coef · K − ρ` per pair.
     fn pair_values(&self, row: &[f64], kvalue: &mut [f64], dec: &mut [f64]) {
-        for (kv, sv) in kvalue
-            .iter_mut()
-            .zip(self.support_vectors.chunks_exact(self.n_features))
-        {
+        for (kv, sv) in kvalue.iter_mut().zip(self.support_vectors.chunks_exact(self.n_features)) {
             *kv = (-self.gamma * squared_distance(row, sv)).exp();
         }
         for (p, out) in self.pairs.iter().zip(dec.iter_mut()) {
@@ -565,16 +511,10 @@ struct Cache {
 
 impl Cache {
     fn new(l: usize, bytes: usize) -> Self {
-        let per_row_overhead =
-            (std::mem::size_of::<Vec<f32>>() + 2 * std::mem::size_of::<usize>()) / 4;
+        let per_row_overhead = (std::mem::size_of::<Vec<f32>>() + 2 * std::mem::size_of::<usize>()) / 4;
         // Always room for two full rows (LIBSVM's guarantee).
         let free = (bytes / 4).saturating_sub(l * per_row_overhead).max(2 * l);
-        Self {
-            rows: vec![Vec::new(); l],
-            prev: vec![l; l + 1],
-            next: vec![l; l + 1],
-            free,
-        }
+        Self { rows: vec![Vec::new(); l], prev: vec![l; l + 1], next: vec![l; l + 1], free }
     }
 
     fn sentinel(&self) -> usize {
@@ -689,15 +629,7 @@ impl QMatrix {
                 rbf_from_parts(gamma, sq[i], sq[i], dot(xi, xi))
             })
             .collect();
-        Self {
-            d,
-            x,
-            sq,
-            y,
-            qd,
-            gamma,
-            cache: Cache::new(l, cache_bytes),
-        }
+        Self { d, x, sq, y, qd, gamma, cache: Cache::new(l, cache_bytes) }
     }
 
     /// Ensures `Q_i[0..len)` is cached.
@@ -713,20 +645,13 @@ impl QMatrix {
         let fill = |out: &mut [f32], first: usize| {
             let end = first + out.len();
             let rows = x[first * d..end * d].chunks_exact(d);
-            for (((o, xj), &sqj), &yj) in out
-                .iter_mut()
-                .zip(rows)
-                .zip(&sq[first..end])
-                .zip(&y[first..end])
-            {
+            for (((o, xj), &sqj), &yj) in out.iter_mut().zip(rows).zip(&sq[first..end]).zip(&y[first..end]) {
                 *o = (yi * yj * rbf_from_parts(gamma, sqi, sqj, dot(xi, xj))) as f32;
             }
         };
         let out = &mut self.cache.rows[i][start..len];
         if out.len() * d >= PAR_MIN_WORK && rayon::current_num_threads() > 1 {
-            out.par_chunks_mut(ROW_CHUNK)
-                .enumerate()
-                .for_each(|(c, chunk)| fill(chunk, start + c * ROW_CHUNK));
+            out.par_chunks_mut(ROW_CHUNK).enumerate().for_each(|(c, chunk)| fill(chunk, start + c * ROW_CHUNK));
         } else {
             fill(out, start);
         }
@@ -801,19 +726,7 @@ impl Solver {
     fn new(q: QMatrix, c: f64, eps: f64) -> Self {
         let l = q.y.len();
         // α = 0 is feasible: all at the lower bound, G = p = −e, Ḡ = 0.
-        Self {
-            q,
-            l,
-            active_size: l,
-            alpha: vec![0.0; l],
-            status: vec![Bound::Lower; l],
-            g: vec![-1.0; l],
-            g_bar: vec![0.0; l],
-            active_set: (0..l).collect(),
-            c,
-            eps,
-            unshrink: false,
-        }
+        Self { q, l, active_size: l, alpha: vec![0.0; l], status: vec![Bound::Lower; l], g: vec![-1.0; l], g_bar: vec![0.0; l], active_set: (0..l).collect(), c, eps, unshrink: false }
     }
 
     #[inline]
@@ -879,12 +792,7 @@ impl Solver {
         for t in 0..l {
             alpha[self.active_set[t]] = self.alpha[t] * self.q.y[t];
         }
-        BinarySolution {
-            alpha,
-            rho,
-            iterations: iter,
-            converged,
-        }
+        BinarySolution { alpha, rho, iterations: iter, converged }
     }
 
     /// Analytic two-variable update of `(α_i, α_j)`, then of `G` and `Ḡ`.
@@ -1035,11 +943,7 @@ impl Solver {
                 (gmax - g_j, qd_i + qd[j] + 2.0 * y_i * f64::from(q_i[j]))
             };
             if grad_diff > 0.0 {
-                let obj_diff = if quad > 0.0 {
-                    -(grad_diff * grad_diff) / quad
-                } else {
-                    -(grad_diff * grad_diff) / TAU
-                };
+                let obj_diff = if quad > 0.0 { -(grad_diff * grad_diff) / quad } else { -(grad_diff * grad_diff) / TAU };
                 if obj_diff <= obj_diff_min {
                     gmin_idx = Some(j);
                     obj_diff_min = obj_diff;

@@ -82,8 +82,7 @@ pub fn save(dir: &Path, meta: &CheckpointMeta, varmap: &VarMap) -> Result<(), Ch
 pub fn load(dir: &Path) -> Result<(CheckpointMeta, Model, VarMap), CheckpointError> {
     let config = dir.join(CONFIG_FILE);
     let text = std::fs::read_to_string(&config).map_err(|source| CheckpointError::Io { path: config.clone(), source })?;
-    let meta: CheckpointMeta =
-        serde_json::from_str(&text).map_err(|e| CheckpointError::Json { path: config.clone(), message: e.to_string() })?;
+    let meta: CheckpointMeta = serde_json::from_str(&text).map_err(|e| CheckpointError::Json { path: config.clone(), message: e.to_string() })?;
     let weights = dir.join(WEIGHTS_FILE);
     let mut varmap = VarMap::new();
     let model = build_in(&meta.spec, &varmap).map_err(|e| CheckpointError::Weights { path: weights.clone(), message: e.to_string() })?;

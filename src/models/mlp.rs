@@ -19,11 +19,7 @@ impl Mlp {
         let mut dims = vec![in_dim];
         dims.extend_from_slice(hidden);
         dims.push(out_dim);
-        let layers = dims
-            .windows(2)
-            .enumerate()
-            .map(|(i, d)| linear(d[0], d[1], vb.pp(format!("l{i}"))))
-            .collect::<Result<Vec<_>>>()?;
+        let layers = dims.windows(2).enumerate().map(|(i, d)| linear(d[0], d[1], vb.pp(format!("l{i}")))).collect::<Result<Vec<_>>>()?;
         Ok(Self { layers })
     }
 }

@@ -85,13 +85,7 @@ impl ModelSpec {
     pub fn label(&self) -> String {
         match self {
             ModelSpec::Vae(c) => format!("vae d={} beta={} {}", c.latent_dim, c.beta, c.decoder.name()),
-            ModelSpec::VqVae(c) => format!(
-                "vqvae {}x{}{} {}",
-                c.code_dim,
-                c.n_codes,
-                if c.codes_per_window > 1 { format!(" M={}", c.codes_per_window) } else { String::new() },
-                c.decoder.name()
-            ),
+            ModelSpec::VqVae(c) => format!("vqvae {}x{}{} {}", c.code_dim, c.n_codes, if c.codes_per_window > 1 { format!(" M={}", c.codes_per_window) } else { String::new() }, c.decoder.name()),
             ModelSpec::Lstm(c) => format!("lstm {}x{}", c.layers, c.hidden),
         }
     }
@@ -192,11 +186,7 @@ impl Model {
 }
 
 /// Applies `f` to `x` (`n × dim`, row-major) in chunks and concatenates the rows of the results.
-pub fn map_rows(
-    x: &[f32],
-    dim: usize,
-    mut f: impl FnMut(&Tensor) -> Result<Option<Tensor>>,
-) -> Result<Option<(Vec<f32>, usize)>> {
+pub fn map_rows(x: &[f32], dim: usize, mut f: impl FnMut(&Tensor) -> Result<Option<Tensor>>) -> Result<Option<(Vec<f32>, usize)>> {
     const CHUNK: usize = 4096;
     let n = if dim == 0 { 0 } else { x.len() / dim };
     let mut out = Vec::new();

@@ -64,7 +64,11 @@ pub struct Data<'a> {
 impl Data<'_> {
     /// Number of rows.
     pub fn len(&self) -> usize {
-        if self.input_dim == 0 { 0 } else { self.x.len() / self.input_dim }
+        if self.input_dim == 0 {
+            0
+        } else {
+            self.x.len() / self.input_dim
+        }
     }
 
     /// True when there are no rows.
@@ -74,10 +78,7 @@ impl Data<'_> {
 
     fn tensors(&self) -> Result<(Tensor, Tensor)> {
         let n = self.len();
-        Ok((
-            Tensor::from_slice(self.x, (n, self.input_dim), &Device::Cpu)?,
-            Tensor::from_slice(self.y, (n, self.target_dim), &Device::Cpu)?,
-        ))
+        Ok((Tensor::from_slice(self.x, (n, self.input_dim), &Device::Cpu)?, Tensor::from_slice(self.y, (n, self.target_dim), &Device::Cpu)?))
     }
 }
 
@@ -112,15 +113,7 @@ fn restore(varmap: &VarMap, snap: &HashMap<String, Tensor>) -> Result<()> {
 /// Trains `model` on `train`, early-stopping on `val`; the best epoch's weights are restored.
 ///
 /// `progress` advances by one per epoch (its length is set to `cfg.max_epochs`).
-pub fn train(
-    model: &Model,
-    varmap: &VarMap,
-    train: Data,
-    val: Data,
-    cfg: &TrainConfig,
-    seed_value: u64,
-    progress: &ProgressBar,
-) -> Result<TrainReport> {
+pub fn train(model: &Model, varmap: &VarMap, train: Data, val: Data, cfg: &TrainConfig, seed_value: u64, progress: &ProgressBar) -> Result<TrainReport> {
     if train.is_empty() || val.is_empty() {
         candle_core::bail!("training needs non-empty training and validation sets ({} / {} windows)", train.len(), val.len());
     }
@@ -132,14 +125,7 @@ pub fn train(
     let mut shuffle_rng = seed::rng(seed_value, "train/shuffle");
     let mut noise_rng = seed::rng(seed_value, "train/noise");
     let mut code_rng = seed::rng(seed_value, "train/dead-codes");
-    let mut report = TrainReport {
-        epochs_run: 0,
-        best_epoch: 0,
-        best_val_loss: f64::INFINITY,
-        train_loss: Vec::new(),
-        val_loss: Vec::new(),
-        dead_codes_restarted: 0,
-    };
+    let mut report = TrainReport { epochs_run: 0, best_epoch: 0, best_val_loss: f64::INFINITY, train_loss: Vec::new(), val_loss: Vec::new(), dead_codes_restarted: 0 };
     let mut best = snapshot(varmap)?;
     progress.set_length(cfg.max_epochs as u64);
     for epoch in 1..=cfg.max_epochs {

@@ -50,17 +50,7 @@ pub struct VqVaeConfig {
 
 impl Default for VqVaeConfig {
     fn default() -> Self {
-        Self {
-            input_dim: 90,
-            code_dim: 6,
-            n_codes: 8,
-            codes_per_window: 1,
-            hidden: vec![40, 40],
-            commitment: 0.25,
-            ema_decay: 0.99,
-            decoder: Decoder::Both,
-            target_dim: 12,
-        }
+        Self { input_dim: 90, code_dim: 6, n_codes: 8, codes_per_window: 1, hidden: vec![40, 40], commitment: 0.25, ema_decay: 0.99, decoder: Decoder::Both, target_dim: 12 }
     }
 }
 
@@ -134,8 +124,7 @@ impl VqVae {
     /// Nearest code index of each row of `ze` `(n, D)`.
     fn nearest(&self, ze: &Tensor) -> Result<Tensor> {
         let e = self.codebook.as_tensor();
-        let d = (ze.sqr()?.sum_keepdim(1)?.broadcast_sub(&ze.matmul(&e.t()?)?.affine(2.0, 0.0)?)?)
-            .broadcast_add(&e.sqr()?.sum(1)?.unsqueeze(0)?)?;
+        let d = (ze.sqr()?.sum_keepdim(1)?.broadcast_sub(&ze.matmul(&e.t()?)?.affine(2.0, 0.0)?)?).broadcast_add(&e.sqr()?.sum(1)?.unsqueeze(0)?)?;
         d.argmin(D::Minus1)
     }
 
@@ -252,7 +241,14 @@ impl VqVae {
             counts[i as usize] += 1;
         }
         let n = idx.len().max(1) as f64;
-        let entropy: f64 = counts.iter().filter(|&&c| c > 0).map(|&c| { let p = c as f64 / n; -p * p.ln() }).sum();
+        let entropy: f64 = counts
+            .iter()
+            .filter(|&&c| c > 0)
+            .map(|&c| {
+                let p = c as f64 / n;
+                -p * p.ln()
+            })
+            .sum();
         Ok((counts.iter().filter(|&&c| c > 0).count(), entropy.exp()))
     }
 }

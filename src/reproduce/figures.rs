@@ -40,7 +40,11 @@ fn best_by_latent<'a>(outcome: &'a Outcome, family: &str, decoder: Decoder) -> B
 }
 
 fn family_title(family: &str) -> &'static str {
-    if family == "vae" { "VAE" } else { "VQ-VAE" }
+    if family == "vae" {
+        "VAE"
+    } else {
+        "VQ-VAE"
+    }
 }
 
 /// Writes every figure of the run into `out`.
@@ -57,10 +61,7 @@ pub fn write_all(out: &Path, outcome: &Outcome) -> Result<(), ReproduceError> {
                     .iter()
                     .map(|&d| Series {
                         name: d.name().into(),
-                        points: best_by_latent(outcome, family, d)
-                            .iter()
-                            .filter_map(|(&l, m)| m.classification.get(&task).map(|s| (l as f64, headline(task, &s.test))))
-                            .collect(),
+                        points: best_by_latent(outcome, family, d).iter().filter_map(|(&l, m)| m.classification.get(&task).map(|s| (l as f64, headline(task, &s.test)))).collect(),
                     })
                     .filter(|s| !s.points.is_empty())
                     .collect(),
@@ -80,10 +81,7 @@ pub fn write_all(out: &Path, outcome: &Outcome) -> Result<(), ReproduceError> {
                 .iter()
                 .map(|&d| Series {
                     name: d.name().into(),
-                    points: best_by_latent(outcome, family, d)
-                        .iter()
-                        .filter_map(|(&l, m)| m.prediction.as_ref().map(|p| (l as f64, p.test.rmse_normalised)))
-                        .collect(),
+                    points: best_by_latent(outcome, family, d).iter().filter_map(|(&l, m)| m.prediction.as_ref().map(|p| (l as f64, p.test.rmse_normalised))).collect(),
                 })
                 .filter(|s| !s.points.is_empty())
                 .collect(),
@@ -99,12 +97,7 @@ pub fn write_all(out: &Path, outcome: &Outcome) -> Result<(), ReproduceError> {
                     let pts = pca.transform(lat);
                     let group = |cut: bool, name: &str| ScatterGroup {
                         name: name.into(),
-                        points: pts
-                            .iter()
-                            .zip(&outcome.test_cutting)
-                            .filter(|(_, &c)| c == cut)
-                            .map(|(p, _)| (p[0], p.get(1).copied().unwrap_or(0.0)))
-                            .collect(),
+                        points: pts.iter().zip(&outcome.test_cutting).filter(|(_, &c)| c == cut).map(|(p, _)| (p[0], p.get(1).copied().unwrap_or(0.0))).collect(),
                     };
                     scatter(
                         &out.join(format!("fig{fig}c_{family}_pca.png")),

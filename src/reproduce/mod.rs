@@ -157,12 +157,7 @@ pub struct TrainSummary {
 
 impl From<&TrainReport> for TrainSummary {
     fn from(r: &TrainReport) -> Self {
-        Self {
-            epochs_run: r.epochs_run,
-            best_epoch: r.best_epoch,
-            best_val_loss: r.best_val_loss,
-            dead_codes_restarted: r.dead_codes_restarted,
-        }
+        Self { epochs_run: r.epochs_run, best_epoch: r.best_epoch, best_val_loss: r.best_val_loss, dead_codes_restarted: r.dead_codes_restarted }
     }
 }
 
@@ -252,24 +247,14 @@ fn classify_all(
     windows: (&Windows, &Windows, &Windows),
     params: &SvmParams,
 ) -> Result<BTreeMap<Task, TaskScores>, ReproduceError> {
-    let labels: Vec<[Vec<usize>; 3]> = Task::ALL
-        .iter()
-        .map(|&t| [features(windows.0, t), features(windows.1, t), features(windows.2, t)])
-        .collect();
+    let labels: Vec<[Vec<usize>; 3]> = Task::ALL.iter().map(|&t| [features(windows.0, t), features(windows.1, t), features(windows.2, t)]).collect();
     Task::ALL
         .par_iter()
         .zip(labels.par_iter())
         .map(|(&task, y)| {
-            classify(
-                task,
-                dim,
-                Features { x: train, y: &y[0] },
-                Features { x: val, y: &y[1] },
-                Features { x: test, y: &y[2] },
-                params,
-            )
-            .map(|s| (task, s))
-            .map_err(|source| ReproduceError::Svm { what: format!("{what} / {}", task.name()), source })
+            classify(task, dim, Features { x: train, y: &y[0] }, Features { x: val, y: &y[1] }, Features { x: test, y: &y[2] }, params)
+                .map(|s| (task, s))
+                .map_err(|source| ReproduceError::Svm { what: format!("{what} / {}", task.name()), source })
         })
         .collect()
 }
@@ -299,10 +284,7 @@ pub fn run(args: &ReproduceArgs) -> Result<Outcome, ReproduceError> {
     };
     for (name, w) in [("training", &train_w), ("validation", &val_w), ("test", &test_w)] {
         if w.is_empty() {
-            return Err(ReproduceError::EmptySplit {
-                split: name,
-                detail: format!("{} cuts, {} windows of H = {}", data.cuts.len(), all.len(), cfg.window.history_steps),
-            });
+            return Err(ReproduceError::EmptySplit { split: name, detail: format!("{} cuts, {} windows of H = {}", data.cuts.len(), all.len(), cfg.window.history_steps) });
         }
     }
     let shared = if args.test.is_none() {
@@ -320,14 +302,8 @@ pub fn run(args: &ReproduceArgs) -> Result<Outcome, ReproduceError> {
         real: args.real.display().to_string(),
         test_root: args.test.as_ref().map(|p| p.display().to_string()),
         n_cuts: data.cuts.len(),
-        n_windows: [("train", train_w.len()), ("val", val_w.len()), ("test", test_w.len())]
-            .into_iter()
-            .map(|(k, v)| (k.to_string(), v))
-            .collect(),
-        n_cuts_per_split: [("train", windows_cuts(&train_w)), ("val", windows_cuts(&val_w)), ("test", windows_cuts(&test_w))]
-            .into_iter()
-            .map(|(k, v)| (k.to_string(), v))
-            .collect(),
+        n_windows: [("train", train_w.len()), ("val", val_w.len()), ("test", test_w.len())].into_iter().map(|(k, v)| (k.to_string(), v)).collect(),
+        n_cuts_per_split: [("train", windows_cuts(&train_w)), ("val", windows_cuts(&val_w)), ("test", windows_cuts(&test_w))].into_iter().map(|(k, v)| (k.to_string(), v)).collect(),
         gap_fraction: all.gap_fraction(),
         test_cutting_fraction: test_w.cutting.iter().filter(|&&c| c).count() as f64 / test_w.len() as f64,
         cuts_shared_train_test: shared,
@@ -344,10 +320,8 @@ pub fn run(args: &ReproduceArgs) -> Result<Outcome, ReproduceError> {
     let raw = (norm.inputs_f64(&train_w), norm.inputs_f64(&val_w), norm.inputs_f64(&test_w));
     let baseline = classify_all("baseline", dim, (&raw.0, &raw.1, &raw.2), (&train_w, &val_w, &test_w), &params)?;
     overall.inc(1);
-    let persistence = SplitPrediction {
-        val: prediction_scores(&norm, &val_w, &persistence_norm(&norm, val_w.len()), &yva),
-        test: prediction_scores(&norm, &test_w, &persistence_norm(&norm, test_w.len()), &yte),
-    };
+    let persistence =
+        SplitPrediction { val: prediction_scores(&norm, &val_w, &persistence_norm(&norm, val_w.len()), &yva), test: prediction_scores(&norm, &test_w, &persistence_norm(&norm, test_w.len()), &yte) };
     let mut models_out = Vec::new();
     let mut test_latents = BTreeMap::new();
     let td = TARGET_DIM;
@@ -360,16 +334,9 @@ pub fn run(args: &ReproduceArgs) -> Result<Outcome, ReproduceError> {
         let (model, varmap) = models::build(spec, model_seed).map_err(model_err)?;
         let epochs = bar(&multi, cfg.train.max_epochs as u64, "{prefix:>10} [{bar:30}] {pos}/{len} {msg}");
         epochs.set_prefix("epochs");
-        let report = train::train(
-            &model,
-            &varmap,
-            Data { x: &xtr, y: &ytr, input_dim: dim, target_dim: td },
-            Data { x: &xva, y: &yva, input_dim: dim, target_dim: td },
-            &cfg.train,
-            model_seed,
-            &epochs,
-        )
-        .map_err(model_err)?;
+        let report =
+            train::train(&model, &varmap, Data { x: &xtr, y: &ytr, input_dim: dim, target_dim: td }, Data { x: &xva, y: &yva, input_dim: dim, target_dim: td }, &cfg.train, model_seed, &epochs)
+                .map_err(model_err)?;
         epochs.finish_and_clear();
         multi.remove(&epochs);
         checkpoint::save(
@@ -396,10 +363,7 @@ pub fn run(args: &ReproduceArgs) -> Result<Outcome, ReproduceError> {
         }
         let pred_of = |x: &[f32]| map_rows(x, dim, |t| model.predict(t)).map_err(model_err);
         let prediction = match (pred_of(&xva)?, pred_of(&xte)?) {
-            (Some((pva, _)), Some((pte, _))) => Some(SplitPrediction {
-                val: prediction_scores(&norm, &val_w, &pva, &yva),
-                test: prediction_scores(&norm, &test_w, &pte, &yte),
-            }),
+            (Some((pva, _)), Some((pte, _))) => Some(SplitPrediction { val: prediction_scores(&norm, &val_w, &pva, &yva), test: prediction_scores(&norm, &test_w, &pte, &yte) }),
             _ => None,
         };
         let codebook_usage = match &model {
@@ -423,14 +387,7 @@ pub fn run(args: &ReproduceArgs) -> Result<Outcome, ReproduceError> {
         overall.inc(1);
     }
     overall.finish_with_message("done");
-    let outcome = Outcome {
-        data: summary,
-        baseline,
-        persistence,
-        models: models_out,
-        test_latents,
-        test_cutting: test_w.cutting.clone(),
-    };
+    let outcome = Outcome { data: summary, baseline, persistence, models: models_out, test_latents, test_cutting: test_w.cutting.clone() };
     report::write_all(&args.out, args, &outcome)?;
     figures::write_all(&args.out, &outcome)?;
     Ok(outcome)

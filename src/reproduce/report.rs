@@ -39,28 +39,20 @@ pub fn paper_rmse(model: &str) -> Option<f64> {
 /// The latent model of `family` chosen for `task` (best validation headline F1; ties by
 /// lower validation loss, then sweep order).
 pub fn select_classifier<'a>(outcome: &'a Outcome, family: &str, task: Task) -> Option<&'a ModelResult> {
-    outcome
-        .models
-        .iter()
-        .filter(|m| m.family == family && m.classification.contains_key(&task))
-        .min_by(|a, b| {
-            let fa = headline(task, &a.classification[&task].val);
-            let fb = headline(task, &b.classification[&task].val);
-            fb.total_cmp(&fa).then(a.train.best_val_loss.total_cmp(&b.train.best_val_loss))
-        })
+    outcome.models.iter().filter(|m| m.family == family && m.classification.contains_key(&task)).min_by(|a, b| {
+        let fa = headline(task, &a.classification[&task].val);
+        let fb = headline(task, &b.classification[&task].val);
+        fb.total_cmp(&fa).then(a.train.best_val_loss.total_cmp(&b.train.best_val_loss))
+    })
 }
 
 /// The model of `family` chosen for prediction (lowest normalised validation RMSE).
 pub fn select_predictor<'a>(outcome: &'a Outcome, family: &str) -> Option<&'a ModelResult> {
-    outcome
-        .models
-        .iter()
-        .filter(|m| m.family == family && m.prediction.is_some())
-        .min_by(|a, b| {
-            let ra = a.prediction.as_ref().map(|p| p.val.rmse_normalised).unwrap_or(f64::INFINITY);
-            let rb = b.prediction.as_ref().map(|p| p.val.rmse_normalised).unwrap_or(f64::INFINITY);
-            ra.total_cmp(&rb)
-        })
+    outcome.models.iter().filter(|m| m.family == family && m.prediction.is_some()).min_by(|a, b| {
+        let ra = a.prediction.as_ref().map(|p| p.val.rmse_normalised).unwrap_or(f64::INFINITY);
+        let rb = b.prediction.as_ref().map(|p| p.val.rmse_normalised).unwrap_or(f64::INFINITY);
+        ra.total_cmp(&rb)
+    })
 }
 
 fn class_entry(task: Task, s: &TaskScores, extra: Map<String, Value>) -> Value {
@@ -80,10 +72,7 @@ fn class_entry(task: Task, s: &TaskScores, extra: Map<String, Value>) -> Value {
 fn pred_entry(p: &PredictionScores, extra: Map<String, Value>) -> Value {
     let mut m = Map::new();
     m.insert("rmse".into(), json!(p.rmse_normalised));
-    m.insert(
-        "units".into(),
-        json!("rmse: normalised units (z-scored next-step change of the 6 positions and 6 velocities), over all 12 outputs and all test windows"),
-    );
+    m.insert("units".into(), json!("rmse: normalised units (z-scored next-step change of the 6 positions and 6 velocities), over all 12 outputs and all test windows"));
     m.insert("rmse_position_rad".into(), json!(p.rmse_position_rad));
     m.insert("rmse_velocity_rad_per_s".into(), json!(p.rmse_velocity_rad_per_s));
     m.insert("mse_position_rad2".into(), json!(p.mse_position_rad2));
@@ -166,8 +155,12 @@ pub fn results_markdown(args: &ReproduceArgs, outcome: &Outcome) -> String {
         d.real,
         d.test_root.as_ref().map(|t| format!(", test root `{t}`")).unwrap_or_default(),
         d.n_cuts,
-        d.n_windows["train"], d.n_windows["val"], d.n_windows["test"],
-        d.n_cuts_per_split["train"], d.n_cuts_per_split["val"], d.n_cuts_per_split["test"],
+        d.n_windows["train"],
+        d.n_windows["val"],
+        d.n_windows["test"],
+        d.n_cuts_per_split["train"],
+        d.n_cuts_per_split["val"],
+        d.n_cuts_per_split["test"],
         args.config.window.history_steps,
         100.0 * d.gap_fraction,
         args.config.window.gap_policy,
@@ -216,17 +209,17 @@ pub fn results_markdown(args: &ReproduceArgs, outcome: &Outcome) -> String {
             let _ = writeln!(
                 s,
                 "| {family} | {:.4} | {:.5} | {:.5} | {:.3e} | `{}` | {} |",
-                p.rmse_normalised, p.rmse_position_rad, p.rmse_velocity_rad_per_s, p.mse_position_rad2, m.label,
+                p.rmse_normalised,
+                p.rmse_position_rad,
+                p.rmse_velocity_rad_per_s,
+                p.mse_position_rad2,
+                m.label,
                 paper_rmse(family).map(|v| format!("{v:.2e}")).unwrap_or_else(|| "—".into())
             );
         }
     }
     let p = &outcome.persistence.test;
-    let _ = writeln!(
-        s,
-        "| persistence | {:.4} | {:.5} | {:.5} | {:.3e} | next = last | — |",
-        p.rmse_normalised, p.rmse_position_rad, p.rmse_velocity_rad_per_s, p.mse_position_rad2
-    );
+    let _ = writeln!(s, "| persistence | {:.4} | {:.5} | {:.5} | {:.3e} | next = last | — |", p.rmse_normalised, p.rmse_position_rad, p.rmse_velocity_rad_per_s, p.mse_position_rad2);
     let _ = writeln!(s, "\n## Every model of the sweep (test scores; selection used validation)\n");
     let _ = writeln!(s, "| model | latent | best epoch / run | val loss | cutting F1 (bin.) | material F1 (macro) | thickness F1 (macro) | RMSE (norm.) | codes used |");
     let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");

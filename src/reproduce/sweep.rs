@@ -28,26 +28,12 @@ pub fn model_specs(cfg: &ReproduceConfig) -> Vec<ModelSpec> {
     for &decoder in &cfg.vqvae.decoders {
         for &[code_dim, n_codes] in &cfg.vqvae.grid {
             for &codes_per_window in &cfg.vqvae.codes_per_window {
-                specs.push(ModelSpec::VqVae(VqVaeConfig {
-                    input_dim,
-                    code_dim,
-                    n_codes,
-                    codes_per_window,
-                    commitment: cfg.vqvae.commitment,
-                    decoder,
-                    ..VqVaeConfig::default()
-                }));
+                specs.push(ModelSpec::VqVae(VqVaeConfig { input_dim, code_dim, n_codes, codes_per_window, commitment: cfg.vqvae.commitment, decoder, ..VqVaeConfig::default() }));
             }
         }
     }
     if cfg.lstm.enabled {
-        specs.push(ModelSpec::Lstm(LstmConfig {
-            input_channels: CHANNELS,
-            history_steps: h,
-            hidden: cfg.lstm.hidden,
-            layers: cfg.lstm.layers,
-            ..LstmConfig::default()
-        }));
+        specs.push(ModelSpec::Lstm(LstmConfig { input_channels: CHANNELS, history_steps: h, hidden: cfg.lstm.hidden, layers: cfg.lstm.layers, ..LstmConfig::default() }));
     }
     specs
 }

@@ -59,12 +59,7 @@ impl Arm {
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -9.81);
         world.integration_parameters.dt = dt_s as f32;
-        let handles = robot.insert_using_multibody_joints(
-            &mut world.bodies,
-            &mut world.colliders,
-            &mut world.multibody_joints,
-            UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
-        );
+        let handles = robot.insert_using_multibody_joints(&mut world.bodies, &mut world.colliders, &mut world.multibody_joints, UrdfMultibodyOptions::DISABLE_SELF_CONTACTS);
         let body_of = |name: &str| link_names.iter().position(|n| n == name).map(|i| handles.links[i].body);
         let first = handles.joints.iter().find_map(|j| j.joint).expect("a URDF with arm joints has multibody joints");
         {

@@ -27,10 +27,7 @@ impl Frame {
 fn frame(iso: &kna::Isometry3<f64>) -> Frame {
     let r = iso.rotation.to_rotation_matrix();
     let m = r.matrix();
-    Frame {
-        position: [iso.translation.x, iso.translation.y, iso.translation.z],
-        rotation: [[m[(0, 0)], m[(0, 1)], m[(0, 2)]], [m[(1, 0)], m[(1, 1)], m[(1, 2)]], [m[(2, 0)], m[(2, 1)], m[(2, 2)]]],
-    }
+    Frame { position: [iso.translation.x, iso.translation.y, iso.translation.z], rotation: [[m[(0, 0)], m[(0, 1)], m[(0, 2)]], [m[(1, 0)], m[(1, 1)], m[(1, 2)]], [m[(2, 0)], m[(2, 1)], m[(2, 2)]]] }
 }
 
 /// FK, Jacobian and IK of the arm.
@@ -50,10 +47,7 @@ impl Kinematics {
     pub fn new(model: &RobotModel) -> Result<Kinematics, RobotError> {
         let chain = |link: &str| -> Result<k::SerialChain<f64>, RobotError> {
             let full = k::Chain::<f64>::from(&model.urdf);
-            let node = full
-                .find_link(link)
-                .ok_or_else(|| RobotError::Missing { path: model.path.clone(), kind: "link", name: link.to_string() })?
-                .clone();
+            let node = full.find_link(link).ok_or_else(|| RobotError::Missing { path: model.path.clone(), kind: "link", name: link.to_string() })?.clone();
             let serial = k::SerialChain::from_end(&node);
             let names: Vec<String> = serial.iter_joints().map(|j| j.name.clone()).collect();
             if names != model.spec.joints {

@@ -112,11 +112,7 @@ impl RobotModel {
         let mut velocity = [0.0; 6];
         let mut effort = [0.0; 6];
         for (i, name) in spec.joints.iter().enumerate() {
-            let j = urdf
-                .joints
-                .iter()
-                .find(|j| &j.name == name)
-                .ok_or_else(|| RobotError::Missing { path: path.to_path_buf(), kind: "joint", name: name.clone() })?;
+            let j = urdf.joints.iter().find(|j| &j.name == name).ok_or_else(|| RobotError::Missing { path: path.to_path_buf(), kind: "joint", name: name.clone() })?;
             let bad = |problem: String| RobotError::Invalid { path: path.to_path_buf(), element: "joint", name: name.clone(), problem };
             if !matches!(j.joint_type, urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous) {
                 return Err(bad(format!("type {:?}, expected revolute or continuous", j.joint_type)));

@@ -46,7 +46,11 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
     v.sort_by(f64::total_cmp);
     let n = v.len();
-    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
 }
 
 /// Statistics of `cuts`.
@@ -130,9 +134,7 @@ fn contact_stats(eps: &[(f64, f64, f64)], thickness_m: f64) -> ContactStats {
 /// Contact force statistics per specimen: the real fixture's F/T files (LVL only) against the
 /// synthetic episodes' force on the blade (`episode.json`).
 pub fn contact_comparison(real: &Dataset, synthetic: &Dataset) -> Result<BTreeMap<u32, (Option<ContactStats>, Option<ContactStats>)>, crate::dataset::DatasetError> {
-    let thickness = |ds: &Dataset, spec: u32| {
-        ds.cuts.iter().find(|c| c.specimen == spec).map(|c| crate::dataset::labels::THICKNESS_M[c.thickness])
-    };
+    let thickness = |ds: &Dataset, spec: u32| ds.cuts.iter().find(|c| c.specimen == spec).map(|c| crate::dataset::labels::THICKNESS_M[c.thickness]);
     let mut out: BTreeMap<u32, (Option<ContactStats>, Option<ContactStats>)> = BTreeMap::new();
     for (spec, eps) in crate::dataset::ft::ft_stats(&real.root)? {
         if let (false, Some(t)) = (eps.is_empty(), thickness(real, spec)) {
@@ -271,7 +273,11 @@ pub fn markdown(c: &Comparison) -> String {
             let _ = writeln!(s, "| {k} | {} | {} | {ratio} | {} | {} |", v(*r), v(*y), v(r.zip(tf.real_scale).map(|(r, s)| r * s)), v(tf.synthetic_truth_n.get(k).copied()));
         }
     }
-    let _ = writeln!(s, "\nRows per cut overall: real {:.1} ± {:.1}, synthetic {:.1} ± {:.1}; cutting fraction real {:.3}, synthetic {:.3}.", r.rows_mean, r.rows_std, y.rows_mean, y.rows_std, r.cutting_fraction, y.cutting_fraction);
+    let _ = writeln!(
+        s,
+        "\nRows per cut overall: real {:.1} ± {:.1}, synthetic {:.1} ± {:.1}; cutting fraction real {:.3}, synthetic {:.3}.",
+        r.rows_mean, r.rows_std, y.rows_mean, y.rows_std, r.cutting_fraction, y.cutting_fraction
+    );
     s
 }
 
@@ -286,13 +292,7 @@ pub fn write(c: &Comparison, out: &Path) -> Result<Vec<PathBuf>, CompareError> {
     }
     let names = vec!["real".to_string(), "synthetic".to_string()];
     let spec_groups = |f: &dyn Fn(&GroupStats) -> f64| -> Vec<BarGroup> {
-        c.specimens
-            .iter()
-            .map(|(k, (r, y))| BarGroup {
-                category: format!("cut_{k}"),
-                values: vec![r.as_ref().map(f).unwrap_or(f64::NAN), y.as_ref().map(f).unwrap_or(f64::NAN)],
-            })
-            .collect()
+        c.specimens.iter().map(|(k, (r, y))| BarGroup { category: format!("cut_{k}"), values: vec![r.as_ref().map(f).unwrap_or(f64::NAN), y.as_ref().map(f).unwrap_or(f64::NAN)] }).collect()
     };
     let joint_groups = |f: &dyn Fn(&GroupStats) -> [f64; N_JOINTS]| -> Vec<BarGroup> {
         (0..N_JOINTS).map(|j| BarGroup { category: format!("j{}", j + 1), values: vec![f(&c.overall.0)[j], f(&c.overall.1)[j]] }).collect()
@@ -370,15 +370,16 @@ fn flagged_spans(c: &Cut) -> Vec<(f64, f64)> {
 pub fn show_episode(real: &Cut, synthetic: &Cut, out: &Path) -> Result<(), PlotError> {
     use crate::plot::{time_series_grid, Panel, Trace};
     let mut panels = Vec::new();
-    let channels: [(&str, &str, fn(&Cut, usize, usize) -> f64); 3] = [
-        ("position", "rad", |c, r, j| c.position_rad[r][j]),
-        ("velocity", "rad/s", |c, r, j| c.velocity_rad_per_s[r][j]),
-        ("torque", "N·m", |c, r, j| c.torque_nm[r][j]),
-    ];
+    let channels: [(&str, &str, fn(&Cut, usize, usize) -> f64); 3] =
+        [("position", "rad", |c, r, j| c.position_rad[r][j]), ("velocity", "rad/s", |c, r, j| c.velocity_rad_per_s[r][j]), ("torque", "N·m", |c, r, j| c.torque_nm[r][j])];
     for (name, unit, get) in channels {
         for j in 0..N_JOINTS {
             let trace = |label: &str, c: &Cut| Trace { name: label.to_string(), t_s: c.time_s.clone(), values: (0..c.len()).map(|r| get(c, r, j)).collect() };
-            panels.push(Panel { title: format!("j{} {name}", j + 1), y_label: unit.into(), traces: vec![trace(&format!("real {}", real.name()), real), trace(&format!("synthetic {}", synthetic.name()), synthetic)] });
+            panels.push(Panel {
+                title: format!("j{} {name}", j + 1),
+                y_label: unit.into(),
+                traces: vec![trace(&format!("real {}", real.name()), real), trace(&format!("synthetic {}", synthetic.name()), synthetic)],
+            });
         }
     }
     time_series_grid(out, &format!("{} (real) vs {} (synthetic); shaded: synthetic rows flagged cutting", real.name(), synthetic.name()), &panels, N_JOINTS, &flagged_spans(synthetic))
@@ -442,10 +443,7 @@ pub fn show_contact(real: &Dataset, synthetic: &Dataset, out: &Path) -> Result<(
         panels.push(Panel {
             title: format!("cut_{spec} ({thickness}), {} real / {} synthetic cuts", real_traces.len(), syn_traces.len()),
             y_label: "|F| (N), 0.1 s mean".into(),
-            traces: vec![
-                Trace { name: "real fixture F/T".into(), t_s: t_s.clone(), values: real_mean },
-                Trace { name: "synthetic".into(), t_s, values: aligned_mean(&syn_traces) },
-            ],
+            traces: vec![Trace { name: "real fixture F/T".into(), t_s: t_s.clone(), values: real_mean }, Trace { name: "synthetic".into(), t_s, values: aligned_mean(&syn_traces) }],
         });
     }
     let p = out.join("compare_contact_force.png");

@@ -191,11 +191,7 @@ impl Cut {
         let stalled = normal > p.stall_force_n;
         // Cut-front advance from the mean normal force (soft stall: capped at the stall force).
         let f_eff = normal.min(p.stall_force_n);
-        self.front_speed_m_per_s = if width > 0.0 {
-            ((f_eff / width - p.edge_force_n_per_m) / p.cutting_resistance_n_s_per_m2).max(0.0)
-        } else {
-            0.0
-        };
+        self.front_speed_m_per_s = if width > 0.0 { ((f_eff / width - p.edge_force_n_per_m) / p.cutting_resistance_n_s_per_m2).max(0.0) } else { 0.0 };
         self.front_m = (self.front_m + self.front_speed_m_per_s * dt_s).min(feed);
         if width == 0.0 {
             return ContactOutput { stalled, ..Default::default() };
@@ -212,12 +208,6 @@ impl Cut {
         // Torque of the tangential force about the centre: r × F with r = R n.
         tz += radius * (nx * (-ft * vy) - ny * (-ft * vx));
         let k = (1.0 + p.vibration_rms_ratio * self.vibration).max(0.0);
-        ContactOutput {
-            force_n: [fx * k, fy * k, 0.0],
-            torque_nm: [0.0, 0.0, tz * k],
-            normal_force_n: normal,
-            engaged_width_m: width,
-            stalled,
-        }
+        ContactOutput { force_n: [fx * k, fy * k, 0.0], torque_nm: [0.0, 0.0, tz * k], normal_force_n: normal, engaged_width_m: width, stalled }
     }
 }

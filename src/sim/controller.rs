@@ -283,8 +283,7 @@ impl Controller {
         let mut total = [0.0; 6];
         let mut explicit = [0.0; 6];
         for i in 0..6 {
-            total[i] = (gravity_model[i] + self.kp[i] * (self.q_ref[i] - q[i]) + self.kd[i] * (self.qd_ref[i] - qd[i]))
-                .clamp(-self.effort_limit[i], self.effort_limit[i]);
+            total[i] = (gravity_model[i] + self.kp[i] * (self.q_ref[i] - q[i]) + self.kd[i] * (self.qd_ref[i] - qd[i])).clamp(-self.effort_limit[i], self.effort_limit[i]);
             explicit[i] = total[i] + self.kd[i] * qd[i];
         }
         (explicit, total)

@@ -135,15 +135,13 @@ impl Param {
         let finite = |v: f64, what: &str| (!v.is_finite()).then(|| format!("{what} {v} is not finite"));
         match self {
             Param::Value(v) | Param::Dist(Dist::Fixed { value: v }) => finite(*v, "value"),
-            Param::Dist(Dist::Uniform { min, max }) => finite(*min, "min")
-                .or_else(|| finite(*max, "max"))
-                .or_else(|| (min > max).then(|| format!("empty range: min {min} > max {max}"))),
-            Param::Dist(Dist::Normal { mean, std, min, max }) => finite(*mean, "mean")
-                .or_else(|| (!(*std >= 0.0 && std.is_finite())).then(|| format!("std {std} must be >= 0")))
-                .or_else(|| match (min, max) {
+            Param::Dist(Dist::Uniform { min, max }) => finite(*min, "min").or_else(|| finite(*max, "max")).or_else(|| (min > max).then(|| format!("empty range: min {min} > max {max}"))),
+            Param::Dist(Dist::Normal { mean, std, min, max }) => {
+                finite(*mean, "mean").or_else(|| (!(*std >= 0.0 && std.is_finite())).then(|| format!("std {std} must be >= 0"))).or_else(|| match (min, max) {
                     (Some(a), Some(b)) if a > b => Some(format!("empty range: min {a} > max {b}")),
                     _ => None,
-                }),
+                })
+            }
             Param::Dist(Dist::Lognormal { median, sigma, min, max }) => (!(*median > 0.0 && median.is_finite()))
                 .then(|| format!("median {median} must be > 0"))
                 .or_else(|| (!(*sigma >= 0.0 && sigma.is_finite())).then(|| format!("sigma {sigma} must be >= 0")))

@@ -151,7 +151,11 @@ pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut p
     let aim_drift_x = {
         let feed = Operator::new(params.operator.clone(), params.seed).linear(params.operator.feed_speed_m_per_s, 1.0);
         let v = params.controller.steady_velocity(&feed);
-        if v[1].abs() > 1e-9 { -v[0] / v[1] } else { 0.0 }
+        if v[1].abs() > 1e-9 {
+            -v[0] / v[1]
+        } else {
+            0.0
+        }
     };
     let mut next_cmd = 0usize;
     let mut cmd = [0.0; 6];

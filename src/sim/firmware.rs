@@ -271,7 +271,11 @@ impl ServoFilter {
         let delay = (0..6).map(|i| std::iter::repeat_n(q0[i], (p.delay_s[i] / dt_s).round() as usize + 1).collect()).collect();
         let a = std::array::from_fn(|i| {
             let lag = (p.lag_s[i] - extra_lag_s).max(0.0);
-            if lag > 0.0 { 1.0 - (-dt_s / lag).exp() } else { 1.0 }
+            if lag > 0.0 {
+                1.0 - (-dt_s / lag).exp()
+            } else {
+                1.0
+            }
         });
         ServoFilter { delay, a, out: q0, out_speed: [0.0; 6] }
     }

@@ -341,26 +341,16 @@ pub fn generate_plan(plan: &Plan, args: &GenerateArgs) -> Result<GenerateReport,
     // so that an interrupted run is recognised by the next one.
     let manifest_path = args.out.join("manifest.json");
     if let Ok(text) = std::fs::read_to_string(&manifest_path) {
-        let old: Manifest = serde_json::from_str(&text)
-            .map_err(|e| GenerateError::Io { path: manifest_path.clone(), source: std::io::Error::new(std::io::ErrorKind::InvalidData, e) })?;
+        let old: Manifest = serde_json::from_str(&text).map_err(|e| GenerateError::Io { path: manifest_path.clone(), source: std::io::Error::new(std::io::ErrorKind::InvalidData, e) })?;
         if old.scenario != plan.scenario || old.seed != plan.scenario.seed {
-            return Err(GenerateError::Mismatch {
-                path: manifest_path,
-                other: old.scenario.name,
-                other_seed: old.seed,
-                this: plan.scenario.name.clone(),
-                this_seed: plan.scenario.seed,
-            });
+            return Err(GenerateError::Mismatch { path: manifest_path, other: old.scenario.name, other_seed: old.seed, this: plan.scenario.name.clone(), this_seed: plan.scenario.seed });
         }
     } else {
         write_manifest(plan, &args.out)?;
     }
     let pb = ProgressBar::with_draw_target(Some(todo.len() as u64), crate::progress::target(args.progress));
     pb.set_style(ProgressStyle::with_template("generate [{bar:30}] {pos}/{len} episodes ({elapsed}, eta {eta}) {msg}").unwrap_or_else(|_| ProgressStyle::default_bar()));
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(args.threads.unwrap_or(0))
-        .build()
-        .map_err(|e| GenerateError::Args(format!("--threads: {e}")))?;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads.unwrap_or(0)).build().map_err(|e| GenerateError::Args(format!("--threads: {e}")))?;
     pool.install(|| {
         todo.par_iter()
             .map(|(s, r)| {
@@ -386,23 +376,14 @@ pub fn write_manifest(plan: &Plan, out: &Path) -> Result<Manifest, GenerateError
         if complete(&dir) {
             let p = dir.join("episode.json");
             let text = std::fs::read_to_string(&p).map_err(|source| GenerateError::Io { path: p.clone(), source })?;
-            let rec: EpisodeRecord = serde_json::from_str(&text)
-                .map_err(|e| GenerateError::Io { path: p.clone(), source: std::io::Error::new(std::io::ErrorKind::InvalidData, e) })?;
+            let rec: EpisodeRecord = serde_json::from_str(&text).map_err(|e| GenerateError::Io { path: p.clone(), source: std::io::Error::new(std::io::ErrorKind::InvalidData, e) })?;
             episodes.push(rec);
         } else {
             missing.push(format!("cut_{}_{}", s.number, r));
         }
     }
-    let manifest = Manifest {
-        scenario: plan.scenario.clone(),
-        scenario_path: plan.path.display().to_string(),
-        seed: plan.scenario.seed,
-        code_version: code_version(),
-        episodes,
-        missing,
-    };
+    let manifest = Manifest { scenario: plan.scenario.clone(), scenario_path: plan.path.display().to_string(), seed: plan.scenario.seed, code_version: code_version(), episodes, missing };
     let path = out.join("manifest.json");
-    crate::io::write_atomic(&path, serde_json::to_string_pretty(&manifest).expect("serialisable").as_bytes())
-        .map_err(|source| GenerateError::Io { path, source })?;
+    crate::io::write_atomic(&path, serde_json::to_string_pretty(&manifest).expect("serialisable").as_bytes()).map_err(|source| GenerateError::Io { path, source })?;
     Ok(manifest)
 }

@@ -12,8 +12,8 @@
 
 use super::contact::{ContactSample, RodGeometry};
 use super::controller::{ControllerSample, IdentifiedController};
-use super::identified::IdentifiedModel;
 use super::dist::Param;
+use super::identified::IdentifiedModel;
 use super::operator::{Adjustment, OperatorSample};
 use super::sensor::SensorSample;
 use super::specimen::{Catalogue, Specimen, SpecimenError};
@@ -25,17 +25,7 @@ use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
 /// All parameter families.
-pub const FAMILIES: [&str; 9] = [
-    "contact_stiffness",
-    "contact_damping",
-    "removal",
-    "vibration",
-    "operator_speed",
-    "operator_timing",
-    "controller",
-    "sensor_noise",
-    "geometry",
-];
+pub const FAMILIES: [&str; 9] = ["contact_stiffness", "contact_damping", "removal", "vibration", "operator_speed", "operator_timing", "controller", "sensor_noise", "geometry"];
 
 /// Which specimens a scenario runs.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -453,9 +443,7 @@ impl Scenario {
                 for n in numbers {
                     match all.iter().find(|s| s.number == *n) {
                         Some(s) => out.push(s.clone()),
-                        None => {
-                            return Err(DataFileError::invalid(path, "specimens", format!("specimen {n} is in no file of the specimen folder")).into())
-                        }
+                        None => return Err(DataFileError::invalid(path, "specimens", format!("specimen {n} is in no file of the specimen folder")).into()),
                     }
                 }
                 out
@@ -599,11 +587,7 @@ pub fn family_values(p: &EpisodeParams, family: &str) -> Vec<ParamValue> {
     match family {
         "contact_stiffness" => vec![log("kp_n_per_m2", c.kp_n_per_m2)],
         "contact_damping" => vec![log("kd_n_s_per_m2", c.kd_n_s_per_m2)],
-        "removal" => vec![
-            v("cutting_resistance_n_s_per_m2", c.cutting_resistance_n_s_per_m2),
-            v("edge_force_n_per_m", c.edge_force_n_per_m),
-            v("stall_force_n", c.stall_force_n),
-        ],
+        "removal" => vec![v("cutting_resistance_n_s_per_m2", c.cutting_resistance_n_s_per_m2), v("edge_force_n_per_m", c.edge_force_n_per_m), v("stall_force_n", c.stall_force_n)],
         "vibration" => vec![v("tangential_coeff", c.tangential_coeff), v("vibration_rms_ratio", c.vibration_rms_ratio), v("vibration_corr_time_s", c.vibration_corr_time_s)],
         "operator_speed" => vec![
             v("joystick_max_m_per_s", o.joystick_max_m_per_s),
@@ -629,12 +613,7 @@ pub fn family_values(p: &EpisodeParams, family: &str) -> Vec<ParamValue> {
             out.push(v("velocity_scale", s.velocity_scale));
             out
         }
-        "geometry" => vec![
-            v("start_tool_x_m", p.start_tool_m[0]),
-            v("start_tool_y_m", p.start_tool_m[1]),
-            v("rim_margin_m", p.rim_margin_m),
-            v("contact_distance_m", p.contact_distance_m),
-        ],
+        "geometry" => vec![v("start_tool_x_m", p.start_tool_m[0]), v("start_tool_y_m", p.start_tool_m[1]), v("rim_margin_m", p.rim_margin_m), v("contact_distance_m", p.contact_distance_m)],
         _ => Vec::new(),
     }
 }

@@ -207,11 +207,7 @@ impl Catalogue {
     /// Reads every `*.toml` of `dir`, sorted by material label.
     pub fn from_dir(dir: &Path) -> Result<Catalogue, SpecimenError> {
         let io = |source| SpecimenError::from(DataFileError::Io { path: dir.to_path_buf(), source });
-        let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
-            .map_err(io)?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.extension().is_some_and(|x| x == "toml"))
-            .collect();
+        let mut files: Vec<PathBuf> = std::fs::read_dir(dir).map_err(io)?.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.extension().is_some_and(|x| x == "toml")).collect();
         files.sort();
         if files.is_empty() {
             return Err(SpecimenError::Empty { path: dir.to_path_buf() });

@@ -430,15 +430,7 @@ pub fn probe_folds(w: &Windows) -> BTreeMap<usize, bool> {
 
 /// Probes one family's parameters from `model`'s latent (and, on the first seed, the peers).
 #[allow(clippy::too_many_arguments)]
-fn probe_family(
-    k: usize,
-    fams: &[String],
-    label: &str,
-    probed: &Probed,
-    model: &crate::models::Model,
-    norm: &Normalizer,
-    probes: &mut BTreeMap<(usize, usize), Probe>,
-) -> Result<(), String> {
+fn probe_family(k: usize, fams: &[String], label: &str, probed: &Probed, model: &crate::models::Model, norm: &Normalizer, probes: &mut BTreeMap<(usize, usize), Probe>) -> Result<(), String> {
     let w = &probed.windows;
     let contact_only = fams.iter().all(|f| CONTACT_FAMILIES.contains(&f.as_str()));
     let rows: Vec<usize> = (0..w.len()).filter(|&i| !contact_only || w.cutting[i]).collect();
@@ -464,7 +456,11 @@ fn probe_family(
                 .iter()
                 .map(|&i| {
                     let v = family_values(&probed.params[i], fam)[p_idx].value;
-                    if first.log_scale { v.max(f64::MIN_POSITIVE).log10() } else { v }
+                    if first.log_scale {
+                        v.max(f64::MIN_POSITIVE).log10()
+                    } else {
+                        v
+                    }
                 })
                 .collect();
             let key = (k, j);
@@ -485,17 +481,13 @@ fn probe_family(
     Ok(())
 }
 
-
 /// `family → metric → {mean, std}` of F1(without) − F1(base) (RMSE difference for
 /// `prediction`), paired by seed.
 pub fn deltas(r: &AblateResults) -> BTreeMap<String, BTreeMap<String, MeanStd>> {
     r.without
         .iter()
         .map(|(fam, metrics)| {
-            let d = metrics
-                .iter()
-                .filter_map(|(m, v)| r.base.get(m).map(|b| (m.clone(), MeanStd::of(&v.iter().zip(b).map(|(w, b)| w - b).collect::<Vec<_>>()))))
-                .collect();
+            let d = metrics.iter().filter_map(|(m, v)| r.base.get(m).map(|b| (m.clone(), MeanStd::of(&v.iter().zip(b).map(|(w, b)| w - b).collect::<Vec<_>>())))).collect();
             (fam.clone(), d)
         })
         .collect()
@@ -567,7 +559,17 @@ fn markdown(args: &AblateArgs, r: &AblateResults) -> String {
     md.push_str(&METRICS.join(" | "));
     md.push_str(" |\n|---|---|---|---|---|\n");
     let row = |name: &str, m: &BTreeMap<String, Vec<f64>>| {
-        let cells: Vec<String> = METRICS.iter().map(|k| m.get(*k).map(|v| { let s = MeanStd::of(v); format!("{:.3} ± {:.3}", s.mean, s.std) }).unwrap_or_else(|| "—".into())).collect();
+        let cells: Vec<String> = METRICS
+            .iter()
+            .map(|k| {
+                m.get(*k)
+                    .map(|v| {
+                        let s = MeanStd::of(v);
+                        format!("{:.3} ± {:.3}", s.mean, s.std)
+                    })
+                    .unwrap_or_else(|| "—".into())
+            })
+            .collect();
         format!("| {name} | {} |\n", cells.join(" | "))
     };
     md.push_str(&row("real only (no pretraining)", &r.real_only));

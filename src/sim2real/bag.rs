@@ -102,7 +102,11 @@ fn parse_joint_state(data: &[u8]) -> Option<JointState> {
     }
     let (p, v, e) = (r.f64s()?, r.f64s()?, r.f64s()?);
     let mut velocity = first6(&v)?;
-    velocity.iter_mut().for_each(|x| if x.abs() < 1e-30 { *x = 0.0 });
+    velocity.iter_mut().for_each(|x| {
+        if x.abs() < 1e-30 {
+            *x = 0.0
+        }
+    });
     Some(JointState { time_s: sec as f64 + nsec as f64 * 1e-9, position_rad: first6(&p)?, velocity_rad_per_s: velocity, effort_nm: first6(&e)? })
 }
 
@@ -280,7 +284,13 @@ pub fn write_bag(path: &Path, bag: &Bag) -> std::io::Result<()> {
         let data: Vec<u8> = [field("topic", topic.as_bytes()), field("type", tp.as_bytes()), field("md5sum", md5.as_bytes()), field("message_definition", def.as_bytes())].concat();
         record(&[field("op", &[0x07]), field("conn", &id.to_le_bytes()), field("topic", topic.as_bytes())], &data)
     };
-    let mut chunk = conn(0, COMMAND_TOPIC, "kinova_msgs/PoseVelocity", "37cb696ff239fbcc6aa4a04f7318d9da", "float32 twist_linear_x\nfloat32 twist_linear_y\nfloat32 twist_linear_z\nfloat32 twist_angular_x\nfloat32 twist_angular_y\nfloat32 twist_angular_z\n");
+    let mut chunk = conn(
+        0,
+        COMMAND_TOPIC,
+        "kinova_msgs/PoseVelocity",
+        "37cb696ff239fbcc6aa4a04f7318d9da",
+        "float32 twist_linear_x\nfloat32 twist_linear_y\nfloat32 twist_linear_z\nfloat32 twist_angular_x\nfloat32 twist_angular_y\nfloat32 twist_angular_z\n",
+    );
     chunk.extend(conn(1, JOINT_STATE_TOPIC, "sensor_msgs/JointState", "3066dcd76a6cfaef579bd0f34173e9fd", "Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort\n"));
     for (t, c) in &bag.commands {
         let data: Vec<u8> = c.iter().flat_map(|v| (*v as f32).to_le_bytes()).collect();
@@ -304,7 +314,13 @@ pub fn write_bag(path: &Path, bag: &Bag) -> std::io::Result<()> {
     }
     let conn_count: u32 = if bag.joint_commands.is_empty() { 2 } else { 3 };
     if !bag.joint_commands.is_empty() {
-        chunk.extend(conn(2, JOINT_COMMAND_TOPIC, "kinova_msgs/JointAngles", "bf16c4e5154848a0767d1aaab0a4796b", "float32 joint1\nfloat32 joint2\nfloat32 joint3\nfloat32 joint4\nfloat32 joint5\nfloat32 joint6\nfloat32 joint7\n"));
+        chunk.extend(conn(
+            2,
+            JOINT_COMMAND_TOPIC,
+            "kinova_msgs/JointAngles",
+            "bf16c4e5154848a0767d1aaab0a4796b",
+            "float32 joint1\nfloat32 joint2\nfloat32 joint3\nfloat32 joint4\nfloat32 joint5\nfloat32 joint6\nfloat32 joint7\n",
+        ));
         for (t, q) in &bag.joint_commands {
             let data: Vec<u8> = q.iter().map(|v| v.to_degrees()).chain(std::iter::once(0.0)).flat_map(|v| (v as f32).to_le_bytes()).collect();
             chunk.extend(record(&[field("op", &[0x02]), field("conn", &2u32.to_le_bytes()), field("time", &time_bytes(*t))], &data));
@@ -313,7 +329,8 @@ pub fn write_bag(path: &Path, bag: &Bag) -> std::io::Result<()> {
     let chunk_record = record(&[field("op", &[0x05]), field("compression", b"none"), field("size", &(chunk.len() as u32).to_le_bytes())], &chunk);
     let version = b"#ROSBAG V2.0\n";
     // The bag header record is padded to 4096 bytes, as rosbag writes it.
-    let header_fields = |index_pos: u64| [field("op", &[0x03]), field("index_pos", &index_pos.to_le_bytes()), field("conn_count", &conn_count.to_le_bytes()), field("chunk_count", &1u32.to_le_bytes())];
+    let header_fields =
+        |index_pos: u64| [field("op", &[0x03]), field("index_pos", &index_pos.to_le_bytes()), field("conn_count", &conn_count.to_le_bytes()), field("chunk_count", &1u32.to_le_bytes())];
     let hlen: usize = header_fields(0).iter().map(Vec::len).sum();
     let pad = 4096 - 4 - hlen - 4;
     let index_pos = (version.len() + 4096 + chunk_record.len()) as u64;

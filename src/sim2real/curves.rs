@@ -315,7 +315,17 @@ pub fn run(args: &Sim2RealArgs) -> Result<Raw, String> {
     let h = cfg.window.history_steps;
     let mut specs = vec![
         ("vae", vae_spec(dim, cfg.vae_latent_dim, cfg.vae_beta)),
-        ("vqvae", ModelSpec::VqVae(VqVaeConfig { input_dim: dim, code_dim: cfg.vqvae_code[0], n_codes: cfg.vqvae_code[1], codes_per_window: cfg.vqvae_code[2], decoder: Decoder::Both, ..VqVaeConfig::default() })),
+        (
+            "vqvae",
+            ModelSpec::VqVae(VqVaeConfig {
+                input_dim: dim,
+                code_dim: cfg.vqvae_code[0],
+                n_codes: cfg.vqvae_code[1],
+                codes_per_window: cfg.vqvae_code[2],
+                decoder: Decoder::Both,
+                ..VqVaeConfig::default()
+            }),
+        ),
     ];
     if cfg.lstm {
         specs.push(("lstm", ModelSpec::Lstm(LstmConfig { history_steps: h, ..LstmConfig::default() })));
@@ -387,11 +397,7 @@ impl MeanStd {
 pub fn summarise(raw: &Raw) -> BTreeMap<String, BTreeMap<String, BTreeMap<String, BTreeMap<String, MeanStd>>>> {
     raw.iter()
         .map(|(m, tasks)| {
-            (m.clone(), tasks.iter().map(|(t, regimes)| {
-                (t.clone(), regimes.iter().map(|(r, fr)| {
-                    (r.clone(), fr.iter().map(|(f, v)| (f.clone(), MeanStd::of(v))).collect())
-                }).collect())
-            }).collect())
+            (m.clone(), tasks.iter().map(|(t, regimes)| (t.clone(), regimes.iter().map(|(r, fr)| (r.clone(), fr.iter().map(|(f, v)| (f.clone(), MeanStd::of(v))).collect())).collect())).collect())
         })
         .collect()
 }
@@ -428,10 +434,15 @@ pub fn write(out: &Path, args: &Sim2RealArgs, raw: &Raw) -> Result<(), String> {
     let mut md = format!("# sim2real — `{}`\n\nMean ± std over seeds {:?}; fractions of the real training cuts (whole cuts, stratified by specimen). Cutting: binary F1; material, thickness: macro F1; prediction: RMSE in real target-std units (lower is better).\n", args.config.name, args.config.seeds);
     let regimes = ["real_only", "synthetic_only", "pretrained"];
     for (model, tasks) in &by_model {
-        md.push_str(&format!("\n## {model}\n\n| task | regime | {} |\n|---|---|{}\n", args.config.fractions.iter().map(|f| format!("{f}")).collect::<Vec<_>>().join(" | "), "---|".repeat(args.config.fractions.len())));
+        md.push_str(&format!(
+            "\n## {model}\n\n| task | regime | {} |\n|---|---|{}\n",
+            args.config.fractions.iter().map(|f| format!("{f}")).collect::<Vec<_>>().join(" | "),
+            "---|".repeat(args.config.fractions.len())
+        ));
         for (task, r) in tasks {
             for regime in regimes {
-                let cells: Vec<String> = args.config.fractions.iter().map(|f| r.get(regime).and_then(|x| x.get(&format!("{f}"))).map(|m| format!("{:.3} ± {:.3}", m.mean, m.std)).unwrap_or_else(|| "—".into())).collect();
+                let cells: Vec<String> =
+                    args.config.fractions.iter().map(|f| r.get(regime).and_then(|x| x.get(&format!("{f}"))).map(|m| format!("{:.3} ± {:.3}", m.mean, m.std)).unwrap_or_else(|| "—".into())).collect();
                 md.push_str(&format!("| {task} | {regime} | {} |\n", cells.join(" | ")));
             }
         }

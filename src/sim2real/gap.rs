@@ -81,9 +81,7 @@ pub fn gap(a: &Dataset, b: &Dataset, seed: u64, max_windows: usize) -> Result<Ga
         }
     }
     let rows = |d: &Dataset| d.cuts.iter().filter(|c| specs.contains(&c.specimen)).map(|c| c.len() as f64).collect::<Vec<_>>();
-    let flag = |d: &Dataset| {
-        d.cuts.iter().filter(|c| specs.contains(&c.specimen)).map(|c| c.cutting.iter().filter(|&&f| f).count() as f64 / c.len().max(1) as f64).collect::<Vec<_>>()
-    };
+    let flag = |d: &Dataset| d.cuts.iter().filter(|c| specs.contains(&c.specimen)).map(|c| c.cutting.iter().filter(|&&f| f).count() as f64 / c.len().max(1) as f64).collect::<Vec<_>>();
     let (auc, n) = classifier(a, b, &specs, seed, max_windows)?;
     Ok(Gap {
         w1: sum,
@@ -147,7 +145,11 @@ pub fn halves(d: &Dataset) -> (Dataset, Dataset) {
     let (mut odd, mut even) = (Vec::new(), Vec::new());
     for c in &d.cuts {
         let k = pos.entry(c.specimen).or_default();
-        if *k % 2 == 0 { even.push(c.clone()) } else { odd.push(c.clone()) }
+        if *k % 2 == 0 {
+            even.push(c.clone())
+        } else {
+            odd.push(c.clone())
+        }
         *k += 1;
     }
     (Dataset { root: d.root.clone(), cuts: even }, Dataset { root: d.root.clone(), cuts: odd })
@@ -187,10 +189,7 @@ pub fn write(out: &std::path::Path, syn: &Gap, floor: &Gap) -> Result<(), crate:
     let groups: Vec<crate::plot::BarGroup> = (0..N_JOINTS)
         .map(|j| crate::plot::BarGroup {
             category: format!("j{}", j + 1),
-            values: ["free", "contact"]
-                .iter()
-                .flat_map(|ph| [syn, floor].map(|g| g.w1.get("torque").and_then(|p| p.get(*ph)).map(|v| v[j]).unwrap_or(f64::NAN)))
-                .collect(),
+            values: ["free", "contact"].iter().flat_map(|ph| [syn, floor].map(|g| g.w1.get("torque").and_then(|p| p.get(*ph)).map(|v| v[j]).unwrap_or(f64::NAN))).collect(),
         })
         .collect();
     let names: Vec<String> = ["free: synthetic vs real", "free: real vs real", "contact: synthetic vs real", "contact: real vs real"].map(String::from).to_vec();

@@ -44,13 +44,10 @@ fn prf(pairs: &[(bool, bool)]) -> (f64, f64, f64) {
 
 /// Agreement over cuts given as `(ground truth, flag)` per row.
 pub fn agreement(cuts: &[(Vec<bool>, Vec<bool>)]) -> Agreement {
-    let pairs = |lag: usize| -> Vec<(bool, bool)> {
-        cuts.iter().flat_map(|(t, f)| (0..t.len().saturating_sub(lag)).map(move |i| (t[i], f[i + lag]))).collect()
-    };
+    let pairs = |lag: usize| -> Vec<(bool, bool)> { cuts.iter().flat_map(|(t, f)| (0..t.len().saturating_sub(lag)).map(move |i| (t[i], f[i + lag]))).collect() };
     let base = pairs(0);
     let (precision, recall, f1) = prf(&base);
-    let (best_lag_rows, f1_at_best_lag) =
-        (0..=MAX_LAG).map(|k| (k, prf(&pairs(k)).2)).fold((0, f64::NEG_INFINITY), |b, x| if x.1 > b.1 { x } else { b });
+    let (best_lag_rows, f1_at_best_lag) = (0..=MAX_LAG).map(|k| (k, prf(&pairs(k)).2)).fold((0, f64::NEG_INFINITY), |b, x| if x.1 > b.1 { x } else { b });
     let n = base.len().max(1) as f64;
     Agreement {
         rows: base.len(),

@@ -63,10 +63,15 @@ impl Errors {
         self.sq
             .iter()
             .map(|(c, p)| {
-                (c.clone(), p.iter().map(|(ph, v)| {
-                    let n = *self.rows.get(ph).unwrap_or(&0) as f64;
-                    (ph.clone(), v.map(|x| if n > 0.0 { (x / n).sqrt() } else { f64::NAN }))
-                }).collect())
+                (
+                    c.clone(),
+                    p.iter()
+                        .map(|(ph, v)| {
+                            let n = *self.rows.get(ph).unwrap_or(&0) as f64;
+                            (ph.clone(), v.map(|x| if n > 0.0 { (x / n).sqrt() } else { f64::NAN }))
+                        })
+                        .collect(),
+                )
             })
             .collect()
     }
@@ -111,11 +116,22 @@ pub enum Identity {
 /// The specimen and repetition of the bag at `path`: from its file name `cut_C_R.bag`, or from
 /// the flags when the name does not say; flags that contradict the name are an error.
 pub fn bag_identity(path: &Path, specimen: Option<u32>, repetition: Option<u32>) -> Result<(u32, u32, Identity), String> {
-    let from_name = path.file_name().and_then(|n| n.to_str()).and_then(|n| n.strip_suffix(".bag")).and_then(|n| n.strip_prefix("cut_")).and_then(|n| n.split_once('_')).and_then(|(c, r)| Some((c.parse::<u32>().ok()?, r.parse::<u32>().ok()?)));
+    let from_name = path
+        .file_name()
+        .and_then(|n| n.to_str())
+        .and_then(|n| n.strip_suffix(".bag"))
+        .and_then(|n| n.strip_prefix("cut_"))
+        .and_then(|n| n.split_once('_'))
+        .and_then(|(c, r)| Some((c.parse::<u32>().ok()?, r.parse::<u32>().ok()?)));
     match (from_name, specimen, repetition) {
         (Some((c, r)), s, p) => {
             if s.is_some_and(|s| s != c) || p.is_some_and(|p| p != r) {
-                return Err(format!("{}: the file name says specimen {c} repetition {r}, but --specimen {} --repetition {} were given", path.display(), s.map_or("-".into(), |v| v.to_string()), p.map_or("-".into(), |v| v.to_string())));
+                return Err(format!(
+                    "{}: the file name says specimen {c} repetition {r}, but --specimen {} --repetition {} were given",
+                    path.display(),
+                    s.map_or("-".into(), |v| v.to_string()),
+                    p.map_or("-".into(), |v| v.to_string())
+                ));
             }
             Ok((c, r, Identity::FileName))
         }
@@ -176,7 +192,8 @@ pub fn replay(plan: &Plan, bag: &Bag, specimen: &Specimen, repetition: u32, path
     }
     let duration = js.last()?.time_s - t0 + 0.1;
     let ep = episode::run_with(&scenario, &plan.robot, &kin, params, Driver::Recorded { commands: &commands, duration_s: duration });
-    let (mut rec, mut sim) = (cut_of(specimen.number, repetition, path, specimen.material_label, specimen.thickness_label), cut_of(specimen.number, repetition, path, specimen.material_label, specimen.thickness_label));
+    let (mut rec, mut sim) =
+        (cut_of(specimen.number, repetition, path, specimen.material_label, specimen.thickness_label), cut_of(specimen.number, repetition, path, specimen.material_label, specimen.thickness_label));
     let mut errors = Errors::default();
     let flagged_t: Vec<f64> = keep.iter().zip(&flags).filter(|(_, f)| **f).map(|(&i, _)| js[i].time_s - t0).collect();
     let cut_phase = |tau: f64| match (flagged_t.first(), flagged_t.last()) {

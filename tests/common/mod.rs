@@ -52,13 +52,7 @@ pub fn replace_line(file: &Path, line: usize, text: &str) {
 /// The real dataset root for tests that need it: `CUTBENCH_REAL_DATA`, else the workspace's
 /// `../shared/datasets/aml_robot_cutting_dataset`. Panics with instructions when absent.
 pub fn real_root() -> PathBuf {
-    let p = std::env::var_os("CUTBENCH_REAL_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/datasets/aml_robot_cutting_dataset"));
-    assert!(
-        p.join("data").is_dir(),
-        "real dataset not found at {}: clone https://github.com/McGill-AML/aml_robot_cutting_dataset and set CUTBENCH_REAL_DATA",
-        p.display()
-    );
+    let p = std::env::var_os("CUTBENCH_REAL_DATA").map(PathBuf::from).unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/datasets/aml_robot_cutting_dataset"));
+    assert!(p.join("data").is_dir(), "real dataset not found at {}: clone https://github.com/McGill-AML/aml_robot_cutting_dataset and set CUTBENCH_REAL_DATA", p.display());
     p
 }

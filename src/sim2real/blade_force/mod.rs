@@ -341,7 +341,11 @@ pub fn estimate_root(est: &BladeForceEstimator, ds: &Dataset) -> (Vec<CutForce>,
 
 fn mean(v: impl Iterator<Item = f64>) -> f64 {
     let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
-    if n > 0 { s / n as f64 } else { f64::NAN }
+    if n > 0 {
+        s / n as f64
+    } else {
+        f64::NAN
+    }
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -350,7 +354,11 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
     v.sort_by(f64::total_cmp);
     let n = v.len();
-    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
 }
 
 fn pearson(a: &[f64], b: &[f64]) -> f64 {
@@ -365,7 +373,11 @@ fn pearson(a: &[f64], b: &[f64]) -> f64 {
         aa += (a[i] - ma).powi(2);
         bb += (b[i] - mb).powi(2);
     }
-    if aa > 0.0 && bb > 0.0 { ab / (aa * bb).sqrt() } else { f64::NAN }
+    if aa > 0.0 && bb > 0.0 {
+        ab / (aa * bb).sqrt()
+    } else {
+        f64::NAN
+    }
 }
 
 /// The F/T file of a cut, if the root has one.
@@ -398,11 +410,24 @@ pub fn onsets(time_s: &[f64], active: &[bool]) -> Vec<f64> {
 fn check_ft(f: &CutForce, windows: &[(f64, f64)], scale: f64) -> (FtCut, Option<Alignment>) {
     let mag = f.magnitude_n();
     let al = align::align(windows, &f.time_s, &mag);
-    let mut out = FtCut { cut: f.name.clone(), fitted: f.repetition % 2 == 1, offset_s: al.as_ref().map(|a| a.offset_s), ncc: al.as_ref().map_or(f64::NAN, |a| a.ncc), aligned: false, contact_rows: 0, ft_mean_n: f64::NAN, estimate_mean_n: f64::NAN, onset_delay_s: Vec::new(), ft_events: 0, estimate_events: 0 };
+    let mut out = FtCut {
+        cut: f.name.clone(),
+        fitted: f.repetition % 2 == 1,
+        offset_s: al.as_ref().map(|a| a.offset_s),
+        ncc: al.as_ref().map_or(f64::NAN, |a| a.ncc),
+        aligned: false,
+        contact_rows: 0,
+        ft_mean_n: f64::NAN,
+        estimate_mean_n: f64::NAN,
+        onset_delay_s: Vec::new(),
+        ft_events: 0,
+        estimate_events: 0,
+    };
     let Some(a) = al.clone().filter(|a| a.ncc >= align::MIN_NCC) else { return (out, al) };
     out.aligned = true;
     let ft_contact: Vec<bool> = f.time_s.iter().map(|&t| align::window_at(&a, windows.len(), t).is_some_and(|k| align::is_contact(&windows[k]))).collect();
-    let pairs: Vec<(f64, f64)> = f.time_s.iter().zip(&mag).zip(&ft_contact).filter(|(_, c)| **c).filter_map(|((&t, &m), _)| align::window_at(&a, windows.len(), t).map(|k| (windows[k].0, m))).collect();
+    let pairs: Vec<(f64, f64)> =
+        f.time_s.iter().zip(&mag).zip(&ft_contact).filter(|(_, c)| **c).filter_map(|((&t, &m), _)| align::window_at(&a, windows.len(), t).map(|k| (windows[k].0, m))).collect();
     out.contact_rows = pairs.len();
     out.ft_events = events(&ft_contact).len();
     out.estimate_events = events(&mag.iter().map(|v| *v > EVENT_THRESHOLD_N).collect::<Vec<_>>()).len();
@@ -541,13 +566,18 @@ pub fn report(est: &BladeForceEstimator, torque_model: &str, ds: &Dataset) -> Re
 }
 
 fn f1(x: f64) -> String {
-    if x.is_finite() { format!("{x:.1}") } else { "—".into() }
+    if x.is_finite() {
+        format!("{x:.1}")
+    } else {
+        "—".into()
+    }
 }
 
 /// The report as Markdown.
 pub fn markdown(r: &ForceReport) -> String {
     let mut s = format!("# Blade force from the joint torques: {}\n\n", r.root.display());
-    let _ = writeln!(s, "Force on the wood = weighted least squares of `τ − τ_model = J_vᵀ F` at the blade centre, each cut's free-motion median residual removed. Torque model: {}.\n", r.torque_model);
+    let _ =
+        writeln!(s, "Force on the wood = weighted least squares of `τ − τ_model = J_vᵀ F` at the blade centre, each cut's free-motion median residual removed. Torque model: {}.\n", r.torque_model);
     let _ = writeln!(s, "Joint weights 1/σ, σ (free-motion residual RMS, N·m): {}.\n", r.sigma_nm.iter().map(|v| format!("{v:.3}")).collect::<Vec<_>>().join(" "));
     match &r.scale {
         Some(sc) => {
@@ -559,23 +589,80 @@ pub fn markdown(r: &ForceReport) -> String {
     }
     let _ = writeln!(s, "| specimen | cuts | flagged rows | mean \\|F\\| flagged (N) unscaled / scaled | scaled per mm (N/mm) | free-motion floor (N) |\n|---|---|---|---|---|---|");
     for p in &r.specimens {
-        let _ = writeln!(s, "| cut_{} {} {} | {} | {} | {} / {} | {:.2} | {} |", p.specimen, p.material, p.thickness, p.cuts, p.flagged_rows, f1(p.flagged_mean_n), f1(p.flagged_scaled_mean_n), p.flagged_scaled_per_mm_n, f1(p.free_mean_n));
+        let _ = writeln!(
+            s,
+            "| cut_{} {} {} | {} | {} | {} / {} | {:.2} | {} |",
+            p.specimen,
+            p.material,
+            p.thickness,
+            p.cuts,
+            p.flagged_rows,
+            f1(p.flagged_mean_n),
+            f1(p.flagged_scaled_mean_n),
+            p.flagged_scaled_per_mm_n,
+            f1(p.free_mean_n)
+        );
     }
     let _ = writeln!(s, "\n## Contact events by the estimate (unscaled \\|F\\| > {EVENT_THRESHOLD_N} N, gaps ≤ {EVENT_GAP_ROWS} rows merged, ≥ {EVENT_MIN_ROWS} rows)\n\n| specimen | events per cut | contact time per cut (s) | event duration (s) | mean \\|F\\| in events (N) unscaled / scaled | mean event peak (N) unscaled |\n|---|---|---|---|---|---|");
     let sc = r.scale.as_ref().map_or(1.0, |s| s.value);
     for p in &r.specimens {
         let e = &p.events;
-        let _ = writeln!(s, "| cut_{} {} {} | {:.2} | {:.2} | {:.2} | {} / {} | {} |", p.specimen, p.material, p.thickness, e.per_cut, e.contact_time_per_cut_s, e.duration_mean_s, f1(e.force_mean_n), f1(sc * e.force_mean_n), f1(e.peak_mean_n));
+        let _ = writeln!(
+            s,
+            "| cut_{} {} {} | {:.2} | {:.2} | {:.2} | {} / {} | {} |",
+            p.specimen,
+            p.material,
+            p.thickness,
+            e.per_cut,
+            e.contact_time_per_cut_s,
+            e.duration_mean_s,
+            f1(e.force_mean_n),
+            f1(sc * e.force_mean_n),
+            f1(e.peak_mean_n)
+        );
     }
     if r.specimens.iter().any(|p| p.ft.is_some()) {
         let _ = writeln!(s, "\n## Held out: against the fixture F/T (cuts of even repetitions)\n\n| specimen | cuts aligned / not | F/T mean in contact (N) | estimate unscaled / scaled (N) | level error | median NCC | onset delay (s): median, mean \\|·\\|, events | events per cut F/T / estimate |\n|---|---|---|---|---|---|---|---|");
         for p in &r.specimens {
             if let Some(f) = &p.ft {
-                let _ = writeln!(s, "| cut_{} {} {} | {} / {} | {} | {} / {} | {:+.0} % | {:.2} | {:+.2}, {:.2}, {} | {:.2} / {:.2} |", p.specimen, p.material, p.thickness, f.cuts_aligned, f.cuts_not_aligned, f1(f.ft_mean_n), f1(f.estimate_mean_n), f1(f.scaled_mean_n), f.level_error_pct, f.ncc_median, f.onset_delay_median_s, f.onset_delay_mean_abs_s, f.events, f.ft_events_per_cut, f.estimate_events_per_cut);
+                let _ = writeln!(
+                    s,
+                    "| cut_{} {} {} | {} / {} | {} | {} / {} | {:+.0} % | {:.2} | {:+.2}, {:.2}, {} | {:.2} / {:.2} |",
+                    p.specimen,
+                    p.material,
+                    p.thickness,
+                    f.cuts_aligned,
+                    f.cuts_not_aligned,
+                    f1(f.ft_mean_n),
+                    f1(f.estimate_mean_n),
+                    f1(f.scaled_mean_n),
+                    f.level_error_pct,
+                    f.ncc_median,
+                    f.onset_delay_median_s,
+                    f.onset_delay_mean_abs_s,
+                    f.events,
+                    f.ft_events_per_cut,
+                    f.estimate_events_per_cut
+                );
             }
         }
         if let Some(f) = &r.ft_held_out {
-            let _ = writeln!(s, "| **all** | {} / {} | {} | {} / {} | {:+.0} % | {:.2} | {:+.2}, {:.2}, {} | {:.2} / {:.2} |", f.cuts_aligned, f.cuts_not_aligned, f1(f.ft_mean_n), f1(f.estimate_mean_n), f1(f.scaled_mean_n), f.level_error_pct, f.ncc_median, f.onset_delay_median_s, f.onset_delay_mean_abs_s, f.events, f.ft_events_per_cut, f.estimate_events_per_cut);
+            let _ = writeln!(
+                s,
+                "| **all** | {} / {} | {} | {} / {} | {:+.0} % | {:.2} | {:+.2}, {:.2}, {} | {:.2} / {:.2} |",
+                f.cuts_aligned,
+                f.cuts_not_aligned,
+                f1(f.ft_mean_n),
+                f1(f.estimate_mean_n),
+                f1(f.scaled_mean_n),
+                f.level_error_pct,
+                f.ncc_median,
+                f.onset_delay_median_s,
+                f.onset_delay_mean_abs_s,
+                f.events,
+                f.ft_events_per_cut,
+                f.estimate_events_per_cut
+            );
         }
         let bad: Vec<String> = r.ft_cuts.iter().filter(|c| !c.aligned).map(|c| format!("{} (NCC {:.2})", c.cut, c.ncc)).collect();
         let _ = writeln!(s, "\nNot aligned (NCC < {}, not used): {}.", align::MIN_NCC, if bad.is_empty() { "none".to_string() } else { bad.join(", ") });
@@ -584,7 +671,19 @@ pub fn markdown(r: &ForceReport) -> String {
         let _ = writeln!(s, "\n## Against the simulator's true blade force (`contact.csv`, unscaled)\n\n| specimen | cuts | contact rows | true mean (N) | estimate (N) | level error | correlation |\n|---|---|---|---|---|---|---|");
         for p in &r.specimens {
             if let Some(t) = &p.truth {
-                let _ = writeln!(s, "| cut_{} {} {} | {} | {} | {} | {} | {:+.0} % | {:.2} |", p.specimen, p.material, p.thickness, t.cuts, t.contact_rows, f1(t.truth_mean_n), f1(t.estimate_mean_n), t.level_error_pct, t.correlation);
+                let _ = writeln!(
+                    s,
+                    "| cut_{} {} {} | {} | {} | {} | {} | {:+.0} % | {:.2} |",
+                    p.specimen,
+                    p.material,
+                    p.thickness,
+                    t.cuts,
+                    t.contact_rows,
+                    f1(t.truth_mean_n),
+                    f1(t.estimate_mean_n),
+                    t.level_error_pct,
+                    t.correlation
+                );
             }
         }
     }

@@ -362,7 +362,11 @@ fn run(args: &CalibrateArgs) -> Result<Calibration, String> {
             before_loss,
             after_loss,
             if adopted {
-                format!("adopted, spread = the per-{} optima's relative std ({})", if obj == Objective::FtForce { "specimen" } else { "bag" }, spread.map(|s| format!("{:.2}", s.0)).unwrap_or_else(|| "not estimable: kept the file's".into()))
+                format!(
+                    "adopted, spread = the per-{} optima's relative std ({})",
+                    if obj == Objective::FtForce { "specimen" } else { "bag" },
+                    spread.map(|s| format!("{:.2}", s.0)).unwrap_or_else(|| "not estimable: kept the file's".into())
+                )
             } else {
                 "not adopted (at the search bound, < 10 % better, or worse replay torques): the file's value is kept".into()
             }
@@ -399,7 +403,8 @@ fn run(args: &CalibrateArgs) -> Result<Calibration, String> {
             if args.progress {
                 eprintln!("calibrate: generating the {label} dataset ({} episodes)", derived.episodes().len());
             }
-            generate_plan(&derived, &GenerateArgs { scenario: p.path.clone(), out: root.clone(), seed: None, threads: args.threads, shard: None, progress: args.progress, force: false }).map_err(|e| e.to_string())?;
+            generate_plan(&derived, &GenerateArgs { scenario: p.path.clone(), out: root.clone(), seed: None, threads: args.threads, shard: None, progress: args.progress, force: false })
+                .map_err(|e| e.to_string())?;
             let syn = crate::dataset::load_root(&root).map_err(|e| e.to_string())?;
             gap.push((label.to_string(), GapSummary::from(&super::gap::gap(&real, &syn, 0, 4000).map_err(|e| e.to_string())?)));
         }
@@ -439,7 +444,10 @@ fn write(args: &CalibrateArgs, cal: &Calibration, calibrated: &Plan) -> Result<(
     let groups: Vec<crate::plot::BarGroup> = (0..N_JOINTS)
         .map(|j| crate::plot::BarGroup {
             category: format!("j{}", j + 1),
-            values: ["free", "contact"].iter().flat_map(|ph| [cal.replay.first(), cal.replay.last()].map(|r| r.and_then(|r| r.1.get("torque")).and_then(|p| p.get(*ph)).map(|v| v[j]).unwrap_or(f64::NAN))).collect(),
+            values: ["free", "contact"]
+                .iter()
+                .flat_map(|ph| [cal.replay.first(), cal.replay.last()].map(|r| r.and_then(|r| r.1.get("torque")).and_then(|p| p.get(*ph)).map(|v| v[j]).unwrap_or(f64::NAN)))
+                .collect(),
         })
         .collect();
     let names = ["free: before", "free: after", "contact: before", "contact: after"].map(String::from);
@@ -462,7 +470,15 @@ pub fn markdown(c: &Calibration) -> String {
         s = s.replacen("\n\n## Sensor:", "\n\nSkipped: the scenario uses the identified firmware (`cutbench identify`), which has no DLS damping; the table is the replay as given.\n\n## Sensor:", 1);
     }
     let b = &c.sensor;
-    let _ = writeln!(s, "| centre before | {} |\n| free-motion residual, mean over {} cuts | {} |\n| cut-to-cut std | {} |\n| centre after | {} |", fmt6(&b.before_nm), b.cuts, fmt6(&b.residual_mean_nm), fmt6(&b.residual_std_nm), fmt6(&b.after_nm));
+    let _ = writeln!(
+        s,
+        "| centre before | {} |\n| free-motion residual, mean over {} cuts | {} |\n| cut-to-cut std | {} |\n| centre after | {} |",
+        fmt6(&b.before_nm),
+        b.cuts,
+        fmt6(&b.residual_mean_nm),
+        fmt6(&b.residual_std_nm),
+        fmt6(&b.after_nm)
+    );
     s.push_str("\n## Contact: cutting resistance per material\n\nAdopted into the material file only when the optimum is inside the search range (×/÷10), lowers the loss by ≥ 10 % and does not raise the replay torque RMSE (Σ over joints and phases) of the same bags.\n\n| material | objective | bags | evaluations | centre before (N·s/m²) | best | adopted | relative spread | loss before | at best | torque RMSE Σ before (N·m) | at best |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for m in &c.materials {
         let _ = writeln!(

@@ -32,8 +32,8 @@ pub mod score;
 
 use crate::dataset::{Cut, Dataset, DatasetError, Normalizer, Windows};
 use crate::eval::svm::{self, SvmModel, SvmParams};
-use crate::models::vae::VaeConfig;
 use crate::models::train::TrainConfig;
+use crate::models::vae::VaeConfig;
 use crate::models::{map_rows, Decoder, Model, ModelSpec};
 use crate::plot::{self, Panel, Trace};
 use crate::seed::{derive_seed, rng};
@@ -248,7 +248,8 @@ fn synthetic_truth(ds: &Dataset) -> Result<Vec<Vec<bool>>, DetectError> {
         .iter()
         .map(|c| {
             let p = c.path.join("contact.csv");
-            let text = std::fs::read_to_string(&p).map_err(|e| DetectError::Data { path: p.clone(), problem: format!("{e}: the synthetic root needs a contact.csv in every cut (written by `cutbench generate`)") })?;
+            let text = std::fs::read_to_string(&p)
+                .map_err(|e| DetectError::Data { path: p.clone(), problem: format!("{e}: the synthetic root needs a contact.csv in every cut (written by `cutbench generate`)") })?;
             let truth: Vec<bool> = text.lines().skip(1).filter(|l| !l.trim().is_empty()).map(|l| l.split(',').nth(1) == Some("1")).collect();
             if truth.len() != c.len() {
                 return Err(DetectError::Data { path: p, problem: format!("{} rows, the joint files have {}", truth.len(), c.len()) });
@@ -345,7 +346,11 @@ pub fn run(args: &DetectArgs) -> Result<DetectRun, DetectError> {
     let fine_cuts: Vec<&Cut> = fine.iter().map(|l| &real.cuts[l.index]).collect();
     if !fine_cuts.is_empty() {
         let t = fit_force_threshold(&est, &fine_cuts, &fine.iter().map(|l| l.contact.clone()).collect::<Vec<_>>(), &sigma);
-        trained.push(("force_ft", format!("causal joint-torque blade force > {t:.1} N (threshold fitted on the F/T contact of the fine-tuning cuts)"), Trained::Force { threshold_n: t, sigma_nm: sigma }));
+        trained.push((
+            "force_ft",
+            format!("causal joint-torque blade force > {t:.1} N (threshold fitted on the F/T contact of the fine-tuning cuts)"),
+            Trained::Force { threshold_n: t, sigma_nm: sigma },
+        ));
     }
     pb.set_message("SVM on synthetic windows");
     trained.push(("svm_raw_syn", "SVM on the raw window, synthetic ground truth (zero-shot)".into(), fit_svm(&syn_w, None, args.max_svm_rows, args.seed, "detect/svm_raw_syn")?));
@@ -365,7 +370,11 @@ pub fn run(args: &DetectArgs) -> Result<DetectRun, DetectError> {
         mixed.end_row.extend(f.end_row);
         mixed.spans_gap.extend(f.spans_gap);
     }
-    trained.push(("svm_raw_syn_ft", format!("SVM on the raw window, synthetic ground truth + F/T contact of {} real LVL training cuts (fine-tuned)", fine.len()), fit_svm(&mixed, None, usize::MAX, args.seed, "detect/svm_raw_syn_ft")?));
+    trained.push((
+        "svm_raw_syn_ft",
+        format!("SVM on the raw window, synthetic ground truth + F/T contact of {} real LVL training cuts (fine-tuned)", fine.len()),
+        fit_svm(&mixed, None, usize::MAX, args.seed, "detect/svm_raw_syn_ft")?,
+    ));
     pb.set_message("VAE on synthetic windows");
     let vae = {
         let spec = ModelSpec::Vae(VaeConfig { input_dim: syn_w.input_dim(), decoder: Decoder::Reconstruction, ..VaeConfig::default() });
@@ -374,21 +383,33 @@ pub fn run(args: &DetectArgs) -> Result<DetectRun, DetectError> {
         let is_val = |i: usize| if syn.cuts.len() >= 10 { syn_w.cut[i] % 10 == 9 } else { i % 10 == 9 };
         let val_idx: Vec<usize> = (0..syn_w.len()).filter(|&i| is_val(i)).collect();
         let tr_idx: Vec<usize> = (0..syn_w.len()).filter(|&i| !is_val(i)).collect();
-        let (m, _) = crate::sim2real::curves::train_from_scratch(&spec, &norm, &syn_w.subset(&tr_idx), &syn_w.subset(&val_idx), &args.train, derive_seed(args.seed, "detect/vae")).map_err(DetectError::Train)?;
+        let (m, _) = crate::sim2real::curves::train_from_scratch(&spec, &norm, &syn_w.subset(&tr_idx), &syn_w.subset(&val_idx), &args.train, derive_seed(args.seed, "detect/vae"))
+            .map_err(DetectError::Train)?;
         m
     };
-    trained.push(("svm_latent_syn", "SVM on the latent of a VAE trained on synthetic windows, synthetic ground truth".into(), fit_svm(&syn_w, Some(vae), args.max_svm_rows, args.seed, "detect/svm_latent_syn")?));
+    trained.push((
+        "svm_latent_syn",
+        "SVM on the latent of a VAE trained on synthetic windows, synthetic ground truth".into(),
+        fit_svm(&syn_w, Some(vae), args.max_svm_rows, args.seed, "detect/svm_latent_syn")?,
+    ));
     pb.set_message("SVM on real windows with the flag");
     let real_train: Vec<&Cut> = train_idx.iter().map(|&i| &real.cuts[i]).collect();
     let flag_w = causal::windows(&real_train, &real_train.iter().map(|c| c.cutting.clone()).collect::<Vec<_>>(), h);
-    trained.push(("svm_raw_flag", "SVM on the raw window, real training cuts labelled by the heuristic flag (the paper's setting)".into(), fit_svm(&flag_w, None, args.max_svm_rows, args.seed, "detect/svm_raw_flag")?));
+    trained.push((
+        "svm_raw_flag",
+        "SVM on the raw window, real training cuts labelled by the heuristic flag (the paper's setting)".into(),
+        fit_svm(&flag_w, None, args.max_svm_rows, args.seed, "detect/svm_raw_flag")?,
+    ));
     // Scoring.
     pb.set_message("scoring");
     let test_cuts: Vec<&Cut> = test_idx.iter().map(|&i| &test_root.cuts[i]).collect();
     let test_ft: Vec<(usize, &FtLabels)> = test_idx.iter().enumerate().filter_map(|(k, &i)| test_labels.iter().find(|l| l.used && l.index == i).map(|l| (k, l))).collect();
     if test_ft.is_empty() {
         let root = args.test.as_ref().unwrap_or(&args.real);
-        return Err(DetectError::Data { path: root.join("ft_sensor_data"), problem: "no test cut has an aligned F/T log with contact (expected ft_sensor_data/cut_C/cut_C_R.csv for the LVL test cuts): there is no measured contact to score against".into() });
+        return Err(DetectError::Data {
+            path: root.join("ft_sensor_data"),
+            problem: "no test cut has an aligned F/T log with contact (expected ft_sensor_data/cut_C/cut_C_R.csv for the LVL test cuts): there is no measured contact to score against".into(),
+        });
     }
     let val_cuts: Vec<&Cut> = val.iter().map(|l| &real.cuts[l.index]).collect();
     let mut results = Vec::new();
@@ -403,7 +424,12 @@ pub fn run(args: &DetectArgs) -> Result<DetectRun, DetectError> {
         predictions.insert(name.to_string(), pred);
     }
     pb.finish_and_clear();
-    let default_detector = results.iter().filter(|r| r.name != "flag").max_by(|a, b| a.vs_ft_validation.f1.total_cmp(&b.vs_ft_validation.f1).then(b.name.cmp(&a.name))).map(|r| r.name.clone()).unwrap_or_else(|| "svm_raw_syn_ft".into());
+    let default_detector = results
+        .iter()
+        .filter(|r| r.name != "flag")
+        .max_by(|a, b| a.vs_ft_validation.f1.total_cmp(&b.vs_ft_validation.f1).then(b.name.cmp(&a.name)))
+        .map(|r| r.name.clone())
+        .unwrap_or_else(|| "svm_raw_syn_ft".into());
     let mut alignments = real_labels.clone();
     if args.test.is_some() {
         alignments.extend(test_labels.iter().cloned());
@@ -444,7 +470,10 @@ pub fn markdown(r: &DetectReport) -> String {
         r.fine_tune_cuts.len(),
         r.validation_cuts.len()
     );
-    let _ = writeln!(s, "| detector | vs F/T contact (LVL test): P / R / F1 | onset delay median, mean \\|·\\| (s) | events missed | vs flag (all test cuts): F1 | validation F1 vs F/T |\n|---|---|---|---|---|---|");
+    let _ = writeln!(
+        s,
+        "| detector | vs F/T contact (LVL test): P / R / F1 | onset delay median, mean \\|·\\| (s) | events missed | vs flag (all test cuts): F1 | validation F1 vs F/T |\n|---|---|---|---|---|---|"
+    );
     for d in &r.detectors {
         let f = &d.vs_ft;
         let _ = writeln!(
@@ -468,11 +497,18 @@ pub fn markdown(r: &DetectReport) -> String {
         let _ = writeln!(s, "- `{}`: {}", d.name, d.description);
     }
     let bad: Vec<String> = r.alignments.iter().filter(|a| !a.used).map(|a| format!("{} (NCC {:.2})", a.cut, a.ncc)).collect();
-    let _ = writeln!(s, "\nF/T labels: {} logs aligned (median NCC {:.2}); not used (NCC < {}): {}.", r.alignments.iter().filter(|a| a.used).count(), {
-        let mut v: Vec<f64> = r.alignments.iter().map(|a| a.ncc).collect();
-        v.sort_by(f64::total_cmp);
-        v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
-    }, blade_force::align::MIN_NCC, if bad.is_empty() { "none".into() } else { bad.join(", ") });
+    let _ = writeln!(
+        s,
+        "\nF/T labels: {} logs aligned (median NCC {:.2}); not used (NCC < {}): {}.",
+        r.alignments.iter().filter(|a| a.used).count(),
+        {
+            let mut v: Vec<f64> = r.alignments.iter().map(|a| a.ncc).collect();
+            v.sort_by(f64::total_cmp);
+            v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+        },
+        blade_force::align::MIN_NCC,
+        if bad.is_empty() { "none".into() } else { bad.join(", ") }
+    );
     s
 }
 
@@ -526,10 +562,19 @@ pub fn write(out: &Path, run: &DetectRun) -> Result<Vec<PathBuf>, DetectError> {
     if let Some((k, l)) = cands.get(cands.len() / 2) {
         let c = &run.test_root.cuts[run.test_idx[*k]];
         let tr = |name: &str, v: Vec<f64>| Trace { name: name.into(), t_s: c.time_s.clone(), values: v };
-        let det_traces: Vec<Trace> = r.detectors.iter().enumerate().filter_map(|(j, d)| run.predictions.get(&d.name).map(|p| tr(&d.name, p[*k].1.iter().map(|&b| b as u8 as f64 * 0.8 + 1.1 * j as f64).collect()))).collect();
+        let det_traces: Vec<Trace> =
+            r.detectors.iter().enumerate().filter_map(|(j, d)| run.predictions.get(&d.name).map(|p| tr(&d.name, p[*k].1.iter().map(|&b| b as u8 as f64 * 0.8 + 1.1 * j as f64).collect()))).collect();
         let panels = vec![
-            Panel { title: "blade force".into(), y_label: "|F| [N]".into(), traces: vec![tr("fixture F/T (aligned)", l.ft_force_n.clone()), tr("joint-torque estimate (unscaled)", run.test_force_n[*k].clone())] },
-            Panel { title: "labels".into(), y_label: "contact".into(), traces: vec![tr("F/T contact", l.contact.iter().map(|&b| b as u8 as f64).collect()), tr("heuristic flag", c.cutting.iter().map(|&b| b as u8 as f64 * 0.9 + 0.05).collect())] },
+            Panel {
+                title: "blade force".into(),
+                y_label: "|F| [N]".into(),
+                traces: vec![tr("fixture F/T (aligned)", l.ft_force_n.clone()), tr("joint-torque estimate (unscaled)", run.test_force_n[*k].clone())],
+            },
+            Panel {
+                title: "labels".into(),
+                y_label: "contact".into(),
+                traces: vec![tr("F/T contact", l.contact.iter().map(|&b| b as u8 as f64).collect()), tr("heuristic flag", c.cutting.iter().map(|&b| b as u8 as f64 * 0.9 + 0.05).collect())],
+            },
             Panel { title: "causal detectors, one band each in table order (high = contact)".into(), y_label: "detector".into(), traces: det_traces },
         ];
         let p = out.join("detect_cut.png");

@@ -36,18 +36,30 @@ impl Counts {
 
     /// Precision (0 when nothing is predicted).
     pub fn precision(&self) -> f64 {
-        if self.tp + self.fp > 0 { self.tp as f64 / (self.tp + self.fp) as f64 } else { 0.0 }
+        if self.tp + self.fp > 0 {
+            self.tp as f64 / (self.tp + self.fp) as f64
+        } else {
+            0.0
+        }
     }
 
     /// Recall (0 when nothing is true).
     pub fn recall(&self) -> f64 {
-        if self.tp + self.fn_ > 0 { self.tp as f64 / (self.tp + self.fn_) as f64 } else { 0.0 }
+        if self.tp + self.fn_ > 0 {
+            self.tp as f64 / (self.tp + self.fn_) as f64
+        } else {
+            0.0
+        }
     }
 
     /// F1 of the positive class.
     pub fn f1(&self) -> f64 {
         let (p, r) = (self.precision(), self.recall());
-        if p + r > 0.0 { 2.0 * p * r / (p + r) } else { 0.0 }
+        if p + r > 0.0 {
+            2.0 * p * r / (p + r)
+        } else {
+            0.0
+        }
     }
 }
 
@@ -109,7 +121,13 @@ pub fn score(cuts: &[(&[f64], &[bool], &[bool])]) -> Score {
     }
     let mut sorted = delays.clone();
     sorted.sort_by(f64::total_cmp);
-    let median = if sorted.is_empty() { f64::NAN } else if sorted.len() % 2 == 1 { sorted[sorted.len() / 2] } else { 0.5 * (sorted[sorted.len() / 2 - 1] + sorted[sorted.len() / 2]) };
+    let median = if sorted.is_empty() {
+        f64::NAN
+    } else if sorted.len() % 2 == 1 {
+        sorted[sorted.len() / 2]
+    } else {
+        0.5 * (sorted[sorted.len() / 2 - 1] + sorted[sorted.len() / 2])
+    };
     Score {
         cuts: cuts.len(),
         rows: c.tp + c.fp + c.fn_ + c.tn,

@@ -89,10 +89,13 @@ pub fn cut_from_bag(bag: &Bag, specimen: u32, repetition: u32, path: &Path, kin:
         ref_t.push(t - t0);
         ref_q.push(*q);
     }
-    let (ref_p, ref_r) = ref_q.iter().map(|q| {
-        let f = kin.tool(q);
-        (f.position, f.rotation)
-    }).unzip();
+    let (ref_p, ref_r) = ref_q
+        .iter()
+        .map(|q| {
+            let f = kin.tool(q);
+            (f.position, f.rotation)
+        })
+        .unzip();
     let states: Vec<JointState> = bag.joint_states.iter().map(|s| JointState { time_s: s.time_s - t0, ..s.clone() }).collect();
     if states.iter().any(|s| s.position_rad.iter().chain(&s.velocity_rad_per_s).chain(&s.effort_nm).any(|v| !v.is_finite())) {
         return Err(bad("a joint state is not finite"));
@@ -111,7 +114,8 @@ pub fn cut_from_bag(bag: &Bag, specimen: u32, repetition: u32, path: &Path, kin:
 /// Every bag `robot_data/cut_C/cut_C_R.bag` under `real`, sorted by specimen and repetition.
 pub fn find_bags(real: &Path) -> Result<Vec<(u32, u32, PathBuf)>, IdentifyError> {
     let dir = real.join("robot_data");
-    let io = |p: &Path, e: std::io::Error| IdentifyError::Data { path: p.to_path_buf(), problem: format!("cannot read the folder: {e} (expected the real dataset's robot_data/cut_C/cut_C_R.bag layout)") };
+    let io =
+        |p: &Path, e: std::io::Error| IdentifyError::Data { path: p.to_path_buf(), problem: format!("cannot read the folder: {e} (expected the real dataset's robot_data/cut_C/cut_C_R.bag layout)") };
     let mut bags = Vec::new();
     for e in std::fs::read_dir(&dir).map_err(|e| io(&dir, e))?.flatten() {
         let p = e.path();

@@ -459,7 +459,15 @@ pub fn fit(train: &[&IdCut], test: &[&IdCut], model: &crate::robot::RobotModel, 
     let te = prepare(test, p.loop_period_s);
     // Stage 1: dead time, lag, gains, linear dead band.
     progress("firmware 1/4: linear conditioning");
-    let clamp1 = |x: &[f64]| FirmwareParams { dead_time_s: x[0].clamp(0.0, 0.3), lag_s: x[1].clamp(0.005, 0.5), gain_xy: x[2].clamp(0.1, 1.5), gain_z_down: x[3].clamp(0.0, 1.5), gain_z_up: x[4].clamp(0.0, 1.5), dead_band_linear_m_per_s: x[5].clamp(0.0, 0.03), ..p.clone() };
+    let clamp1 = |x: &[f64]| FirmwareParams {
+        dead_time_s: x[0].clamp(0.0, 0.3),
+        lag_s: x[1].clamp(0.005, 0.5),
+        gain_xy: x[2].clamp(0.1, 1.5),
+        gain_z_down: x[3].clamp(0.0, 1.5),
+        gain_z_up: x[4].clamp(0.0, 1.5),
+        dead_band_linear_m_per_s: x[5].clamp(0.0, 0.03),
+        ..p.clone()
+    };
     let f1 = |x: &[f64]| linear_loss(&clamp1(x), &tr);
     let (x1, _) = nelder_mead(&f1, &[p.dead_time_s, p.lag_s, p.gain_xy, p.gain_z_down, p.gain_z_up, p.dead_band_linear_m_per_s], &[0.02, 0.03, 0.05, 0.1, 0.1, 0.003], max_iters)?;
     p = clamp1(&x1);

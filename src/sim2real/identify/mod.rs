@@ -182,16 +182,7 @@ pub fn identify(args: &IdentifyArgs) -> Result<Identification, IdentifyError> {
         torque: torque.model.clone(),
     };
     let _ = &kin;
-    Ok(Identification {
-        split: model_file.provenance.split.clone(),
-        fitted: names(&train),
-        held_out: names(&test),
-        firmware,
-        reference_held_out,
-        servo,
-        torque,
-        model: model_file,
-    })
+    Ok(Identification { split: model_file.provenance.split.clone(), fitted: names(&train), held_out: names(&test), firmware, reference_held_out, servo, torque, model: model_file })
 }
 
 fn row(v: &[f64]) -> String {
@@ -203,7 +194,13 @@ pub fn markdown(id: &Identification) -> String {
     let mut s = String::new();
     let f = &id.firmware;
     let p = &f.params;
-    let _ = writeln!(s, "# Identification of the arm from its recordings\n\nSplit: {} ({} cuts fitted, {} held out). Every figure below is on the held-out cuts.\n", id.split, id.fitted.len(), id.held_out.len());
+    let _ = writeln!(
+        s,
+        "# Identification of the arm from its recordings\n\nSplit: {} ({} cuts fitted, {} held out). Every figure below is on the held-out cuts.\n",
+        id.split,
+        id.fitted.len(),
+        id.held_out.len()
+    );
     let _ = writeln!(s, "## Firmware: commanded twist → joint reference (`joint_command`)\n");
     let _ = writeln!(
         s,
@@ -216,8 +213,17 @@ pub fn markdown(id: &Identification) -> String {
     let _ = writeln!(s, "Stage 1 — tool displacement per 0.1 s, RMSE x y z (mm): no motion {}, fitted {}.", row(&z.map(|v| v * 1e3)), row(&e.map(|v| v * 1e3)));
     let _ = writeln!(s, "Stage 2 — tilt per 0.1 s near angular commands, RMSE about tool x, y (mrad): no motion {}, fitted {}.\n", row(&za.map(|v| v * 1e3)), row(&ea.map(|v| v * 1e3)));
     let r = &f.redundancy;
-    let _ = writeln!(s, "Stage 3 — joint speeds of the reference from its own tool velocity (intervals without angular commands, {} held out):\n\n| map | RMSE j1…j6 (rad/s) | R² j1…j6 |\n|---|---|---|", r.identified.intervals);
-    for (name, v) in [("no motion", &r.zero), ("hand-set DLS (6 × 6, orientation held)", &r.hand_set_dls), ("exact 6 × 6 inverse", &r.exact_6x6), ("identified (j1–j5 from translation + tilt, yaw rule)", &r.identified)] {
+    let _ = writeln!(
+        s,
+        "Stage 3 — joint speeds of the reference from its own tool velocity (intervals without angular commands, {} held out):\n\n| map | RMSE j1…j6 (rad/s) | R² j1…j6 |\n|---|---|---|",
+        r.identified.intervals
+    );
+    for (name, v) in [
+        ("no motion", &r.zero),
+        ("hand-set DLS (6 × 6, orientation held)", &r.hand_set_dls),
+        ("exact 6 × 6 inverse", &r.exact_6x6),
+        ("identified (j1–j5 from translation + tilt, yaw rule)", &r.identified),
+    ] {
         let _ = writeln!(s, "| {name} | {} | {} |", row(&v.rmse_rad_per_s), row(&v.r2));
     }
     let _ = writeln!(s, "\nStage 4 — open loop over whole cuts (evaluation only). Held-out joint-reference error (rad):\n\n| map | pooled RMSE j1…j6 | median per-cut RMSE j1…j6 |\n|---|---|---|");
@@ -229,8 +235,21 @@ pub fn markdown(id: &Identification) -> String {
         sv.params.delay_s.map(|v| format!("{v:.3}")).join(" | "), sv.params.lag_s.map(|v| format!("{v:.3}")).join(" | "), sv.offset_rad.map(|v| format!("{:.2}", v * 1e3)).join(" | "), sv.rmse_no_lag_rad.map(|v| format!("{:.2}", v * 1e3)).join(" | "), sv.rmse_rad.map(|v| format!("{:.2}", v * 1e3)).join(" | "));
     let t = &id.torque;
     let m = &t.model;
-    let _ = writeln!(s, "\n## Torque model in free motion ({} rows fitted, {} held out)\n\nPayload on `{}`: {:.3} kg at ({:.4}, {:.4}, {:.4}) m (prior: {:.3} kg at ({:.4}, {:.4}, {:.4}) m).\n",
-        t.rows.0, t.rows.1, m.payload_link, m.payload_mass_kg, m.payload_com_m[0], m.payload_com_m[1], m.payload_com_m[2], t.prior_payload.0, t.prior_payload.1[0], t.prior_payload.1[1], t.prior_payload.1[2]);
+    let _ = writeln!(
+        s,
+        "\n## Torque model in free motion ({} rows fitted, {} held out)\n\nPayload on `{}`: {:.3} kg at ({:.4}, {:.4}, {:.4}) m (prior: {:.3} kg at ({:.4}, {:.4}, {:.4}) m).\n",
+        t.rows.0,
+        t.rows.1,
+        m.payload_link,
+        m.payload_mass_kg,
+        m.payload_com_m[0],
+        m.payload_com_m[1],
+        m.payload_com_m[2],
+        t.prior_payload.0,
+        t.prior_payload.1[0],
+        t.prior_payload.1[1],
+        t.prior_payload.1[2]
+    );
     let _ = writeln!(s, "| joint | 1 | 2 | 3 | 4 | 5 | 6 |\n|---|---|---|---|---|---|---|\n| offset (N·m) | {} |\n| offset spread over cuts (N·m) | {} |\n| viscous (N·m·s/rad) | {} |\n| Coulomb (N·m) | {} |\n| RMSE before: URDF + hand-set bias (N·m) | {} |\n| RMSE identified (N·m) | {} |\n| RMSE identified, each cut's offset removed (N·m) | {} |",
         m.offset_nm.map(|v| format!("{v:.3}")).join(" | "), m.offset_spread_nm.map(|v| format!("{v:.3}")).join(" | "), m.viscous_nm_s_per_rad.map(|v| format!("{v:.3}")).join(" | "), m.coulomb_nm.map(|v| format!("{v:.3}")).join(" | "),
         t.rmse_before_nm.map(|v| format!("{v:.3}")).join(" | "), t.rmse_after_nm.map(|v| format!("{v:.3}")).join(" | "), t.rmse_after_per_cut_offset_nm.map(|v| format!("{v:.3}")).join(" | "));
@@ -252,7 +271,13 @@ pub fn write(out: &Path, id: &Identification, args: &IdentifyArgs) -> Result<(),
     put("identify.json", &serde_json::to_string_pretty(id).expect("serialisable"))?;
     put("identify.md", &markdown(id))?;
     let ref_names: Vec<String> = id.reference_held_out.iter().map(|(n, _)| n.clone()).collect();
-    plot::bar_chart(&out.join("reference_errors.png"), "Held-out joint-reference error, open loop over whole cuts", "pooled RMSE [rad]", &ref_names, &joints_groups(&id.reference_held_out.iter().map(|(_, e)| e.pooled_rmse_rad).collect::<Vec<_>>()))?;
+    plot::bar_chart(
+        &out.join("reference_errors.png"),
+        "Held-out joint-reference error, open loop over whole cuts",
+        "pooled RMSE [rad]",
+        &ref_names,
+        &joints_groups(&id.reference_held_out.iter().map(|(_, e)| e.pooled_rmse_rad).collect::<Vec<_>>()),
+    )?;
     plot::bar_chart(
         &out.join("torque_errors.png"),
         "Held-out free-motion torque error",
