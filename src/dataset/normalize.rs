@@ -56,7 +56,7 @@ impl Normalizer {
         // Two passes (mean, then centred squares) for accuracy on large offsets such as
         // joint positions near 5 rad.
         let rows = train.x.len() / CHANNELS;
-        let mut sum = vec![0.0; CHANNELS];
+        let mut sum = [0.0; CHANNELS];
         for row in train.x.chunks_exact(CHANNELS) {
             for (s, v) in sum.iter_mut().zip(row) {
                 *s += v;
@@ -69,7 +69,7 @@ impl Normalizer {
                 *q += (v - m) * (v - m);
             }
         }
-        let (_, input_std) = mean_std(&vec![0.0; CHANNELS], &sq, rows as f64);
+        let (_, input_std) = mean_std(&[0.0; CHANNELS], &sq, rows as f64);
         let deltas = target_deltas(train);
         let n = train.len() as f64;
         let mut tsum = vec![0.0; TARGET_DIM];

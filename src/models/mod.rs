@@ -188,7 +188,7 @@ impl Model {
 /// Applies `f` to `x` (`n × dim`, row-major) in chunks and concatenates the rows of the results.
 pub fn map_rows(x: &[f32], dim: usize, mut f: impl FnMut(&Tensor) -> Result<Option<Tensor>>) -> Result<Option<(Vec<f32>, usize)>> {
     const CHUNK: usize = 4096;
-    let n = if dim == 0 { 0 } else { x.len() / dim };
+    let n = x.len().checked_div(dim).unwrap_or(0);
     let mut out = Vec::new();
     let mut out_dim = 0;
     for start in (0..n).step_by(CHUNK) {

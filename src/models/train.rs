@@ -64,11 +64,7 @@ pub struct Data<'a> {
 impl Data<'_> {
     /// Number of rows.
     pub fn len(&self) -> usize {
-        if self.input_dim == 0 {
-            0
-        } else {
-            self.x.len() / self.input_dim
-        }
+        self.x.len().checked_div(self.input_dim).unwrap_or(0)
     }
 
     /// True when there are no rows.

@@ -187,7 +187,7 @@ impl Controller {
         });
         Controller {
             params,
-            delay: std::iter::repeat([0.0; 6]).take(delay_steps).collect(),
+            delay: std::iter::repeat_n([0.0; 6], delay_steps).collect(),
             filtered: [0.0; 6],
             q_ref: q0,
             kp,

@@ -128,7 +128,7 @@ fn classifier(a: &Dataset, b: &Dataset, specs: &[u32], seed: u64, max_windows: u
     let stack = |ia: &[usize], ib: &[usize]| {
         let mut x = norm.inputs_f64(&wa.subset(ia));
         x.extend(norm.inputs_f64(&wb.subset(ib)));
-        let y: Vec<usize> = std::iter::repeat(0).take(ia.len()).chain(std::iter::repeat(1).take(ib.len())).collect();
+        let y: Vec<usize> = std::iter::repeat_n(0, ia.len()).chain(std::iter::repeat_n(1, ib.len())).collect();
         (x, y)
     };
     let (xtr, ytr) = stack(&atr, &btr);
@@ -145,7 +145,7 @@ pub fn halves(d: &Dataset) -> (Dataset, Dataset) {
     let (mut odd, mut even) = (Vec::new(), Vec::new());
     for c in &d.cuts {
         let k = pos.entry(c.specimen).or_default();
-        if *k % 2 == 0 {
+        if (*k).is_multiple_of(2) {
             even.push(c.clone())
         } else {
             odd.push(c.clone())

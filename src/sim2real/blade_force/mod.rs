@@ -523,7 +523,7 @@ pub fn report(est: &BladeForceEstimator, torque_model: &str, ds: &Dataset) -> Re
                 let w = ft_windows.get(&f.name)?;
                 let alt = CutForce { force_n: est.estimate(c, &sig), ..f.clone() };
                 let fc = check_ft(&alt, w, 1.0).0;
-                (fc.aligned && fc.contact_rows > 0).then(|| (fc.ft_mean_n * fc.contact_rows as f64, fc.estimate_mean_n * fc.contact_rows as f64))
+                (fc.aligned && fc.contact_rows > 0).then_some((fc.ft_mean_n * fc.contact_rows as f64, fc.estimate_mean_n * fc.contact_rows as f64))
             })
             .fold((0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
         ft / e

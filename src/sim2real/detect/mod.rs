@@ -174,7 +174,7 @@ pub struct DetectReport {
 enum Trained {
     Flag,
     Force { threshold_n: f64, sigma_nm: [f64; 6] },
-    Svm { norm: Normalizer, model: SvmModel, vae: Option<Model> },
+    Svm { norm: Box<Normalizer>, model: Box<SvmModel>, vae: Option<Box<Model>> },
 }
 
 fn sigmoid(x: f64) -> f64 {
@@ -209,7 +209,7 @@ impl Trained {
                 let mut out = Vec::new();
                 for c in cuts {
                     let w = causal::windows(&[*c], &[vec![false; c.len()]], h);
-                    let (x, _) = features(norm, vae.as_ref(), &w)?;
+                    let (x, _) = features(norm, vae.as_deref(), &w)?;
                     let d = model.decision_function_binary(&x).unwrap_or_else(|| {
                         // One class only: a constant decision.
                         let k = model.classes().first().copied().unwrap_or(0);
@@ -239,7 +239,7 @@ fn fit_svm(w: &Windows, vae: Option<Model>, max_rows: usize, seed: u64, tag: &st
     let (x, d) = features(&norm, vae.as_ref(), &w)?;
     let y: Vec<usize> = w.cutting.iter().map(|&c| c as usize).collect();
     let model = svm::fit(&x, d, &y, &SvmParams::default()).map_err(|e| DetectError::Train(format!("{tag}: {e}")))?;
-    Ok(Trained::Svm { norm, model, vae })
+    Ok(Trained::Svm { norm: Box::new(norm), model: Box::new(model), vae: vae.map(Box::new) })
 }
 
 /// The ground-truth contact of every cut of a synthetic root (`contact.csv`).
