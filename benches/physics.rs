@@ -18,7 +18,7 @@ fn main() {
     let dt = plan.scenario.physics.dt_s;
 
     // Peer: the bare plant, holding its start pose with gravity torques, single thread.
-    let model = RobotModel::load(&RobotSpec::default(), root).unwrap();
+    let model = RobotModel::load(&RobotSpec::default(), &root.join("scenarios")).unwrap();
     let q0 = plan.scenario.start.joint_positions_rad;
     let mut arm = Arm::new(&model, &q0, dt);
     arm.step(&[0.0; 6], [0.0; 3], [0.0; 3]);

@@ -413,7 +413,7 @@ fn run_gap(cmd: GapCmd) -> Result<()> {
 fn run_label_study(cmd: LabelStudyCmd) -> Result<()> {
     use cutbench::sim2real::labels;
     let ds = cutbench::dataset::load_root_as(&cmd.synthetic, cutbench::dataset::Role::Synthetic)?;
-    let (per, all) = labels::study(&ds);
+    let (per, all) = labels::study(&ds)?;
     anyhow::ensure!(all.rows > 0, "{}: no cut has a contact.csv with one row per joint-state row", cmd.synthetic.display());
     labels::write(&cmd.out, &per, &all).with_context(|| format!("writing into {}", cmd.out.display()))?;
     println!("{}", labels::markdown(&per, &all));
@@ -474,8 +474,9 @@ fn run_compare(cmd: CompareCmd) -> Result<()> {
 
 fn run_show_episode(cmd: ShowEpisodeCmd) -> Result<()> {
     use cutbench::dataset::loader::load_cut;
-    let real_dir = real_root(cmd.real).join("data").join(format!("cut_{}", cmd.specimen)).join(format!("cut_{}_{}", cmd.specimen, cmd.repetition));
-    let syn_dir = cmd.synthetic.join("data").join(format!("cut_{}", cmd.specimen)).join(format!("cut_{}_{}", cmd.specimen, cmd.repetition));
+    use cutbench::dataset::layout::cut_dir;
+    let real_dir = cut_dir(&real_root(cmd.real), cmd.specimen, cmd.repetition);
+    let syn_dir = cut_dir(&cmd.synthetic, cmd.specimen, cmd.repetition);
     let real = load_cut(&real_dir, cmd.specimen, cmd.repetition)?;
     let synthetic = load_cut(&syn_dir, cmd.specimen, cmd.repetition)?;
     cutbench::sim::compare::show_episode(&real, &synthetic, &cmd.out)?;

@@ -20,7 +20,7 @@ fn root() -> PathBuf {
 }
 
 fn model() -> RobotModel {
-    RobotModel::load(&RobotSpec::default(), &root()).unwrap()
+    RobotModel::load(&RobotSpec::default(), &root().join("scenarios")).unwrap()
 }
 
 /// The mean first joint state of the real bags.

@@ -104,3 +104,88 @@ fn generate_refuses_to_write_over_a_real_dataset_or_a_foreign_folder() {
     let e = generate(&args(&file, false)).unwrap_err().to_string();
     assert!(e.contains("is a file"), "{e}");
 }
+
+/// One random mutation of `b`: truncation, bit flips, inserted junk or deleted bytes.
+fn mutate(b: &mut Vec<u8>, i: usize, rng: &mut StdRng) {
+    if b.is_empty() {
+        b.push(b'x');
+        return;
+    }
+    match i % 4 {
+        0 => b.truncate(rng.random_range(0..b.len())),
+        1 => {
+            for _ in 0..rng.random_range(1..8) {
+                let k = rng.random_range(0..b.len());
+                b[k] ^= 1 << rng.random_range(0..8);
+            }
+        }
+        2 => {
+            let k = rng.random_range(0..b.len());
+            let junk: Vec<u8> = (0..rng.random_range(1..16)).map(|_| b",.-0123456789eEnaNinf \n\t\"=[]{}#xyz"[rng.random_range(0..36)]).collect();
+            b.splice(k..k, junk);
+        }
+        _ => {
+            let k = rng.random_range(0..b.len());
+            let n = rng.random_range(1..64).min(b.len() - k);
+            b.drain(k..k + n);
+        }
+    }
+}
+
+#[test]
+fn no_mutation_of_a_joint_csv_an_ft_log_or_a_data_file_makes_a_reader_panic() {
+    use cutbench::dataset::loader::load_cut;
+    use cutbench::sim::scenario::Scenario;
+    use cutbench::sim::specimen::Material;
+    let real = common::real_root();
+    let project = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let dir = tempfile::tempdir().unwrap();
+    let cut = dir.path().join("data/cut_2/cut_2_1");
+    std::fs::create_dir_all(&cut).unwrap();
+    for j in 1..=6 {
+        std::fs::copy(real.join(format!("data/cut_2/cut_2_1/joint_{j}.csv")), cut.join(format!("joint_{j}.csv"))).unwrap();
+    }
+    let csv = std::fs::read(cut.join("joint_3.csv")).unwrap();
+    let ft = std::fs::read(real.join("ft_sensor_data/cut_2/cut_2_1.csv")).unwrap();
+    let scenario = std::fs::read(project.join("scenarios/smoke.toml")).unwrap();
+    let material = std::fs::read(project.join("specimens/oak.toml")).unwrap();
+    let ft_path = dir.path().join("cut_2_1.csv");
+    let mut rng = StdRng::seed_from_u64(7);
+    let mut refused = [0usize; 4];
+    for i in 0..600 {
+        let mut b = csv.clone();
+        mutate(&mut b, i, &mut rng);
+        std::fs::write(cut.join("joint_3.csv"), &b).unwrap();
+        let r = std::panic::catch_unwind(|| load_cut(&cut, 2, 1).map(|_| ()).map_err(|e| e.to_string()));
+        match r.unwrap_or_else(|_| panic!("load_cut panicked on mutation {i}")) {
+            Err(e) => {
+                assert!(e.contains("joint_3.csv"), "{e}");
+                refused[0] += 1;
+            }
+            Ok(()) => {}
+        }
+        let mut b = ft.clone();
+        mutate(&mut b, i, &mut rng);
+        std::fs::write(&ft_path, &b).unwrap();
+        if let Err(e) = std::panic::catch_unwind(|| cutbench::dataset::ft::read_forces(&ft_path).map(|_| ()).map_err(|e| e.to_string())).unwrap_or_else(|_| panic!("read_forces panicked on mutation {i}")) {
+            assert!(e.contains("cut_2_1.csv"), "{e}");
+            refused[1] += 1;
+        }
+        let mut b = scenario.clone();
+        mutate(&mut b, i, &mut rng);
+        let text = String::from_utf8_lossy(&b).into_owned();
+        let p = project.join("scenarios/smoke.toml");
+        if std::panic::catch_unwind(|| Scenario::parse(&text, &p).map(|_| ())).unwrap_or_else(|_| panic!("Scenario::parse panicked on mutation {i}")).is_err() {
+            refused[2] += 1;
+        }
+        let mut b = material.clone();
+        mutate(&mut b, i, &mut rng);
+        let text = String::from_utf8_lossy(&b).into_owned();
+        let p = project.join("specimens/oak.toml");
+        if std::panic::catch_unwind(|| Material::parse(&text, &p).map(|_| ())).unwrap_or_else(|_| panic!("Material::parse panicked on mutation {i}")).is_err() {
+            refused[3] += 1;
+        }
+    }
+    // Most mutations break something the readers check (the rest change a number or a comment).
+    assert!(refused.iter().all(|&n| n >= 100), "refused per reader: {refused:?}");
+}

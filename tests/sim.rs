@@ -15,7 +15,7 @@ fn root() -> PathBuf {
 }
 
 fn model() -> RobotModel {
-    RobotModel::load(&RobotSpec::default(), &root()).unwrap()
+    RobotModel::load(&RobotSpec::default(), &root().join("scenarios")).unwrap()
 }
 
 /// cut_1_1 row 0 of the real data.

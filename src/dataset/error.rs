@@ -69,6 +69,16 @@ pub enum DatasetError {
         /// Columns found.
         found: usize,
     },
+    /// A table file (with a header) is malformed.
+    #[error("{path}, line {line}: {problem}")]
+    Table {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line (0: the file as a whole).
+        line: usize,
+        /// What is wrong.
+        problem: String,
+    },
     /// A field is not a number.
     #[error("{path}:{line}: field `{field}` is {text:?}, expected a number")]
     NotNumeric {

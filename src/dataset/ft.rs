@@ -104,7 +104,7 @@ pub fn ft_episode(path: &Path) -> Result<Option<FtEpisode>, DatasetError> {
 /// Per specimen, the contact statistics of every F/T file with contact under `root`.
 /// Returns an empty map when the root has no `ft_sensor_data/` folder.
 pub fn ft_stats(root: &Path) -> Result<BTreeMap<u32, Vec<FtEpisode>>, DatasetError> {
-    let dir = root.join("ft_sensor_data");
+    let dir = root.join(super::layout::FT_DIR);
     let mut out = BTreeMap::new();
     if !dir.is_dir() {
         return Ok(out);

@@ -87,7 +87,7 @@ impl Dataset {
 
 /// Loads every cut under `root/data`. See the module doc for the layout and checks.
 pub fn load_root(root: &Path) -> Result<Dataset, DatasetError> {
-    let data = root.join("data");
+    let data = root.join(super::layout::DATA_DIR);
     if !data.is_dir() {
         return Err(DatasetError::MissingRoot { path: data });
     }

@@ -5,6 +5,7 @@ pub mod error;
 pub mod ft;
 pub mod heuristic;
 pub mod labels;
+pub mod layout;
 pub mod loader;
 pub mod normalize;
 pub mod split;

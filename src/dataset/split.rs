@@ -2,7 +2,7 @@
 //!
 //! * [`Protocol::Random`] — the paper's split: 80/10/10 over windows. Neighbouring windows of
 //!   one cut share all but one row, so almost every test window has a near-copy in training:
-//!   scores are inflated (the README measures by how much).
+//!   scores are inflated (docs/results.md measures by how much).
 //! * [`Protocol::ByCut`] — whole repetitions per split, stratified by specimen: for every
 //!   specimen, a seeded random choice of its repetitions goes to validation and test.
 //! * [`Protocol::LastCuts`] — like `ByCut`, but the *last* repetitions of each specimen are

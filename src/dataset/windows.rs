@@ -33,7 +33,7 @@ pub enum GapPolicy {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct WindowConfig {
-    /// History length `H` in rows (10 Hz). (default: 5, see README "Window length")
+    /// History length `H` in rows (10 Hz). (default: 5, see docs/results.md "Window length")
     pub history_steps: usize,
     /// Treatment of windows across export gaps. (default: keep)
     pub gap_policy: GapPolicy,

@@ -104,7 +104,7 @@ pub struct PredictionScores {
     /// RMSE of the next velocities, rad/s.
     pub rmse_velocity_rad_per_s: f64,
     /// Mean squared error of the next positions, rad² (the quantity the paper's "RMSE" most
-    /// likely is; see README).
+    /// likely is; see docs/results.md).
     pub mse_position_rad2: f64,
     /// Mean squared error over positions and velocities in raw units (rad², rad²/s²).
     pub mse_physical: f64,

@@ -200,7 +200,7 @@ pub fn results_markdown(args: &ReproduceArgs, outcome: &Outcome) -> String {
         }
     }
     let _ = writeln!(s, "\n## Table III — prediction of the next positions and velocities, test split\n");
-    let _ = writeln!(s, "`RMSE (norm.)` is over the 12 z-scored next-step changes; position RMSE in rad, velocity RMSE in rad/s; `MSE pos` in rad² is the quantity the paper's \"RMSE\" most likely reports (see README). Persistence = predict no change.\n");
+    let _ = writeln!(s, "`RMSE (norm.)` is over the 12 z-scored next-step changes; position RMSE in rad, velocity RMSE in rad/s; `MSE pos` in rad² is the quantity the paper's \"RMSE\" most likely reports (see docs/results.md). Persistence = predict no change.\n");
     let _ = writeln!(s, "| model | RMSE (norm.) | RMSE position (rad) | RMSE velocity (rad/s) | MSE pos (rad²) | chosen model | paper \"RMSE\" |");
     let _ = writeln!(s, "|---|---|---|---|---|---|---|");
     for family in ["vae", "vqvae", "lstm"] {

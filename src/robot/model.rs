@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 #[serde(deny_unknown_fields, default)]
 pub struct RobotSpec {
     /// URDF file, relative to the scenario file or absolute.
-    /// (default: robots/kinova_j2n6s300_saw/j2n6s300_saw.urdf)
+    /// (default: ../robots/kinova_j2n6s300_saw/j2n6s300_saw.urdf, for a scenario in a folder beside robots/)
     pub urdf: PathBuf,
     /// The six arm joints, base to wrist. (default: j2n6s300_joint_1 … _6)
     pub joints: Vec<String>,
@@ -24,7 +24,7 @@ pub struct RobotSpec {
 impl Default for RobotSpec {
     fn default() -> Self {
         Self {
-            urdf: PathBuf::from("robots/kinova_j2n6s300_saw/j2n6s300_saw.urdf"),
+            urdf: PathBuf::from("../robots/kinova_j2n6s300_saw/j2n6s300_saw.urdf"),
             joints: (1..=6).map(|i| format!("j2n6s300_joint_{i}")).collect(),
             tool_link: "j2n6s300_end_effector".into(),
             blade_link: "saw_blade".into(),

@@ -409,7 +409,7 @@ fn aligned_mean(traces: &[Vec<(f64, f64)>]) -> Vec<f64> {
 /// F/T-equivalent force (`contact.csv`): the flat top, its level and its thickness scaling.
 pub fn show_contact(real: &Dataset, synthetic: &Dataset, out: &Path) -> Result<(), CompareError> {
     use crate::plot::{time_series_grid, Panel, Trace};
-    let ft_dir = real.root.join("ft_sensor_data");
+    let ft_dir = real.root.join(crate::dataset::layout::FT_DIR);
     let mut panels = Vec::new();
     for spec in real.specimens() {
         let dir = ft_dir.join(format!("cut_{spec}"));
@@ -423,16 +423,10 @@ pub fn show_contact(real: &Dataset, synthetic: &Dataset, out: &Path) -> Result<(
         }
         let mut syn_traces = Vec::new();
         for c in synthetic.cuts.iter().filter(|c| c.specimen == spec) {
-            let Ok(text) = std::fs::read_to_string(c.path.join("contact.csv")) else { continue };
-            let t: Vec<(f64, f64)> = text
-                .lines()
-                .skip(1)
-                .filter_map(|l| {
-                    let v: Vec<f64> = l.split(',').filter_map(|x| x.parse().ok()).collect();
-                    (v.len() >= 5).then(|| (v[3], v[4]))
-                })
-                .collect();
-            syn_traces.push(t);
+            let rows = crate::dataset::layout::read_contact(&c.path).map_err(|e| CompareError::Io { path: c.path.clone(), source: std::io::Error::other(e.to_string()) })?;
+            if let Some(rows) = rows {
+                syn_traces.push(rows.iter().map(|r| (r.ft_force_n, r.ft_vibration_n)).collect());
+            }
         }
         let real_mean = aligned_mean(&real_traces);
         if real_mean.iter().all(|v| v.is_nan()) {

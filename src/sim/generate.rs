@@ -150,15 +150,13 @@ pub fn code_version() -> String {
     format!("cutbench {} ({})", env!("CARGO_PKG_VERSION"), option_env!("CUTBENCH_GIT_COMMIT").unwrap_or("unknown commit"))
 }
 
-fn cut_dir(out: &Path, specimen: u32, repetition: u32) -> PathBuf {
-    out.join("data").join(format!("cut_{specimen}")).join(format!("cut_{specimen}_{repetition}"))
-}
+use crate::dataset::layout::{cut_dir, CONTACT_FILE, CONTACT_HEADER};
 
 /// Whether an episode folder is complete: every file present and, against the checksums in
 /// its `episode.json`, unchanged (a record without checksums, from an older cutbench: every
 /// joint file has the record's number of rows).
 pub fn complete(dir: &Path) -> bool {
-    let names: Vec<String> = (1..=6).map(|j| format!("joint_{j}.csv")).chain(["contact.csv".to_string()]).collect();
+    let names: Vec<String> = (1..=6).map(|j| format!("joint_{j}.csv")).chain([CONTACT_FILE.to_string()]).collect();
     let Ok(text) = std::fs::read_to_string(dir.join("episode.json")) else { return false };
     let Ok(record) = serde_json::from_str::<EpisodeRecord>(&text) else { return false };
     names.iter().all(|n| match std::fs::read(dir.join(n)) {
@@ -194,11 +192,11 @@ pub fn episode_files(ep: &Episode) -> Vec<(String, String)> {
         }
         files.push((format!("joint_{}.csv", j + 1), s));
     }
-    let mut c = String::from("time_s,contact,contact_force_n,ft_force_n,ft_vibration_n\n");
+    let mut c = format!("{CONTACT_HEADER}\n");
     for r in &ep.rows {
         let _ = writeln!(c, "{},{},{},{},{}", r.time_s, r.contact as u8, r.contact_force_n, r.ft_force_n, r.ft_vibration_n);
     }
-    files.push(("contact.csv".into(), c));
+    files.push((CONTACT_FILE.into(), c));
     let crc32 = files.iter().map(|(n, c): &(String, String)| (n.clone(), crc32fast::hash(c.as_bytes()))).collect();
     let record = EpisodeRecord { params: ep.params.clone(), summary: ep.summary.clone(), crc32 };
     files.push(("episode.json".into(), serde_json::to_string_pretty(&record).expect("serialisable")));
@@ -314,7 +312,7 @@ pub fn check_output(out: &Path, force: bool) -> Result<(), GenerateError> {
     if out.join("manifest.json").is_file() {
         return Ok(());
     }
-    if out.join("robot_data").exists() || out.join("ft_sensor_data").exists() {
+    if crate::dataset::layout::holds_recordings(out) {
         return refuse("looks like a real dataset (it has robot_data/ or ft_sensor_data/); writing synthetic cuts into it would overwrite real recordings: choose another --out".into());
     }
     let non_empty = std::fs::read_dir(out).map_err(|source| GenerateError::Io { path: out.to_path_buf(), source })?.next().is_some();

@@ -47,7 +47,7 @@ pub enum AdjustPhase {
 }
 
 /// The operator's short corrective moves on one axis (measured in the real commands,
-/// `README` "Operator"): pulses started at random (a Poisson process), each of a random
+/// the numbers and method are in the comments of `scenarios/paper_twin.toml`): pulses started at random (a Poisson process), each of a random
 /// duration and speed, whose sign turns back once the accumulated excursion exceeds a bound.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -242,7 +242,7 @@ pub struct Scenario {
 }
 
 fn default_specimens_dir() -> PathBuf {
-    PathBuf::from("specimens")
+    PathBuf::from("../specimens")
 }
 
 fn all_families() -> Vec<String> {

@@ -61,24 +61,24 @@ pub fn agreement(cuts: &[(Vec<bool>, Vec<bool>)]) -> Agreement {
     }
 }
 
-/// Reads every cut's ground truth from `contact.csv`; cuts without one are skipped.
-pub fn ground_truth(ds: &Dataset) -> BTreeMap<u32, Vec<(Vec<bool>, Vec<bool>)>> {
+/// Every cut's ground truth from `contact.csv` with its flag; cuts without one (real cuts) or
+/// whose rows do not match the joint files are skipped; a malformed file is an error.
+pub fn ground_truth(ds: &Dataset) -> Result<BTreeMap<u32, Vec<(Vec<bool>, Vec<bool>)>>, crate::dataset::DatasetError> {
     let mut out: BTreeMap<u32, Vec<(Vec<bool>, Vec<bool>)>> = BTreeMap::new();
     for c in &ds.cuts {
-        let Ok(text) = std::fs::read_to_string(c.path.join("contact.csv")) else { continue };
-        let truth: Vec<bool> = text.lines().skip(1).map(|l| l.split(',').nth(1) == Some("1")).collect();
-        if truth.len() == c.len() {
-            out.entry(c.specimen).or_default().push((truth, c.cutting.clone()));
+        let Some(rows) = crate::dataset::layout::read_contact(&c.path)? else { continue };
+        if rows.len() == c.len() {
+            out.entry(c.specimen).or_default().push((rows.iter().map(|r| r.contact).collect(), c.cutting.clone()));
         }
     }
-    out
+    Ok(out)
 }
 
 /// Per specimen and overall agreement of a synthetic root.
-pub fn study(ds: &Dataset) -> (BTreeMap<u32, Agreement>, Agreement) {
-    let gt = ground_truth(ds);
+pub fn study(ds: &Dataset) -> Result<(BTreeMap<u32, Agreement>, Agreement), crate::dataset::DatasetError> {
+    let gt = ground_truth(ds)?;
     let all: Vec<(Vec<bool>, Vec<bool>)> = gt.values().flatten().cloned().collect();
-    (gt.iter().map(|(s, v)| (*s, agreement(v))).collect(), agreement(&all))
+    Ok((gt.iter().map(|(s, v)| (*s, agreement(v))).collect(), agreement(&all)))
 }
 
 /// The study as a Markdown table.

@@ -144,7 +144,7 @@ pub fn bag_identity(path: &Path, specimen: Option<u32>, repetition: Option<u32>)
 /// one of the bag's joint states (positions within 1e-4 rad). `Ok(false)` when the root has no
 /// export of that cut (nothing to check against).
 pub fn check_against_export(bag: &Bag, real: &Path, specimen: u32, repetition: u32) -> Result<bool, String> {
-    let dir = real.join("data").join(format!("cut_{specimen}")).join(format!("cut_{specimen}_{repetition}"));
+    let dir = crate::dataset::layout::cut_dir(real, specimen, repetition);
     if !dir.is_dir() {
         return Ok(false);
     }
@@ -252,7 +252,7 @@ pub enum BagSelection {
 /// Replays the bags under `real/robot_data` that `which` selects; returns the pooled errors and
 /// the per-cut figures.
 pub fn replay_all(plan: &Plan, real: &Path, which: BagSelection, progress: bool) -> Result<(Errors, Vec<CutReplay>), BagError> {
-    let dir = real.join("robot_data");
+    let dir = real.join(crate::dataset::layout::BAG_DIR);
     let mut bags: Vec<(u32, u32, PathBuf)> = Vec::new();
     let rd = std::fs::read_dir(&dir).map_err(|e| BagError::Open { path: dir.clone(), message: e.to_string() })?;
     for e in rd.flatten() {

@@ -382,7 +382,7 @@ fn pearson(a: &[f64], b: &[f64]) -> f64 {
 
 /// The F/T file of a cut, if the root has one.
 fn ft_path(root: &Path, f: &CutForce) -> PathBuf {
-    root.join("ft_sensor_data").join(format!("cut_{}", f.specimen)).join(format!("{}.csv", f.name))
+    crate::dataset::layout::ft_path(root, f.specimen, f.repetition)
 }
 
 /// The F/T log of a cut aligned to it: `(alignment, windows)`, or None when the root has no F/T
@@ -446,17 +446,8 @@ fn check_ft(f: &CutForce, windows: &[(f64, f64)], scale: f64) -> (FtCut, Option<
 
 /// The contact truth of a synthetic cut (`contact.csv`): `(contact, F/T-equivalent |F|)` per
 /// row, or None when the cut has none (a real root) or it does not match the rows.
-fn truth(cut: &Cut) -> Option<Vec<(bool, f64)>> {
-    let text = std::fs::read_to_string(cut.path.join("contact.csv")).ok()?;
-    let rows: Vec<(bool, f64)> = text
-        .lines()
-        .skip(1)
-        .filter_map(|l| {
-            let v: Vec<&str> = l.split(',').collect();
-            Some((v.get(1)? == &"1", v.get(3)?.parse().ok()?))
-        })
-        .collect();
-    (rows.len() == cut.len()).then_some(rows)
+fn truth(cut: &Cut) -> Result<Option<Vec<(bool, f64)>>, DatasetError> {
+    Ok(crate::dataset::layout::read_contact(&cut.path)?.filter(|rows| rows.len() == cut.len()).map(|rows| rows.iter().map(|r| (r.contact, r.ft_force_n)).collect()))
 }
 
 /// The held-out F/T check over `held` cuts, the estimate scaled by `s`.
@@ -537,7 +528,12 @@ pub fn report(est: &BladeForceEstimator, torque_model: &str, ds: &Dataset) -> Re
         let fm = mean(flagged.iter().copied());
         let held: Vec<&FtCut> = ft_cuts.iter().filter(|c| !c.fitted && cuts.iter().any(|(_, f)| f.name == c.cut)).collect();
         let ft = (!held.is_empty() && scale.is_some()).then(|| summarise_ft(&held, s));
-        let truths: Vec<(Vec<(bool, f64)>, Vec<f64>)> = cuts.iter().filter_map(|(c, f)| truth(c).map(|t| (t, f.magnitude_n()))).collect();
+        let mut truths: Vec<(Vec<(bool, f64)>, Vec<f64>)> = Vec::new();
+        for (c, f) in &cuts {
+            if let Some(t) = truth(c)? {
+                truths.push((t, f.magnitude_n()));
+            }
+        }
         let truth = (!truths.is_empty()).then(|| {
             let on: Vec<(f64, f64)> = truths.iter().flat_map(|(t, m)| t.iter().zip(m).filter(|(t, _)| t.0).map(|(t, m)| (t.1, *m))).collect();
             let (tm, em) = (mean(on.iter().map(|p| p.0)), mean(on.iter().map(|p| p.1)));

@@ -37,7 +37,7 @@ pub struct BagCase {
 pub fn load_cases(real: &std::path::Path, specimens: &[Specimen], reps: usize) -> Result<Vec<BagCase>, String> {
     let mut out = Vec::new();
     for s in specimens {
-        let dir = real.join("robot_data").join(format!("cut_{}", s.number));
+        let dir = real.join(crate::dataset::layout::BAG_DIR).join(format!("cut_{}", s.number));
         let Ok(rd) = std::fs::read_dir(&dir) else { continue };
         let mut found: Vec<(u32, PathBuf)> = rd
             .flatten()

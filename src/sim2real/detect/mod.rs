@@ -244,17 +244,16 @@ fn fit_svm(w: &Windows, vae: Option<Model>, max_rows: usize, seed: u64, tag: &st
 
 /// The ground-truth contact of every cut of a synthetic root (`contact.csv`).
 fn synthetic_truth(ds: &Dataset) -> Result<Vec<Vec<bool>>, DetectError> {
+    use crate::dataset::layout::{read_contact, CONTACT_FILE};
     ds.cuts
         .iter()
         .map(|c| {
-            let p = c.path.join("contact.csv");
-            let text = std::fs::read_to_string(&p)
-                .map_err(|e| DetectError::Data { path: p.clone(), problem: format!("{e}: the synthetic root needs a contact.csv in every cut (written by `cutbench generate`)") })?;
-            let truth: Vec<bool> = text.lines().skip(1).filter(|l| !l.trim().is_empty()).map(|l| l.split(',').nth(1) == Some("1")).collect();
-            if truth.len() != c.len() {
-                return Err(DetectError::Data { path: p, problem: format!("{} rows, the joint files have {}", truth.len(), c.len()) });
+            let p = c.path.join(CONTACT_FILE);
+            let rows = read_contact(&c.path)?.ok_or_else(|| DetectError::Data { path: p.clone(), problem: "missing: the synthetic root needs a contact.csv in every cut (written by `cutbench generate`)".into() })?;
+            if rows.len() != c.len() {
+                return Err(DetectError::Data { path: p, problem: format!("{} rows, the joint files have {}", rows.len(), c.len()) });
             }
-            Ok(truth)
+            Ok(rows.iter().map(|r| r.contact).collect())
         })
         .collect()
 }

@@ -113,7 +113,7 @@ pub fn cut_from_bag(bag: &Bag, specimen: u32, repetition: u32, path: &Path, kin:
 
 /// Every bag `robot_data/cut_C/cut_C_R.bag` under `real`, sorted by specimen and repetition.
 pub fn find_bags(real: &Path) -> Result<Vec<(u32, u32, PathBuf)>, IdentifyError> {
-    let dir = real.join("robot_data");
+    let dir = real.join(crate::dataset::layout::BAG_DIR);
     let io =
         |p: &Path, e: std::io::Error| IdentifyError::Data { path: p.to_path_buf(), problem: format!("cannot read the folder: {e} (expected the real dataset's robot_data/cut_C/cut_C_R.bag layout)") };
     let mut bags = Vec::new();

@@ -137,7 +137,7 @@ pub fn identify(args: &IdentifyArgs) -> Result<Identification, IdentifyError> {
     let test: Vec<&IdCut> = cuts.iter().filter(|c| c.repetition % 2 == 0).collect();
     if train.is_empty() || test.is_empty() {
         return Err(IdentifyError::Data {
-            path: args.real.join("robot_data"),
+            path: args.real.join(crate::dataset::layout::BAG_DIR),
             problem: format!("{} cuts of odd and {} of even repetitions: identify fits on odd repetitions and scores on even ones, and needs both", train.len(), test.len()),
         });
     }
@@ -294,7 +294,7 @@ pub fn write(out: &Path, id: &Identification, args: &IdentifyArgs) -> Result<(),
     let model = RobotModel::load(&args.scenario.robot, &base).map_err(|e| IdentifyError::Robot(e.to_string()))?;
     let kin = Kinematics::new(&model).map_err(|e| IdentifyError::Robot(e.to_string()))?;
     let (spec, rep) = name.strip_prefix("cut_").and_then(|n| n.split_once('_')).and_then(|(a, b)| Some((a.parse::<u32>().ok()?, b.parse::<u32>().ok()?))).unwrap_or((0, 0));
-    let path = args.real.join("robot_data").join(format!("cut_{spec}")).join(format!("{name}.bag"));
+    let path = crate::dataset::layout::bag_path(&args.real, spec, rep);
     let bag = crate::sim2real::bag::read_bag(&path)?;
     let cut = data::cut_from_bag(&bag, spec, rep, &path, &kin)?;
     let vl = model.velocity_limit_rad_per_s;

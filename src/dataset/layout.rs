@@ -1,0 +1,84 @@
+//! The dataset layout, owned here: where a root keeps its cuts (`data/cut_C/cut_C_R/`), the
+//! real recordings (`robot_data/cut_C/cut_C_R.bag`, `ft_sensor_data/cut_C/cut_C_R.csv`) and the
+//! synthetic ground truth (`contact.csv` beside the joint files, read by column name with the
+//! csv crate).
+
+use super::error::DatasetError;
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// Folder of the 10 Hz joint files.
+pub const DATA_DIR: &str = "data";
+/// Folder of the raw ROS1 bags (real roots).
+pub const BAG_DIR: &str = "robot_data";
+/// Folder of the fixture's F/T logs (real roots).
+pub const FT_DIR: &str = "ft_sensor_data";
+/// The synthetic ground-truth file of a cut.
+pub const CONTACT_FILE: &str = "contact.csv";
+/// Header of [`CONTACT_FILE`].
+pub const CONTACT_HEADER: &str = "time_s,contact,contact_force_n,ft_force_n,ft_vibration_n";
+
+/// `ROOT/data/cut_C/cut_C_R`.
+pub fn cut_dir(root: &Path, specimen: u32, repetition: u32) -> PathBuf {
+    root.join(DATA_DIR).join(format!("cut_{specimen}")).join(format!("cut_{specimen}_{repetition}"))
+}
+
+/// `ROOT/robot_data/cut_C/cut_C_R.bag`.
+pub fn bag_path(root: &Path, specimen: u32, repetition: u32) -> PathBuf {
+    root.join(BAG_DIR).join(format!("cut_{specimen}")).join(format!("cut_{specimen}_{repetition}.bag"))
+}
+
+/// `ROOT/ft_sensor_data/cut_C/cut_C_R.csv`.
+pub fn ft_path(root: &Path, specimen: u32, repetition: u32) -> PathBuf {
+    root.join(FT_DIR).join(format!("cut_{specimen}")).join(format!("cut_{specimen}_{repetition}.csv"))
+}
+
+/// Whether `root` holds real recordings (bags or F/T logs), which nothing may overwrite.
+pub fn holds_recordings(root: &Path) -> bool {
+    root.join(BAG_DIR).exists() || root.join(FT_DIR).exists()
+}
+
+/// One row of [`CONTACT_FILE`].
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+pub struct ContactRow {
+    /// Row time, s.
+    pub time_s: f64,
+    /// Ground truth: the blade was in the wood since the previous row (0/1).
+    #[serde(deserialize_with = "flag")]
+    pub contact: bool,
+    /// Mean normal force since the previous row, N.
+    pub contact_force_n: f64,
+    /// The F/T-equivalent 0.1 s mean |F|, N.
+    pub ft_force_n: f64,
+    /// Vibration (norm of the per-axis std), N.
+    pub ft_vibration_n: f64,
+}
+
+fn flag<'de, D: serde::Deserializer<'de>>(d: D) -> Result<bool, D::Error> {
+    match u8::deserialize(d)? {
+        0 => Ok(false),
+        1 => Ok(true),
+        v => Err(serde::de::Error::custom(format!("{v}: expected 0 or 1"))),
+    }
+}
+
+/// The ground truth of the cut in `dir`: `None` when it has no [`CONTACT_FILE`] (a real cut),
+/// an error naming the file and line when it is malformed.
+pub fn read_contact(dir: &Path) -> Result<Option<Vec<ContactRow>>, DatasetError> {
+    let path = dir.join(CONTACT_FILE);
+    if !path.is_file() {
+        return Ok(None);
+    }
+    let bad = |line: u64, problem: String| DatasetError::Table { path: path.clone(), line: line as usize, problem };
+    let mut r = csv::Reader::from_path(&path).map_err(|e| bad(0, e.to_string()))?;
+    let header = r.headers().map_err(|e| bad(1, e.to_string()))?.iter().collect::<Vec<_>>().join(",");
+    if header != CONTACT_HEADER {
+        return Err(bad(1, format!("header `{header}`, expected `{CONTACT_HEADER}`")));
+    }
+    let mut rows = Vec::new();
+    for rec in r.deserialize::<ContactRow>() {
+        let row = rec.map_err(|e| bad(e.position().map_or(0, |p| p.line()), e.to_string()))?;
+        rows.push(row);
+    }
+    Ok(Some(rows))
+}
