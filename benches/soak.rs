@@ -21,12 +21,8 @@ fn main() {
     let plan = base.derive(scenario).unwrap_or_else(|e| panic!("{e}"));
     let episodes = plan.episodes();
     let m = &plan.robot;
-    let limits: Vec<Option<(f64, f64)>> = m
-        .spec
-        .joints
-        .iter()
-        .map(|name| m.urdf.joints.iter().find(|j| &j.name == name).and_then(|j| (j.limit.upper > j.limit.lower).then_some((j.limit.lower, j.limit.upper))))
-        .collect();
+    let limits: Vec<Option<(f64, f64)>> =
+        m.spec.joints.iter().map(|name| m.urdf.joints.iter().find(|j| &j.name == name).and_then(|j| (j.limit.upper > j.limit.lower).then_some((j.limit.lower, j.limit.upper)))).collect();
     let (vmax, tmax) = (m.velocity_limit_rad_per_s, m.effort_limit_nm);
     println!("soak: {} episodes ({} specimens × {REPETITIONS}), randomised families {:?}", episodes.len(), plan.specimens.len(), plan.scenario.randomize);
     let t0 = Instant::now();
@@ -67,7 +63,13 @@ fn main() {
     let severed = results.iter().filter(|r| r.2).count();
     let missed = results.iter().filter(|r| r.3).count();
     let empty = results.iter().filter(|r| r.4 == 0).count();
-    println!("{} episodes in {wall:.0} s ({:.0} ms each on {} threads): {} with a violation, {severed} severed, {missed} missed the rod, {empty} with no kept row", results.len(), 1000.0 * wall / results.len() as f64 * rayon::current_num_threads() as f64, rayon::current_num_threads(), failed.len());
+    println!(
+        "{} episodes in {wall:.0} s ({:.0} ms each on {} threads): {} with a violation, {severed} severed, {missed} missed the rod, {empty} with no kept row",
+        results.len(),
+        1000.0 * wall / results.len() as f64 * rayon::current_num_threads() as f64,
+        rayon::current_num_threads(),
+        failed.len()
+    );
     for f in failed.iter().take(20) {
         println!("  {}: {}", f.0, f.1.join("; "));
     }

@@ -473,8 +473,8 @@ fn run_compare(cmd: CompareCmd) -> Result<()> {
 }
 
 fn run_show_episode(cmd: ShowEpisodeCmd) -> Result<()> {
-    use cutbench::dataset::loader::load_cut;
     use cutbench::dataset::layout::cut_dir;
+    use cutbench::dataset::loader::load_cut;
     let real_dir = cut_dir(&real_root(cmd.real), cmd.specimen, cmd.repetition);
     let syn_dir = cut_dir(&cmd.synthetic, cmd.specimen, cmd.repetition);
     let real = load_cut(&real_dir, cmd.specimen, cmd.repetition)?;

@@ -121,7 +121,8 @@ fn mutate(b: &mut Vec<u8>, i: usize, rng: &mut StdRng) {
         }
         2 => {
             let k = rng.random_range(0..b.len());
-            let junk: Vec<u8> = (0..rng.random_range(1..16)).map(|_| b",.-0123456789eEnaNinf \n\t\"=[]{}#xyz"[rng.random_range(0..36)]).collect();
+            const ALPHABET: &[u8] = b",.-0123456789eEnaNinf \n\t\"=[]{}#xyz";
+            let junk: Vec<u8> = (0..rng.random_range(1..16)).map(|_| ALPHABET[rng.random_range(0..ALPHABET.len())]).collect();
             b.splice(k..k, junk);
         }
         _ => {
@@ -157,17 +158,16 @@ fn no_mutation_of_a_joint_csv_an_ft_log_or_a_data_file_makes_a_reader_panic() {
         mutate(&mut b, i, &mut rng);
         std::fs::write(cut.join("joint_3.csv"), &b).unwrap();
         let r = std::panic::catch_unwind(|| load_cut(&cut, 2, 1).map(|_| ()).map_err(|e| e.to_string()));
-        match r.unwrap_or_else(|_| panic!("load_cut panicked on mutation {i}")) {
-            Err(e) => {
-                assert!(e.contains("joint_3.csv"), "{e}");
-                refused[0] += 1;
-            }
-            Ok(()) => {}
+        if let Err(e) = r.unwrap_or_else(|_| panic!("load_cut panicked on mutation {i}")) {
+            assert!(e.contains("joint_3.csv"), "{e}");
+            refused[0] += 1;
         }
         let mut b = ft.clone();
         mutate(&mut b, i, &mut rng);
         std::fs::write(&ft_path, &b).unwrap();
-        if let Err(e) = std::panic::catch_unwind(|| cutbench::dataset::ft::read_forces(&ft_path).map(|_| ()).map_err(|e| e.to_string())).unwrap_or_else(|_| panic!("read_forces panicked on mutation {i}")) {
+        if let Err(e) =
+            std::panic::catch_unwind(|| cutbench::dataset::ft::read_forces(&ft_path).map(|_| ()).map_err(|e| e.to_string())).unwrap_or_else(|_| panic!("read_forces panicked on mutation {i}"))
+        {
             assert!(e.contains("cut_2_1.csv"), "{e}");
             refused[1] += 1;
         }

@@ -249,7 +249,8 @@ fn synthetic_truth(ds: &Dataset) -> Result<Vec<Vec<bool>>, DetectError> {
         .iter()
         .map(|c| {
             let p = c.path.join(CONTACT_FILE);
-            let rows = read_contact(&c.path)?.ok_or_else(|| DetectError::Data { path: p.clone(), problem: "missing: the synthetic root needs a contact.csv in every cut (written by `cutbench generate`)".into() })?;
+            let rows = read_contact(&c.path)?
+                .ok_or_else(|| DetectError::Data { path: p.clone(), problem: "missing: the synthetic root needs a contact.csv in every cut (written by `cutbench generate`)".into() })?;
             if rows.len() != c.len() {
                 return Err(DetectError::Data { path: p, problem: format!("{} rows, the joint files have {}", rows.len(), c.len()) });
             }
