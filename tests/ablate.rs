@@ -82,9 +82,8 @@ fn write_experiment(dir: &Path, extra: &str) -> PathBuf {
     std::fs::write(
         &p,
         format!(
-            "name = \"tiny\"\nbase = \"{}\"\nscenarios = [\"{}\"]\nspecimens = [1, 12]\nrepetitions = 3\nseeds = [0]\nfraction = 1.0\nvae_latent_dim = 3\nvae_beta = 0.01\n{extra}[train]\nmax_epochs = 2\npatience = 2\n[fine_tune]\nmax_epochs = 2\npatience = 2\n",
+            "name = \"tiny\"\nbase = \"{}\"\nfamilies = [\"contact_stiffness\"]\nspecimens = [1, 12]\nrepetitions = 3\nseeds = [0]\nfraction = 1.0\nvae_latent_dim = 3\nvae_beta = 0.01\n{extra}[train]\nmax_epochs = 2\npatience = 2\n[fine_tune]\nmax_epochs = 2\npatience = 2\n",
             sc.join("paper_twin.toml").display(),
-            sc.join("ablation_contact_stiffness.toml").display()
         ),
     )
     .unwrap();
@@ -148,6 +147,9 @@ fn a_bad_experiment_names_the_file_and_field() {
     std::fs::write(&exp, text.replace("repetitions = 3", "repetitions = 2")).unwrap();
     let e = AblateConfig::from_file(&exp).unwrap_err().to_string();
     assert!(e.contains("repetitions") && e.contains(">= 3"), "{e}");
+    std::fs::write(&exp, text.replace("families = [\"contact_stiffness\"]", "families = [\"stiffness\"]")).unwrap();
+    let e = AblateConfig::from_file(&exp).unwrap_err().to_string();
+    assert!(e.contains("families") && e.contains("`stiffness`") && e.contains("contact_stiffness"), "{e}");
     // A missing real dataset is reported before anything is generated.
     std::fs::write(&exp, &text).unwrap();
     let out = d.path().join("out0");
@@ -170,6 +172,6 @@ fn a_bad_experiment_names_the_file_and_field() {
     let o = ablate(&exp, d.path(), &out, "1");
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("ablation_contact_stiffness.toml") && err.contains("does not randomise `contact_stiffness`"), "{err}");
+    assert!(err.contains("base.toml (family contact_stiffness)") && err.contains("does not randomise `contact_stiffness`"), "{err}");
     assert!(!out.join("data").exists(), "nothing generated before the check");
 }

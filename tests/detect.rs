@@ -70,7 +70,7 @@ fn detectors_run_end_to_end_and_files_line_up_with_the_csvs() {
     let run = detect::run(&args).unwrap();
     let r = &run.report;
     let names: Vec<&str> = r.detectors.iter().map(|d| d.name.as_str()).collect();
-    assert_eq!(names, ["flag", "force", "force_ft", "svm_raw_syn", "svm_raw_syn_ft", "svm_latent_syn", "svm_raw_flag"]);
+    assert_eq!(names, ["flag", "force", "force_ft", "svm_raw_syn", "svm_raw_syn_ft", "svm_latent_syn", "svm_latent_syn_ft", "svm_raw_flag"]);
     assert!(r.test_ft_cuts.len() >= 20, "{:?}", r.test_ft_cuts);
     assert!(r.test_ft_cuts.iter().all(|c| c.rsplit('_').next().unwrap().parse::<u32>().unwrap() % 2 == 0), "test cuts are even repetitions");
     assert!(r.fine_tune_cuts.iter().chain(&r.validation_cuts).all(|c| c.rsplit('_').next().unwrap().parse::<u32>().unwrap() % 2 == 1));

@@ -42,7 +42,13 @@ pub struct AblateConfig {
     pub name: String,
     /// The reference scenario, every family of the ablations randomised.
     pub base: PathBuf,
-    /// Ablation scenarios: each one's `randomize` lists the family (or families) varied alone.
+    /// Families to ablate one at a time: each ablation is the base scenario with that family
+    /// alone randomised (named `ablation_<family>`), no copied scenario file needed.
+    #[serde(default)]
+    pub families: Vec<String>,
+    /// Further ablation scenarios: each one's `randomize` lists the family (or families)
+    /// varied alone.
+    #[serde(default)]
     pub scenarios: Vec<PathBuf>,
     /// Overrides the specimen selection of every generated dataset.
     #[serde(default)]
@@ -78,8 +84,11 @@ impl AblateConfig {
         if !(c.fraction > 0.0 && c.fraction <= 1.0) {
             return bad("fraction", format!("{} is outside (0, 1]", c.fraction));
         }
-        if c.scenarios.is_empty() {
-            return bad("scenarios", "empty: expected at least one ablation scenario".into());
+        if c.scenarios.is_empty() && c.families.is_empty() {
+            return bad("families", "empty (and no scenarios): expected at least one family to ablate".into());
+        }
+        if let Some(f) = c.families.iter().find(|f| !crate::sim::scenario::FAMILIES.contains(&f.as_str())) {
+            return bad("families", format!("`{f}` is not a parameter family; expected one of {}", crate::sim::scenario::FAMILIES.join(", ")));
         }
         if c.vae_latent_dim == 0 || c.train.max_epochs == 0 || c.fine_tune.max_epochs == 0 {
             return bad("vae_latent_dim / train.max_epochs / fine_tune.max_epochs", "must be >= 1".into());
@@ -329,17 +338,27 @@ pub fn run(args: &AblateArgs) -> Result<AblateResults, String> {
     let base_families = base_plan.scenario.randomize.clone();
     // Every plan is checked before anything is generated.
     let mut families: Vec<(String, Vec<String>, Plan, Plan)> = Vec::new();
+    let mut ablations: Vec<(String, Plan)> = Vec::new();
+    for f in &cfg.families {
+        let mut s = base_plan.scenario.clone();
+        s.name = format!("ablation_{f}");
+        s.description = format!("ablation: only the {f} family is randomised; every other parameter is fixed at its centre");
+        s.randomize = vec![f.clone()];
+        ablations.push((format!("{} (family {f})", cfg.base.display()), base_plan.derive(s).map_err(|e| e.to_string())?));
+    }
     for path in &cfg.scenarios {
-        let alone = Plan::load(path, None).map_err(|e| e.to_string())?;
+        ablations.push((path.display().to_string(), Plan::load(path, None).map_err(|e| e.to_string())?));
+    }
+    for (path, alone) in &ablations {
         let fams = alone.scenario.randomize.clone();
         if fams.is_empty() {
-            return Err(format!("{}: randomize is empty: an ablation scenario names the family it varies", path.display()));
+            return Err(format!("{path}: randomize is empty: an ablation scenario names the family it varies"));
         }
         if let Some(f) = fams.iter().find(|f| !base_families.contains(f)) {
-            return Err(format!("{}: the base scenario {} does not randomise `{f}`, so removing it changes nothing", path.display(), cfg.base.display()));
+            return Err(format!("{path}: the base scenario {} does not randomise `{f}`, so removing it changes nothing", cfg.base.display()));
         }
         let label = fams.join("+");
-        let alone_plan = with_overrides(&alone, cfg, alone.scenario.name.clone(), fams.clone())?;
+        let alone_plan = with_overrides(alone, cfg, alone.scenario.name.clone(), fams.clone())?;
         let rest: Vec<String> = base_families.iter().filter(|f| !fams.contains(f)).cloned().collect();
         let without_plan = with_overrides(&base_plan, cfg, format!("{}-without-{label}", base_plan.scenario.name), rest)?;
         families.push((label, fams, alone_plan, without_plan));

@@ -15,6 +15,8 @@
 //!   real LVL training cuts labelled by their F/T contact (fine-tuned);
 //! * `svm_latent_syn` — an SVM on the latent of a VAE (the paper's MLP, reconstruction decoder)
 //!   trained on synthetic windows, labels from the ground truth;
+//! * `svm_latent_syn_ft` — the same latent SVM trained on the synthetic windows plus the
+//!   fine-tuning cuts' F/T contact;
 //! * `svm_raw_flag` — an SVM on the raw window trained on real windows labelled by the
 //!   heuristic flag (the paper's setting).
 //!
@@ -174,7 +176,7 @@ pub struct DetectReport {
 enum Trained {
     Flag,
     Force { threshold_n: f64, sigma_nm: [f64; 6] },
-    Svm { norm: Box<Normalizer>, model: Box<SvmModel>, vae: Option<Box<Model>> },
+    Svm { norm: Box<Normalizer>, model: Box<SvmModel>, vae: Option<std::rc::Rc<Model>> },
 }
 
 fn sigmoid(x: f64) -> f64 {
@@ -233,13 +235,13 @@ fn subsample(n: usize, max: usize, seed: u64, tag: &str) -> Vec<usize> {
     idx
 }
 
-fn fit_svm(w: &Windows, vae: Option<Model>, max_rows: usize, seed: u64, tag: &str) -> Result<Trained, DetectError> {
+fn fit_svm(w: &Windows, vae: Option<std::rc::Rc<Model>>, max_rows: usize, seed: u64, tag: &str) -> Result<Trained, DetectError> {
     let w = w.subset(&subsample(w.len(), max_rows, seed, tag));
     let norm = Normalizer::fit(&w).ok_or_else(|| DetectError::Train(format!("{tag}: no training windows")))?;
-    let (x, d) = features(&norm, vae.as_ref(), &w)?;
+    let (x, d) = features(&norm, vae.as_deref(), &w)?;
     let y: Vec<usize> = w.cutting.iter().map(|&c| c as usize).collect();
     let model = svm::fit(&x, d, &y, &SvmParams::default()).map_err(|e| DetectError::Train(format!("{tag}: {e}")))?;
-    Ok(Trained::Svm { norm: Box::new(norm), model: Box::new(model), vae: vae.map(Box::new) })
+    Ok(Trained::Svm { norm: Box::new(norm), model: Box::new(model), vae })
 }
 
 /// The ground-truth contact of every cut of a synthetic root (`contact.csv`).
@@ -385,12 +387,17 @@ pub fn run(args: &DetectArgs) -> Result<DetectRun, DetectError> {
         let tr_idx: Vec<usize> = (0..syn_w.len()).filter(|&i| !is_val(i)).collect();
         let (m, _) = crate::sim2real::curves::train_from_scratch(&spec, &norm, &syn_w.subset(&tr_idx), &syn_w.subset(&val_idx), &args.train, derive_seed(args.seed, "detect/vae"))
             .map_err(DetectError::Train)?;
-        m
+        std::rc::Rc::new(m)
     };
     trained.push((
         "svm_latent_syn",
         "SVM on the latent of a VAE trained on synthetic windows, synthetic ground truth".into(),
-        fit_svm(&syn_w, Some(vae), args.max_svm_rows, args.seed, "detect/svm_latent_syn")?,
+        fit_svm(&syn_w, Some(vae.clone()), args.max_svm_rows, args.seed, "detect/svm_latent_syn")?,
+    ));
+    trained.push((
+        "svm_latent_syn_ft",
+        format!("SVM on the same latent, synthetic ground truth + F/T contact of {} real LVL training cuts (fine-tuned)", fine.len()),
+        fit_svm(&mixed, Some(vae), usize::MAX, args.seed, "detect/svm_latent_syn_ft")?,
     ));
     pb.set_message("SVM on real windows with the flag");
     let real_train: Vec<&Cut> = train_idx.iter().map(|&i| &real.cuts[i]).collect();
