@@ -92,3 +92,17 @@ pub fn rmse_columns(pred: &[f64], truth: &[f64], dim: usize, cols: std::ops::Ran
     let (p, t): (Vec<f64>, Vec<f64>) = pred.chunks_exact(dim).zip(truth.chunks_exact(dim)).flat_map(|(p, t)| cols.clone().map(move |c| (p[c], t[c]))).unzip();
     rmse(&p, &t)
 }
+
+/// The median of `v` (the mean of the two middle values for an even count); NaN when empty.
+pub fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}

@@ -4,6 +4,7 @@
 //! `compare.json`, `compare.md` and bar-chart overlays.
 
 use crate::dataset::{Cut, Dataset, N_JOINTS};
+use crate::eval::metrics::median;
 use crate::plot::{bar_chart, BarGroup, PlotError};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -38,19 +39,6 @@ pub struct GroupStats {
     pub torque_dev_cutting_nm: [f64; N_JOINTS],
     /// The same over unflagged rows.
     pub torque_dev_free_nm: [f64; N_JOINTS],
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
 }
 
 /// Statistics of `cuts`.

@@ -50,16 +50,13 @@ pub fn free_rows(cut: &Cut) -> Vec<bool> {
     cut.time_s.iter().map(|t| flagged.iter().all(|tf| (t - tf).abs() > FREE_MARGIN_S)).collect()
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    if v.is_empty() {
-        return 0.0;
-    }
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
+/// The median, 0 for no value (an offset nobody measured is none).
+fn median(v: Vec<f64>) -> f64 {
+    let m = crate::eval::metrics::median(v);
+    if m.is_nan() {
+        0.0
     } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
+        m
     }
 }
 

@@ -20,6 +20,7 @@ pub mod estimator;
 
 use crate::dataset::labels::{MATERIALS, THICKNESS_M, THICKNESS_NAMES};
 use crate::dataset::{Cut, Dataset, DatasetError};
+use crate::eval::metrics::median;
 use crate::plot::{self, BarGroup, Panel, Trace};
 use crate::robot::{Dynamics, Kinematics};
 use crate::sim::generate::{GenerateError, Plan};
@@ -348,19 +349,6 @@ fn mean(v: impl Iterator<Item = f64>) -> f64 {
     }
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
-
 fn pearson(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len().min(b.len());
     if n < 2 {
@@ -569,6 +557,25 @@ fn f1(x: f64) -> String {
     }
 }
 
+/// One row of the held-out F/T table.
+fn ft_row(name: &str, f: &SpecimenFt) -> String {
+    format!(
+        "| {name} | {} / {} | {} | {} / {} | {:+.0} % | {:.2} | {:+.2}, {:.2}, {} | {:.2} / {:.2} |",
+        f.cuts_aligned,
+        f.cuts_not_aligned,
+        f1(f.ft_mean_n),
+        f1(f.estimate_mean_n),
+        f1(f.scaled_mean_n),
+        f.level_error_pct,
+        f.ncc_median,
+        f.onset_delay_median_s,
+        f.onset_delay_mean_abs_s,
+        f.events,
+        f.ft_events_per_cut,
+        f.estimate_events_per_cut
+    )
+}
+
 /// The report as Markdown.
 pub fn markdown(r: &ForceReport) -> String {
     let mut s = format!("# Blade force from the joint torques: {}\n\n", r.root.display());
@@ -621,44 +628,11 @@ pub fn markdown(r: &ForceReport) -> String {
         let _ = writeln!(s, "\n## Held out: against the fixture F/T (cuts of even repetitions)\n\n| specimen | cuts aligned / not | F/T mean in contact (N) | estimate unscaled / scaled (N) | level error | median NCC | onset delay (s): median, mean \\|·\\|, events | events per cut F/T / estimate |\n|---|---|---|---|---|---|---|---|");
         for p in &r.specimens {
             if let Some(f) = &p.ft {
-                let _ = writeln!(
-                    s,
-                    "| cut_{} {} {} | {} / {} | {} | {} / {} | {:+.0} % | {:.2} | {:+.2}, {:.2}, {} | {:.2} / {:.2} |",
-                    p.specimen,
-                    p.material,
-                    p.thickness,
-                    f.cuts_aligned,
-                    f.cuts_not_aligned,
-                    f1(f.ft_mean_n),
-                    f1(f.estimate_mean_n),
-                    f1(f.scaled_mean_n),
-                    f.level_error_pct,
-                    f.ncc_median,
-                    f.onset_delay_median_s,
-                    f.onset_delay_mean_abs_s,
-                    f.events,
-                    f.ft_events_per_cut,
-                    f.estimate_events_per_cut
-                );
+                let _ = writeln!(s, "{}", ft_row(&format!("cut_{} {} {}", p.specimen, p.material, p.thickness), f));
             }
         }
         if let Some(f) = &r.ft_held_out {
-            let _ = writeln!(
-                s,
-                "| **all** | {} / {} | {} | {} / {} | {:+.0} % | {:.2} | {:+.2}, {:.2}, {} | {:.2} / {:.2} |",
-                f.cuts_aligned,
-                f.cuts_not_aligned,
-                f1(f.ft_mean_n),
-                f1(f.estimate_mean_n),
-                f1(f.scaled_mean_n),
-                f.level_error_pct,
-                f.ncc_median,
-                f.onset_delay_median_s,
-                f.onset_delay_mean_abs_s,
-                f.events,
-                f.ft_events_per_cut,
-                f.estimate_events_per_cut
-            );
+            let _ = writeln!(s, "{}", ft_row("**all**", f));
         }
         let bad: Vec<String> = r.ft_cuts.iter().filter(|c| !c.aligned).map(|c| format!("{} (NCC {:.2})", c.cut, c.ncc)).collect();
         let _ = writeln!(s, "\nNot aligned (NCC < {}, not used): {}.", align::MIN_NCC, if bad.is_empty() { "none".to_string() } else { bad.join(", ") });
