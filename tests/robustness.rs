@@ -19,25 +19,7 @@ fn no_mutation_of_a_real_bag_makes_the_reader_panic() {
     let (mut refused, mut read) = (0, 0);
     for i in 0..1500 {
         let mut b = original.clone();
-        match i % 4 {
-            0 => b.truncate(rng.random_range(0..b.len())),
-            1 => {
-                for _ in 0..rng.random_range(1..8) {
-                    let k = rng.random_range(0..b.len());
-                    b[k] ^= 1 << rng.random_range(0..8);
-                }
-            }
-            2 => {
-                let k = rng.random_range(0..b.len());
-                let junk: Vec<u8> = (0..rng.random_range(1..64)).map(|_| rng.random::<u8>()).collect();
-                b.splice(k..k, junk);
-            }
-            _ => {
-                let k = rng.random_range(0..b.len());
-                let n = rng.random_range(1..256).min(b.len() - k);
-                b.drain(k..k + n);
-            }
-        }
+        mutate(&mut b, i, &mut rng, true);
         std::fs::write(&target, &b).unwrap();
         match read_bag(&target) {
             Ok(_) => read += 1,
@@ -105,8 +87,9 @@ fn generate_refuses_to_write_over_a_real_dataset_or_a_foreign_folder() {
     assert!(e.contains("is a file"), "{e}");
 }
 
-/// One random mutation of `b`: truncation, bit flips, inserted junk or deleted bytes.
-fn mutate(b: &mut Vec<u8>, i: usize, rng: &mut StdRng) {
+/// One random mutation of `b`: truncation, bit flips, inserted junk (random bytes when
+/// `binary`, else characters a text reader might trip on) or deleted bytes.
+fn mutate(b: &mut Vec<u8>, i: usize, rng: &mut StdRng, binary: bool) {
     if b.is_empty() {
         b.push(b'x');
         return;
@@ -122,12 +105,13 @@ fn mutate(b: &mut Vec<u8>, i: usize, rng: &mut StdRng) {
         2 => {
             let k = rng.random_range(0..b.len());
             const ALPHABET: &[u8] = b",.-0123456789eEnaNinf \n\t\"=[]{}#xyz";
-            let junk: Vec<u8> = (0..rng.random_range(1..16)).map(|_| ALPHABET[rng.random_range(0..ALPHABET.len())]).collect();
+            let junk: Vec<u8> =
+                if binary { (0..rng.random_range(1..64)).map(|_| rng.random::<u8>()).collect() } else { (0..rng.random_range(1..16)).map(|_| ALPHABET[rng.random_range(0..ALPHABET.len())]).collect() };
             b.splice(k..k, junk);
         }
         _ => {
             let k = rng.random_range(0..b.len());
-            let n = rng.random_range(1..64).min(b.len() - k);
+            let n = rng.random_range(1..if binary { 256 } else { 64 }).min(b.len() - k);
             b.drain(k..k + n);
         }
     }
@@ -155,7 +139,7 @@ fn no_mutation_of_a_joint_csv_an_ft_log_or_a_data_file_makes_a_reader_panic() {
     let mut refused = [0usize; 4];
     for i in 0..600 {
         let mut b = csv.clone();
-        mutate(&mut b, i, &mut rng);
+        mutate(&mut b, i, &mut rng, false);
         std::fs::write(cut.join("joint_3.csv"), &b).unwrap();
         let r = std::panic::catch_unwind(|| load_cut(&cut, 2, 1).map(|_| ()).map_err(|e| e.to_string()));
         if let Err(e) = r.unwrap_or_else(|_| panic!("load_cut panicked on mutation {i}")) {
@@ -163,7 +147,7 @@ fn no_mutation_of_a_joint_csv_an_ft_log_or_a_data_file_makes_a_reader_panic() {
             refused[0] += 1;
         }
         let mut b = ft.clone();
-        mutate(&mut b, i, &mut rng);
+        mutate(&mut b, i, &mut rng, false);
         std::fs::write(&ft_path, &b).unwrap();
         if let Err(e) =
             std::panic::catch_unwind(|| cutbench::dataset::ft::read_forces(&ft_path).map(|_| ()).map_err(|e| e.to_string())).unwrap_or_else(|_| panic!("read_forces panicked on mutation {i}"))
@@ -172,14 +156,14 @@ fn no_mutation_of_a_joint_csv_an_ft_log_or_a_data_file_makes_a_reader_panic() {
             refused[1] += 1;
         }
         let mut b = scenario.clone();
-        mutate(&mut b, i, &mut rng);
+        mutate(&mut b, i, &mut rng, false);
         let text = String::from_utf8_lossy(&b).into_owned();
         let p = project.join("scenarios/smoke.toml");
         if std::panic::catch_unwind(|| Scenario::parse(&text, &p).map(|_| ())).unwrap_or_else(|_| panic!("Scenario::parse panicked on mutation {i}")).is_err() {
             refused[2] += 1;
         }
         let mut b = material.clone();
-        mutate(&mut b, i, &mut rng);
+        mutate(&mut b, i, &mut rng, false);
         let text = String::from_utf8_lossy(&b).into_owned();
         let p = project.join("specimens/oak.toml");
         if std::panic::catch_unwind(|| Material::parse(&text, &p).map(|_| ())).unwrap_or_else(|_| panic!("Material::parse panicked on mutation {i}")).is_err() {

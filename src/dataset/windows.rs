@@ -128,8 +128,8 @@ impl Windows {
     }
 }
 
-/// One row's 18 channels.
-fn channels(cut: &Cut, row: usize) -> [f64; CHANNELS] {
+/// One row's 18 channels (position, velocity, torque of the six joints).
+pub fn channels(cut: &Cut, row: usize) -> [f64; CHANNELS] {
     let mut c = [0.0; CHANNELS];
     c[..N_JOINTS].copy_from_slice(&cut.position_rad[row]);
     c[N_JOINTS..2 * N_JOINTS].copy_from_slice(&cut.velocity_rad_per_s[row]);

@@ -2,20 +2,13 @@
 //! (a cut's first row repeated before its start), so a detector's output at row `i` depends on
 //! rows `0..=i` only; and the causal blade-force estimate.
 
-use crate::dataset::{Cut, Windows, CHANNELS};
+use crate::dataset::windows::channels;
+use crate::dataset::{Cut, Windows};
 use crate::sim2real::blade_force::estimator::{norm, BladeForceEstimator};
 
 /// Rows at a cut's start whose residual median is the causal force estimate's offset (2 s of
 /// approach at 10 Hz; every real cut moves for longer than that before it cuts).
 pub const FORCE_OFFSET_ROWS: usize = 20;
-
-fn channels(cut: &Cut, row: usize) -> [f64; CHANNELS] {
-    let mut c = [0.0; CHANNELS];
-    c[..6].copy_from_slice(&cut.position_rad[row]);
-    c[6..12].copy_from_slice(&cut.velocity_rad_per_s[row]);
-    c[12..].copy_from_slice(&cut.torque_nm[row]);
-    c
-}
 
 /// One window per row of each of `cuts`, labelled by `labels[k][row]` (same shapes as the
 /// cuts). The prediction targets are the current row (unused by detectors; they keep the
