@@ -1,8 +1,12 @@
 //! Physics benchmark (not a test): simulation steps per second and real-time factor of the
-//! generator, single-threaded and with all cores, against a peer measured in the same run —
-//! the bare rapier3d multibody step of the same arm with no controller, contact or sensors.
+//! generator, single-threaded and with all cores, against peers measured in the same run — the
+//! bare rapier3d multibody step of the same arm with no controller, contact or sensors, and
+//! MuJoCo stepping the same URDF with position servos (`mujoco_arm.py`, when
+//! `CUTBENCH_PEER_PYTHON` has `mujoco`). Writes `target/bench/physics.json`.
 //!
 //! Run: `cargo bench --bench physics`.
+
+mod common;
 
 use cutbench::robot::{Arm, RobotModel, RobotSpec};
 use cutbench::sim::generate::Plan;
@@ -52,4 +56,26 @@ fn main() {
     println!("| generator, 1 thread | {:.0} | {:.1} | {:.2} |", single.1, single.2, single.1 / bare);
     println!("| generator, {threads} threads | {:.0} | {:.1} | {:.2} |", all.1, all.2, all.1 / bare);
     println!("\n{} physics steps per run; speed-up with {threads} threads: {:.2}×", single.0, all.1 / single.1);
+    let mujoco = common::run_json("mujoco_arm.py", &[root.display().to_string(), "--steps".into(), "200000".into()], true);
+    match &mujoco {
+        Ok(v) => {
+            let m = v["steps_per_s"].as_f64().unwrap_or(f64::NAN);
+            println!(
+                "\n| peer: {} on the same URDF, 1 thread | {m:.0} steps/s | bare rapier / MuJoCo {:.2} | generator (1 thread) / MuJoCo {:.2} |",
+                v["engine"].as_str().unwrap_or("mujoco"),
+                bare / m,
+                single.1 / m
+            );
+        }
+        Err(why) => println!("\nMuJoCo peer {why}"),
+    }
+    common::write_json(
+        "physics",
+        &serde_json::json!({
+            "dt_s": dt,
+            "threads": threads,
+            "steps_per_s": { "bare_1t": bare, "generator_1t": single.1, "generator_all": all.1, "mujoco_1t": mujoco.as_ref().ok().and_then(|v| v["steps_per_s"].as_f64()) },
+            "peer_note": mujoco.as_ref().err(),
+        }),
+    );
 }

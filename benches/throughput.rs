@@ -1,7 +1,9 @@
 //! Throughput benchmark (not a test): training windows/s of the VAE, VQ-VAE and LSTM on the
 //! real dataset's training windows, and the exact SVM's fit time on raw windows and on 11-d
-//! latents — with scikit-learn's SVC measured on the same windows in the same run when
-//! Python has scikit-learn (`pip install scikit-learn`), and ratios printed.
+//! latents — against peers run in the same run: PyTorch training the same models on windows of
+//! the same shapes (`torch_train.py`, when `CUTBENCH_PEER_PYTHON` has `torch`) and
+//! scikit-learn's SVC on the same windows (when that Python, else `python3`, has
+//! `scikit-learn`); ratios printed, `target/bench/throughput.json` written.
 //!
 //! Run: `cargo bench --bench throughput` (real data from `CUTBENCH_REAL_DATA`, else
 //! `../shared/datasets/aml_robot_cutting_dataset`). Thread count: `RAYON_NUM_THREADS`.
@@ -15,9 +17,7 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::time::Instant;
 
-/// Peer figures recorded in `../shared/reference/paper_reproduction.md` (PyTorch 2.15 CPU,
-/// one thread, batch 128, H = 5, 10,257 windows), for comparison only: not measured here.
-const PEER_WINDOWS_PER_S: [(&str, f64); 4] = [("vae-both", 37_700.0), ("vae-recon", 49_800.0), ("vqvae-both", 36_500.0), ("lstm", 23_800.0)];
+mod common;
 
 fn main() {
     let root = std::env::var_os("CUTBENCH_REAL_DATA").map(PathBuf::from).unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/datasets/aml_robot_cutting_dataset")));
@@ -31,9 +31,14 @@ fn main() {
     let threads = std::env::var("RAYON_NUM_THREADS").unwrap_or_else(|_| "default".into());
     println!("cutbench throughput benchmark — {} training windows, H = 5, input {} features, RAYON_NUM_THREADS={threads}", tr.len(), dim);
     println!("\n## Training throughput (Adam, batch 128, {} epochs each; windows/s = epochs × windows / wall time)", 10);
-    println!("| model | windows/s | peer (PyTorch, recorded) | ratio |");
+    let torch = common::run_json("torch_train.py", &["--windows".into(), tr.len().to_string(), "--history".into(), "5".into(), "--threads".into(), "1".into()], false);
+    if let Err(why) = &torch {
+        println!("PyTorch peer {why}");
+    }
+    println!("| model | windows/s | peer (PyTorch, this run) | ratio |");
     println!("|---|---|---|---|");
     let epochs = 10;
+    let mut wps_json = serde_json::Map::new();
     let cfg = TrainConfig { max_epochs: epochs, patience: epochs, ..TrainConfig::default() };
     let specs = [
         ("vae-both", ModelSpec::Vae(VaeConfig { input_dim: dim, decoder: Decoder::Both, ..VaeConfig::default() })),
@@ -48,8 +53,13 @@ fn main() {
         let rep = train(&model, &vm, Data { x: &xtr, y: &ytr, input_dim: dim, target_dim: 12 }, Data { x: &xva, y: &yva, input_dim: dim, target_dim: 12 }, &cfg, 0, &ProgressBar::hidden()).unwrap();
         let secs = t0.elapsed().as_secs_f64();
         let wps = (rep.epochs_run * tr.len()) as f64 / secs;
-        let peer = PEER_WINDOWS_PER_S.iter().find(|(n, _)| n == name).map(|p| p.1).unwrap();
-        println!("| {name} | {wps:.0} | {peer:.0} | {:.2} |", wps / peer);
+        let key = name.replace('-', "_");
+        let peer = torch.as_ref().ok().and_then(|v| v[&key].as_f64());
+        match peer {
+            Some(p) => println!("| {name} | {wps:.0} | {p:.0} | {:.2} |", wps / p),
+            None => println!("| {name} | {wps:.0} | not run | — |"),
+        }
+        wps_json.insert(key, serde_json::json!({ "cutbench": wps, "torch": peer }));
         if *name == "vae-both" {
             latent11 = map_rows(&xtr, dim, |t| model.latent(t)).unwrap();
         }
@@ -63,7 +73,9 @@ fn main() {
         ("11-d latent, cutting", &lat, ldim, Task::Cutting),
         ("11-d latent, material", &lat, ldim, Task::Material),
     ];
-    let sklearn = std::process::Command::new("python3").args(["-c", "import sklearn"]).status().map(|s| s.success()).unwrap_or(false);
+    let py = common::python().unwrap_or_else(|| "python3".into());
+    let sklearn = std::process::Command::new(&py).args(["-c", "import sklearn"]).status().map(|s| s.success()).unwrap_or(false);
+    let mut svm_json = serde_json::Map::new();
     println!("\n## Exact RBF SVM fit (C = 1, gamma = scale) on {} training windows", tr.len());
     println!("| features | cutbench fit (s) | support vectors | scikit-learn SVC fit (s) | ratio (cutbench / sklearn) |");
     println!("|---|---|---|---|---|");
@@ -83,7 +95,7 @@ fn main() {
             }
             drop(f);
             let script = "import sys,time,numpy as np\nfrom sklearn.svm import SVC\nd=np.loadtxt(sys.argv[1],delimiter=',')\nX,y=d[:,:-1],d[:,-1].astype(int)\nt=time.perf_counter();m=SVC(kernel='rbf',C=1.0,gamma='scale').fit(X,y);print(time.perf_counter()-t, m.n_support_.sum())";
-            let o = std::process::Command::new("python3").args(["-c", script]).arg(&file).output().unwrap();
+            let o = std::process::Command::new(&py).args(["-c", script]).arg(&file).output().unwrap();
             let out = String::from_utf8_lossy(&o.stdout);
             let mut it = out.split_whitespace();
             let secs: Option<f64> = it.next().and_then(|v| v.parse().ok());
@@ -94,8 +106,10 @@ fn main() {
         };
         match theirs {
             Some((s, nsv)) => println!("| {name} | {ours:.2} | {} (sklearn {nsv}) | {s:.2} | {:.2} |", m.n_support(), ours / s),
-            None => println!("| {name} | {ours:.2} | {} | not measured (no scikit-learn) | — |", m.n_support()),
+            None => println!("| {name} | {ours:.2} | {} | not run (no scikit-learn in {py}) | — |", m.n_support()),
         }
+        svm_json.insert(name.to_string(), serde_json::json!({ "cutbench": ours, "sklearn": theirs.map(|t| t.0) }));
     }
     let _ = std::fs::remove_dir_all(&tmp);
+    common::write_json("throughput", &serde_json::json!({ "windows_per_s": wps_json, "svm_fit_s": svm_json, "threads": threads, "training_windows": tr.len(), "peer_note": torch.as_ref().err() }));
 }

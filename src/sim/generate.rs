@@ -8,11 +8,10 @@
 //! into a temporary folder and renamed into place, so an interrupted run leaves no
 //! half-written cut, and a rerun into the same folder only simulates the missing episodes.
 
-use super::episode::{self, Episode, EpisodeSummary};
-use super::identified::IdentifiedModel;
-use super::scenario::{EpisodeParams, IdentifiedRef, Scenario, ScenarioError};
-use super::specimen::{Catalogue, Specimen};
-use crate::robot::{Kinematics, RobotError, RobotModel};
+use super::episode::{Episode, EpisodeSummary};
+use super::scenario::{EpisodeParams, Scenario, ScenarioError};
+use super::specimen::Specimen;
+use crate::robot::RobotError;
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -231,65 +230,7 @@ fn write_episode(out: &Path, ep: &Episode) -> Result<(), GenerateError> {
     Ok(())
 }
 
-/// A loaded scenario with everything it refers to.
-pub struct Plan {
-    /// The scenario.
-    pub scenario: Scenario,
-    /// Its file.
-    pub path: PathBuf,
-    /// Specimen catalogue.
-    pub catalogue: Catalogue,
-    /// Robot model.
-    pub robot: RobotModel,
-    /// Specimens to run.
-    pub specimens: Vec<Specimen>,
-}
-
-impl Plan {
-    /// Loads a scenario and everything it names, checking it all before anything runs.
-    pub fn load(path: &Path, seed: Option<u64>) -> Result<Plan, GenerateError> {
-        let mut scenario = Scenario::from_file(path)?;
-        if let Some(s) = seed {
-            scenario.seed = s;
-        }
-        let base = Scenario::base_dir(path);
-        let catalogue = Catalogue::from_dir(&base.join(&scenario.specimens_dir)).map_err(ScenarioError::from)?;
-        let mut robot = RobotModel::load(&scenario.robot, &base)?;
-        if let Some(IdentifiedRef::File(f)) = &scenario.controller.identified {
-            let file = if f.is_absolute() { f.clone() } else { base.join(f) };
-            let model = IdentifiedModel::from_file(&file).map_err(ScenarioError::from)?;
-            scenario.controller.identified = Some(IdentifiedRef::Loaded(Box::new(model)));
-        }
-        if let Some(m) = scenario.controller.identified.as_ref().and_then(IdentifiedRef::model) {
-            let t = &m.torque;
-            robot = robot.with_payload(&t.payload_link, t.payload_mass_kg, t.payload_com_m)?;
-        }
-        Kinematics::new(&robot)?;
-        let specimens = scenario.selected_specimens(&catalogue, path)?;
-        Ok(Plan { scenario, path: path.to_path_buf(), catalogue, robot, specimens })
-    }
-
-    /// The plan of `scenario` modified in memory (e.g. an ablation variant of a loaded
-    /// plan): the specimens are selected again, paths still resolve against `self.path`.
-    pub fn derive(&self, scenario: Scenario) -> Result<Plan, GenerateError> {
-        scenario.validate(&self.path)?;
-        let specimens = scenario.selected_specimens(&self.catalogue, &self.path)?;
-        Ok(Plan { scenario, path: self.path.clone(), catalogue: self.catalogue.clone(), robot: self.robot.clone(), specimens })
-    }
-
-    /// Every `(specimen, repetition)` of the scenario, in order.
-    pub fn episodes(&self) -> Vec<(Specimen, u32)> {
-        self.specimens.iter().flat_map(|s| (1..=self.scenario.repetitions).map(move |r| (s.clone(), r))).collect()
-    }
-
-    /// Samples, places and simulates one episode.
-    pub fn simulate(&self, specimen: &Specimen, repetition: u32) -> Result<Episode, GenerateError> {
-        let kin = Kinematics::new(&self.robot)?;
-        let mut params = self.scenario.sample_episode(&self.catalogue, specimen, repetition);
-        episode::place(&mut params, &kin);
-        Ok(episode::run(&self.scenario, &self.robot, &kin, params))
-    }
-}
+pub use super::plan::Plan;
 
 /// Runs the generator.
 pub fn generate(args: &GenerateArgs) -> Result<GenerateReport, GenerateError> {
