@@ -119,6 +119,21 @@ impl Windows {
         out
     }
 
+    /// Appends every window of `other` (same history length).
+    pub fn append(&mut self, other: Windows) {
+        debug_assert_eq!(self.history_steps, other.history_steps);
+        self.x.extend(other.x);
+        self.next.extend(other.next);
+        self.last.extend(other.last);
+        self.cutting.extend(other.cutting);
+        self.material.extend(other.material);
+        self.thickness.extend(other.thickness);
+        self.cut.extend(other.cut);
+        self.specimen.extend(other.specimen);
+        self.end_row.extend(other.end_row);
+        self.spans_gap.extend(other.spans_gap);
+    }
+
     /// Fraction of windows spanning an export gap.
     pub fn gap_fraction(&self) -> f64 {
         if self.is_empty() {

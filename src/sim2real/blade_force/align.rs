@@ -48,21 +48,6 @@ pub fn resample(time_s: &[f64], magnitude_n: &[f64]) -> (f64, Vec<f64>) {
     (t0, (0..n).map(|k| interp(time_s, magnitude_n, t0 + k as f64 * STEP_S)).collect())
 }
 
-fn ncc(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len() as f64;
-    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
-    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
-    for (x, y) in a.iter().zip(b) {
-        sab += (x - ma) * (y - mb);
-        saa += (x - ma) * (x - ma);
-        sbb += (y - mb) * (y - mb);
-    }
-    if saa <= 0.0 || sbb <= 0.0 {
-        return f64::NAN;
-    }
-    sab / (saa * sbb).sqrt()
-}
-
 /// The offset that best aligns the F/T windows `ft_windows` with the estimated force
 /// `magnitude_n` at the cut's `time_s`; `None` when no offset overlaps enough windows or
 /// either series is constant. The F/T file's strongest window must land inside the cut.
@@ -85,7 +70,7 @@ pub fn align(ft_windows: &[(f64, f64)], time_s: &[f64], magnitude_n: &[f64]) -> 
         }
         let a = &ftm[lo as usize..hi as usize];
         let b = &est[(lo + lag) as usize..(hi + lag) as usize];
-        let c = ncc(a, b);
+        let c = crate::eval::metrics::pearson(a, b);
         if c.is_finite() && best.is_none_or(|(bc, _)| c > bc) {
             best = Some((c, lag));
         }

@@ -20,7 +20,7 @@ pub mod estimator;
 
 use crate::dataset::labels::{MATERIALS, THICKNESS_M, THICKNESS_NAMES};
 use crate::dataset::{Cut, Dataset, DatasetError};
-use crate::eval::metrics::median;
+use crate::eval::metrics::{median, pearson};
 use crate::plot::{self, BarGroup, Panel, Trace};
 use crate::robot::{Dynamics, Kinematics};
 use crate::sim::generate::{GenerateError, Plan};
@@ -349,43 +349,27 @@ fn mean(v: impl Iterator<Item = f64>) -> f64 {
     }
 }
 
-fn pearson(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len().min(b.len());
-    if n < 2 {
-        return f64::NAN;
-    }
-    let (ma, mb) = (a[..n].iter().sum::<f64>() / n as f64, b[..n].iter().sum::<f64>() / n as f64);
-    let (mut ab, mut aa, mut bb) = (0.0, 0.0, 0.0);
-    for i in 0..n {
-        ab += (a[i] - ma) * (b[i] - mb);
-        aa += (a[i] - ma).powi(2);
-        bb += (b[i] - mb).powi(2);
-    }
-    if aa > 0.0 && bb > 0.0 {
-        ab / (aa * bb).sqrt()
-    } else {
-        f64::NAN
-    }
-}
-
 /// The F/T file of a cut, if the root has one.
 fn ft_path(root: &Path, f: &CutForce) -> PathBuf {
     crate::dataset::layout::ft_path(root, f.specimen, f.repetition)
 }
 
-/// The F/T log of a cut aligned to it: `(alignment, windows)`, or None when the root has no F/T
-/// file for the cut or the file holds no contact window (no cutting force in it). The
-/// alignment's NCC says whether to use it ([`align::MIN_NCC`]).
-pub fn ft_alignment(root: &Path, f: &CutForce) -> Result<Option<(Alignment, Vec<(f64, f64)>)>, ForceError> {
+/// The 0.1 s windows of a cut's F/T log, or None when the root has no F/T file for the cut or
+/// the file holds no contact window (no cutting force in it: the solid woods' files).
+fn ft_windows_of(root: &Path, f: &CutForce) -> Result<Option<Vec<(f64, f64)>>, ForceError> {
     let p = ft_path(root, f);
     if !p.is_file() {
         return Ok(None);
     }
     let w = crate::dataset::ft::windows(&crate::dataset::ft::read_forces(&p)?);
-    if !w.iter().any(align::is_contact) {
-        return Ok(None);
-    }
-    Ok(align::align(&w, &f.time_s, &f.magnitude_n()).map(|a| (a, w)))
+    Ok(w.iter().any(align::is_contact).then_some(w))
+}
+
+/// The F/T log of a cut aligned to it: `(alignment, windows)`, or None when there is no log
+/// with contact ([`ft_windows_of`]) or no alignment. The alignment's NCC says whether to use
+/// it ([`align::MIN_NCC`]).
+pub fn ft_alignment(root: &Path, f: &CutForce) -> Result<Option<(Alignment, Vec<(f64, f64)>)>, ForceError> {
+    Ok(ft_windows_of(root, f)?.and_then(|w| align::align(&w, &f.time_s, &f.magnitude_n()).map(|a| (a, w))))
 }
 
 /// Onsets (cut time, s) of runs of `active` rows.
@@ -393,11 +377,10 @@ pub fn onsets(time_s: &[f64], active: &[bool]) -> Vec<f64> {
     (0..active.len()).filter(|&i| active[i] && (i == 0 || !active[i - 1])).map(|i| time_s[i]).collect()
 }
 
-/// Aligns one cut's F/T file and measures it against the unscaled estimate (onsets with the
-/// estimate scaled by `scale`).
-fn check_ft(f: &CutForce, windows: &[(f64, f64)], scale: f64) -> (FtCut, Option<Alignment>) {
+/// Measures one cut's F/T windows, aligned by `al`, against the unscaled estimate (onsets with
+/// the estimate scaled by `scale`).
+fn check_ft(f: &CutForce, windows: &[(f64, f64)], al: Option<&Alignment>, scale: f64) -> FtCut {
     let mag = f.magnitude_n();
-    let al = align::align(windows, &f.time_s, &mag);
     let mut out = FtCut {
         cut: f.name.clone(),
         fitted: f.repetition % 2 == 1,
@@ -411,7 +394,7 @@ fn check_ft(f: &CutForce, windows: &[(f64, f64)], scale: f64) -> (FtCut, Option<
         ft_events: 0,
         estimate_events: 0,
     };
-    let Some(a) = al.clone().filter(|a| a.ncc >= align::MIN_NCC) else { return (out, al) };
+    let Some(a) = al.filter(|a| a.ncc >= align::MIN_NCC) else { return out };
     out.aligned = true;
     let ft_contact: Vec<bool> = f.time_s.iter().map(|&t| align::window_at(&a, windows.len(), t).is_some_and(|k| align::is_contact(&windows[k]))).collect();
     let pairs: Vec<(f64, f64)> =
@@ -429,7 +412,7 @@ fn check_ft(f: &CutForce, windows: &[(f64, f64)], scale: f64) -> (FtCut, Option<
             out.onset_delay_s.push(d);
         }
     }
-    (out, al)
+    out
 }
 
 /// The contact truth of a synthetic cut (`contact.csv`): `(contact, F/T-equivalent |F|)` per
@@ -465,18 +448,15 @@ fn summarise_ft(held: &[&FtCut], s: f64) -> SpecimenFt {
 pub fn report(est: &BladeForceEstimator, torque_model: &str, ds: &Dataset) -> Result<(ForceReport, Vec<CutForce>), ForceError> {
     let (forces, sigma_nm) = estimate_root(est, ds);
     // F/T: read and align every file, fit the scale on odd repetitions.
-    let mut ft_windows: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
+    let mut ft_windows: BTreeMap<String, (Vec<(f64, f64)>, Option<Alignment>)> = BTreeMap::new();
     for f in &forces {
-        let p = ft_path(&ds.root, f);
-        if p.is_file() {
-            let w = crate::dataset::ft::windows(&crate::dataset::ft::read_forces(&p)?);
-            // A file without one contact window holds no cutting force (the solid woods' files).
-            if w.iter().any(align::is_contact) {
-                ft_windows.insert(f.name.clone(), w);
-            }
+        if let Some(w) = ft_windows_of(&ds.root, f)? {
+            let al = align::align(&w, &f.time_s, &f.magnitude_n());
+            ft_windows.insert(f.name.clone(), (w, al));
         }
     }
-    let mut ft_cuts: Vec<FtCut> = forces.iter().filter_map(|f| ft_windows.get(&f.name).map(|w| check_ft(f, w, 1.0).0)).collect();
+    let check_all = |scale: f64| -> Vec<FtCut> { forces.iter().filter_map(|f| ft_windows.get(&f.name).map(|(w, al)| check_ft(f, w, al.as_ref(), scale))).collect() };
+    let mut ft_cuts = check_all(1.0);
     let fit: Vec<&FtCut> = ft_cuts.iter().filter(|c| c.fitted && c.aligned && c.contact_rows > 0).collect();
     let scale = (!fit.is_empty()).then(|| {
         let rows: usize = fit.iter().map(|c| c.contact_rows).sum();
@@ -486,7 +466,7 @@ pub fn report(est: &BladeForceEstimator, torque_model: &str, ds: &Dataset) -> Re
     });
     let s = scale.as_ref().map_or(1.0, |s| s.value);
     if scale.is_some() {
-        ft_cuts = forces.iter().filter_map(|f| ft_windows.get(&f.name).map(|w| check_ft(f, w, s).0)).collect();
+        ft_cuts = check_all(s);
     }
     // The same scale from the shoulder and elbow joints alone (j1–j3): the wrist's lever arm,
     // the least certain part of the geometry (blade 0.26–0.35 m below the flange), drops out.
@@ -499,9 +479,9 @@ pub fn report(est: &BladeForceEstimator, torque_model: &str, ds: &Dataset) -> Re
             .zip(&forces)
             .filter(|(_, f)| f.repetition % 2 == 1)
             .filter_map(|(c, f)| {
-                let w = ft_windows.get(&f.name)?;
+                let (w, _) = ft_windows.get(&f.name)?;
                 let alt = CutForce { force_n: est.estimate(c, &sig), ..f.clone() };
-                let fc = check_ft(&alt, w, 1.0).0;
+                let fc = check_ft(&alt, w, align::align(w, &alt.time_s, &alt.magnitude_n()).as_ref(), 1.0);
                 (fc.aligned && fc.contact_rows > 0).then_some((fc.ft_mean_n * fc.contact_rows as f64, fc.estimate_mean_n * fc.contact_rows as f64))
             })
             .fold((0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));

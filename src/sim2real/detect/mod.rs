@@ -339,8 +339,7 @@ pub fn run(args: &DetectArgs) -> Result<DetectRun, DetectError> {
     // Training windows.
     let syn_cuts: Vec<&Cut> = syn.cuts.iter().collect();
     let syn_w = causal::windows(&syn_cuts, &truth, h);
-    let (syn_res, _) = (syn.cuts.iter().map(|c| est.residuals(c)).collect::<Vec<_>>(), ());
-    let sigma = blade_force::estimator::residual_sigma(&syn_res);
+    let sigma = blade_force::estimator::residual_sigma(&syn.cuts.iter().map(|c| est.residuals(c)).collect::<Vec<_>>());
     pb.set_message("force threshold");
     let mut trained: Vec<(&str, String, Trained)> = vec![("flag", "the dataset's heuristic cutting flag (not causal)".into(), Trained::Flag)];
     let threshold = fit_force_threshold(&est, &syn_cuts, &truth, &sigma);
@@ -358,20 +357,7 @@ pub fn run(args: &DetectArgs) -> Result<DetectRun, DetectError> {
     trained.push(("svm_raw_syn", "SVM on the raw window, synthetic ground truth (zero-shot)".into(), fit_svm(&syn_w, None, args.max_svm_rows, args.seed, "detect/svm_raw_syn")?));
     let fine_w = causal::windows(&fine_cuts, &fine.iter().map(|l| l.contact.clone()).collect::<Vec<_>>(), h);
     let mut mixed = syn_w.subset(&subsample(syn_w.len(), args.max_svm_rows.saturating_sub(fine_w.len()).max(1), args.seed, "detect/svm_raw_syn_ft/syn"));
-    {
-        let all: Vec<usize> = (0..fine_w.len()).collect();
-        let f = fine_w.subset(&all);
-        mixed.x.extend(f.x);
-        mixed.next.extend(f.next);
-        mixed.last.extend(f.last);
-        mixed.cutting.extend(f.cutting);
-        mixed.material.extend(f.material);
-        mixed.thickness.extend(f.thickness);
-        mixed.cut.extend(f.cut);
-        mixed.specimen.extend(f.specimen);
-        mixed.end_row.extend(f.end_row);
-        mixed.spans_gap.extend(f.spans_gap);
-    }
+    mixed.append(fine_w);
     trained.push((
         "svm_raw_syn_ft",
         format!("SVM on the raw window, synthetic ground truth + F/T contact of {} real LVL training cuts (fine-tuned)", fine.len()),
