@@ -396,9 +396,8 @@ fn check_ft(f: &CutForce, windows: &[(f64, f64)], al: Option<&Alignment>, scale:
     };
     let Some(a) = al.filter(|a| a.ncc >= align::MIN_NCC) else { return out };
     out.aligned = true;
-    let ft_contact: Vec<bool> = f.time_s.iter().map(|&t| align::window_at(&a, windows.len(), t).is_some_and(|k| align::is_contact(&windows[k]))).collect();
-    let pairs: Vec<(f64, f64)> =
-        f.time_s.iter().zip(&mag).zip(&ft_contact).filter(|(_, c)| **c).filter_map(|((&t, &m), _)| align::window_at(&a, windows.len(), t).map(|k| (windows[k].0, m))).collect();
+    let ft_contact: Vec<bool> = f.time_s.iter().map(|&t| align::window_at(a, windows.len(), t).is_some_and(|k| align::is_contact(&windows[k]))).collect();
+    let pairs: Vec<(f64, f64)> = f.time_s.iter().zip(&mag).zip(&ft_contact).filter(|(_, c)| **c).filter_map(|((&t, &m), _)| align::window_at(a, windows.len(), t).map(|k| (windows[k].0, m))).collect();
     out.contact_rows = pairs.len();
     out.ft_events = events(&ft_contact).len();
     out.estimate_events = events(&mag.iter().map(|v| *v > EVENT_THRESHOLD_N).collect::<Vec<_>>()).len();
