@@ -191,8 +191,8 @@ fn run_ablate(cmd: AblateCmd) -> Result<()> {
     let config = ablate::AblateConfig::from_file(&path)?;
     let args = ablate::AblateArgs { config, real: real_root(cmd.real), test: cmd.test, out: cmd.out, threads: cmd.threads, progress: !cmd.no_progress };
     let start = std::time::Instant::now();
-    let r = ablate::run(&args).map_err(anyhow::Error::msg).context("ablate")?;
-    ablate::write(&args.out, &args, &r).map_err(anyhow::Error::msg)?;
+    let r = ablate::run(&args).context("ablate")?;
+    ablate::write(&args.out, &args, &r)?;
     println!("{}", std::fs::read_to_string(args.out.join("results.md"))?);
     eprintln!("wrote {} in {:.1} s", args.out.display(), start.elapsed().as_secs_f64());
     Ok(())
@@ -240,7 +240,7 @@ fn run_calibrate(cmd: CalibrateCmd) -> Result<()> {
         threads: cmd.threads,
         progress: !cmd.no_progress,
     };
-    let c = calibrate::calibrate(&args).map_err(anyhow::Error::msg).context("calibrate")?;
+    let c = calibrate::calibrate(&args).context("calibrate")?;
     println!("{}", calibrate::markdown(&c));
     eprintln!("wrote {} in {:.1} s", cmd.out.display(), start.elapsed().as_secs_f64());
     Ok(())
@@ -296,10 +296,10 @@ fn run_replay(cmd: ReplayCmd) -> Result<()> {
         return Ok(());
     }
     let bag_path = cmd.bag.expect("clap requires --bag without --all");
-    let (spec_no, rep, source) = replay::bag_identity(&bag_path, cmd.specimen, cmd.repetition).map_err(anyhow::Error::msg)?;
+    let (spec_no, rep, source) = replay::bag_identity(&bag_path, cmd.specimen, cmd.repetition)?;
     let specimen = plan.catalogue.specimens().into_iter().find(|s| s.number == spec_no).with_context(|| format!("specimen {spec_no} is in no specimen file"))?;
     let bag = cutbench::sim2real::bag::read_bag(&bag_path)?;
-    let checked = replay::check_against_export(&bag, &real_root(cmd.real), spec_no, rep).map_err(anyhow::Error::msg)?;
+    let checked = replay::check_against_export(&bag, &real_root(cmd.real), spec_no, rep)?;
     eprintln!(
         "replaying {} as cut_{spec_no}_{rep} ({} {}; {})",
         bag_path.display(),
@@ -356,8 +356,8 @@ fn run_sim2real(cmd: Sim2RealCmd) -> Result<()> {
     };
     let args = curves::Sim2RealArgs { synthetic: cmd.synthetic, real: real_root(cmd.real), test: cmd.test, config, progress: !cmd.no_progress };
     let start = std::time::Instant::now();
-    let raw = curves::run(&args).map_err(anyhow::Error::msg).context("sim2real")?;
-    curves::write(&cmd.out, &args, &raw).map_err(anyhow::Error::msg)?;
+    let raw = curves::run(&args).context("sim2real")?;
+    curves::write(&cmd.out, &args, &raw)?;
     println!("{}", std::fs::read_to_string(cmd.out.join("results.md"))?);
     eprintln!("wrote {} in {:.1} s", cmd.out.display(), start.elapsed().as_secs_f64());
     Ok(())

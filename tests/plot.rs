@@ -465,3 +465,82 @@ fn errors_display_the_path() {
     let e = PlotError::Draw { path: PathBuf::from("plots/x.png"), message: "boom".into() };
     assert_eq!(e.to_string(), "cannot draw plots/x.png: boom");
 }
+
+// ---------------------------------------------------------------------------------------
+// Content: what is drawn, not only that a valid file was written
+// ---------------------------------------------------------------------------------------
+
+/// Every `<tag ...>` element of an SVG as its attribute map.
+fn svg_elements(svg: &str, tag: &str) -> Vec<std::collections::BTreeMap<String, String>> {
+    let open = format!("<{tag} ");
+    svg.split(&open)
+        .skip(1)
+        .map(|rest| {
+            let body = &rest[..rest.find('>').unwrap_or(rest.len())];
+            body.split("\" ").filter_map(|kv| kv.split_once("=\"")).map(|(k, v)| (k.trim().to_string(), v.trim_end_matches(['"', '/']).trim_end_matches('"').to_string())).collect()
+        })
+        .collect()
+}
+
+fn polyline_points(e: &std::collections::BTreeMap<String, String>) -> Vec<(f64, f64)> {
+    e["points"].split_whitespace().filter_map(|p| p.split_once(',')).map(|(x, y)| (x.parse().unwrap(), y.parse().unwrap())).collect()
+}
+
+#[test]
+fn a_line_chart_draws_every_point_of_the_series_across_the_plot_area() {
+    let out = out_dir("content_line");
+    let n = 21;
+    let draw = |name: &str, f: &dyn Fn(f64) -> f64| {
+        let chart = LineChart { title: "t".into(), x_label: "x".into(), y_label: "y".into(), series: vec![Series { name: "s".into(), points: curve(n, f) }], log_y: false, y_range: None };
+        let p = out.dir.join(name);
+        line_chart(&p, &chart).unwrap();
+        std::fs::read_to_string(&p).unwrap()
+    };
+    // The series' polyline is the one with n points (the legend swatch has two).
+    let series_line = |svg: &str| -> Vec<(f64, f64)> {
+        let lines: Vec<Vec<(f64, f64)>> = svg_elements(svg, "polyline").iter().map(polyline_points).filter(|p| p.len() == n).collect();
+        assert_eq!(lines.len(), 1, "expected one polyline of {n} points");
+        lines.into_iter().next().unwrap()
+    };
+    let rising = series_line(&draw("rising.svg", &|x| 2.0 * x));
+    assert!(rising.windows(2).all(|w| w[1].0 > w[0].0), "x must increase along the series");
+    assert!(rising.windows(2).all(|w| w[1].1 < w[0].1), "a rising series goes up the image (SVG y decreases)");
+    let (x_span, y_span) = (rising[n - 1].0 - rising[0].0, rising[0].1 - rising[n - 1].1);
+    assert!(x_span > 0.6 * 900.0 && y_span > 0.5 * 600.0, "the series fills the plot area: spans {x_span} × {y_span} px of 900 × 600");
+    // Equal steps in x are equal steps in pixels (a linear axis).
+    let dx: Vec<f64> = rising.windows(2).map(|w| w[1].0 - w[0].0).collect();
+    assert!(dx.iter().all(|d| (d - dx[0]).abs() <= 1.0), "{dx:?}");
+    // A V-shaped series has its lowest drawn point at its minimum, and autoscaling makes a
+    // series 1000× larger draw the same shape.
+    let v = series_line(&draw("v.svg", &|x| (x - 10.0).abs()));
+    let lowest = v.iter().enumerate().max_by(|a, b| a.1 .1.total_cmp(&b.1 .1)).unwrap().0;
+    assert_eq!(lowest, 10);
+    let big = series_line(&draw("v_big.svg", &|x| 1000.0 * (x - 10.0).abs()));
+    for (a, b) in v.iter().zip(&big) {
+        assert!((a.1 - b.1).abs() <= 1.0, "autoscaled shapes differ: {a:?} vs {b:?}");
+    }
+}
+
+#[test]
+fn bar_heights_are_proportional_to_the_values_from_a_zero_baseline() {
+    let out = out_dir("content_bars");
+    let p = out.dir.join("bars.svg");
+    let groups: Vec<BarGroup> = [1.0, 2.0, 4.0].iter().enumerate().map(|(i, &v)| BarGroup { category: format!("g{i}"), values: vec![v] }).collect();
+    bar_chart(&p, "bars", "value", &["only".to_string()], &groups).unwrap();
+    let svg = std::fs::read_to_string(&p).unwrap();
+    // Filled rectangles in the first series colour (#1F77B4): the three bars and the legend swatch.
+    let rects = svg_elements(&svg, "rect");
+    let mut bars: Vec<(f64, f64, f64)> = rects
+        .iter()
+        .filter(|r| r.get("fill").map(String::as_str) == Some("#1F77B4"))
+        .map(|r| (r["x"].parse().unwrap(), r["y"].parse::<f64>().unwrap(), r["height"].parse().unwrap()))
+        .filter(|b: &(f64, f64, f64)| b.2 > 20.0)
+        .collect();
+    bars.sort_by(|a, b| a.0.total_cmp(&b.0));
+    assert_eq!(bars.len(), 3, "three bars expected, found {bars:?}");
+    let h: Vec<f64> = bars.iter().map(|b| b.2).collect();
+    assert!((h[1] / h[0] - 2.0).abs() < 0.05 && (h[2] / h[0] - 4.0).abs() < 0.05, "heights {h:?} are not 1:2:4");
+    // Every bar stands on the same baseline.
+    let bottoms: Vec<f64> = bars.iter().map(|b| b.1 + b.2).collect();
+    assert!(bottoms.iter().all(|b| (b - bottoms[0]).abs() <= 1.0), "{bottoms:?}");
+}

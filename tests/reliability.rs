@@ -182,12 +182,12 @@ fn replay_takes_the_cut_from_the_file_name_or_the_flags_and_checks_the_bag() {
     let bag_path = real.join("robot_data/cut_4/cut_4_2.bag");
     assert_eq!(bag_identity(&bag_path, None, None).unwrap(), (4, 2, Identity::FileName));
     assert_eq!(bag_identity(&bag_path, Some(4), Some(2)).unwrap(), (4, 2, Identity::FileName));
-    assert!(bag_identity(&bag_path, Some(11), None).unwrap_err().contains("--specimen 11"));
-    assert!(bag_identity(Path::new("/x/mybag.bag"), Some(4), None).unwrap_err().contains("--repetition R"));
+    assert!(bag_identity(&bag_path, Some(11), None).unwrap_err().to_string().contains("--specimen 11"));
+    assert!(bag_identity(Path::new("/x/mybag.bag"), Some(4), None).unwrap_err().to_string().contains("--repetition R"));
     assert_eq!(bag_identity(Path::new("/x/mybag.bag"), Some(4), Some(2)).unwrap(), (4, 2, Identity::Flags));
     let bag = cutbench::sim2real::bag::read_bag(&bag_path).unwrap();
     assert!(check_against_export(&bag, &real, 4, 2).unwrap());
-    assert!(check_against_export(&bag, &real, 4, 3).unwrap_err().contains("cut_4_3"));
+    assert!(check_against_export(&bag, &real, 4, 3).unwrap_err().to_string().contains("cut_4_3"));
     assert!(!check_against_export(&bag, Path::new("/nonexistent"), 4, 2).unwrap());
     // The command refuses a contradicting flag before replaying, and says what it replays.
     let d = tempfile::tempdir().unwrap();
@@ -248,4 +248,37 @@ fn progress_is_plain_lines_when_stderr_is_not_a_terminal() {
     // --no-progress: nothing.
     let o = cutbench(&["generate", "--scenario", "scenarios/smoke.toml", "--out", d.path().join("p").to_str().unwrap(), "--no-progress"], &root());
     assert!(!String::from_utf8_lossy(&o.stderr).contains("generate ["));
+}
+
+#[test]
+fn sim2real_errors_keep_the_dataset_error_with_its_file_and_line() {
+    use cutbench::dataset::{DatasetError, WindowConfig};
+    use cutbench::sim2real::curves::SyntheticBench;
+    use cutbench::sim2real::error::Sim2RealError;
+    let d = tempfile::tempdir().unwrap();
+    common::write_dataset(d.path(), &[(1, 0, 0)], 4, 30);
+    let f = d.path().join("data/cut_1/cut_1_3/joint_2.csv");
+    common::replace_line(&f, 7, "0.6,abc,0.1,0.2,0.3,0,0");
+    match SyntheticBench::load(d.path(), &WindowConfig::default()) {
+        Err(Sim2RealError::Dataset(DatasetError::NotNumeric { path, line, .. })) => assert!(path == f && line == 7, "{} line {line}", path.display()),
+        Err(e) => panic!("expected the typed dataset error, got {e:?}"),
+        Ok(_) => panic!("a malformed field was accepted"),
+    }
+    // The error a user reads names the file and the line once.
+    let msg = SyntheticBench::load(d.path(), &WindowConfig::default()).err().unwrap().to_string();
+    assert_eq!(msg.matches("joint_2.csv:7").count(), 1, "{msg}");
+}
+
+#[test]
+fn a_plan_says_whether_the_scenario_or_the_robot_is_wrong() {
+    use cutbench::sim::plan::PlanError;
+    let d = tempfile::tempdir().unwrap();
+    let urdf = smoke_variant(d.path(), "bad_urdf.toml", |s| s.replace("j2n6s300_saw.urdf", "missing.urdf"));
+    assert!(matches!(Plan::load(&urdf, None), Err(PlanError::Robot(_))), "a missing URDF is a robot error");
+    let reps = smoke_variant(d.path(), "bad_reps.toml", |s| s.replacen("repetitions = ", "repetitions = -", 1));
+    match Plan::load(&reps, None) {
+        Err(PlanError::Scenario(e)) => assert!(e.to_string().contains("bad_reps.toml"), "{e}"),
+        Err(e) => panic!("expected a scenario error, got {e:?}"),
+        Ok(_) => panic!("negative repetitions accepted"),
+    }
 }

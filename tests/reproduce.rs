@@ -73,6 +73,16 @@ fn tiny_reproduction_writes_every_result_with_stable_keys() {
     }
     assert!(out.join("models/vae_d2_b0.1_both/model.safetensors").is_file());
     assert!(out.join("models/vae_d2_b0.1_both/model.json").is_file());
+    // The saved normaliser is the one fitted on exactly the training windows of the split.
+    {
+        use cutbench::dataset::{load_root, make_windows, split, Fractions, Normalizer, Protocol, WindowConfig};
+        let (meta, _, _) = cutbench::models::checkpoint::load(&out.join("models/vae_d2_b0.1_both")).unwrap();
+        let all = make_windows(&load_root(&root).unwrap(), &WindowConfig { history_steps: 3, ..WindowConfig::default() });
+        let s = split(&all, Protocol::ByCut, Fractions::default(), 3);
+        let fitted = Normalizer::fit(&all.subset(&s.train)).unwrap();
+        assert_eq!(meta.normalizer, fitted, "the saved normaliser is not the training split's");
+        assert_ne!(meta.normalizer, Normalizer::fit(&all).unwrap(), "the fixture cannot tell the training split from all windows");
+    }
     // Same seed → same bytes, with a different thread count.
     let out2 = d.path().join("out2");
     let o = run(&root, &out2, &scenario, &["--protocol", "by-cut"], "1");

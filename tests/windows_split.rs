@@ -225,3 +225,39 @@ fn a_constant_channel_normalises_to_finite_zeros() {
     }
     assert!(n.input_std[12..].iter().all(|s| *s == 1.0));
 }
+
+#[test]
+fn the_heuristic_flag_marks_the_rows_of_a_known_contact_on_joints_1_3_4_5() {
+    use cutbench::dataset::heuristic::cutting_flag;
+    // 60 rows; on the `loud` joints the contact (large torque oscillation) on rows 20..=39 and a
+    // small ripple elsewhere; the other joints hold a constant torque.
+    let contact = 20..40;
+    let series = |loud: &[usize]| -> Vec<[f64; 6]> {
+        (0..60)
+            .map(|i| {
+                let t = i as f64;
+                std::array::from_fn(|j| match (loud.contains(&j), contact.contains(&i)) {
+                    (true, true) => (2.1 * t + j as f64).sin(),
+                    (true, false) => 0.01 * (1.3 * t + j as f64).sin(),
+                    (false, _) => 0.5 * j as f64,
+                })
+            })
+            .collect()
+    };
+    let flag = cutting_flag(&series(&[0, 2, 3, 4]));
+    assert!(!flag[0]);
+    for (i, f) in flag.iter().enumerate() {
+        // Rows whose 5-row window lies inside the contact are flagged; rows whose window holds no contact row are not.
+        if i >= contact.start + 4 && i < contact.end {
+            assert!(*f, "row {i} inside the contact is not flagged");
+        }
+        if i < contact.start || i >= contact.end + 4 {
+            assert!(!*f, "row {i} outside the contact is flagged");
+        }
+    }
+    // The flag needs all four joints: one quiet flag joint, or the contact on joints 2 and 6
+    // (not flag joints), flags nothing.
+    assert!(cutting_flag(&series(&[0, 2, 3])).iter().all(|f| !f));
+    assert!(cutting_flag(&series(&[1, 5])).iter().all(|f| !f));
+    assert!(cutting_flag(&series(&[0, 1, 2, 3, 4, 5])).iter().filter(|f| **f).count() >= 16);
+}

@@ -47,6 +47,9 @@ pub enum GenerateError {
     /// Bad robot description.
     #[error(transparent)]
     Robot(#[from] RobotError),
+    /// The scenario could not be planned.
+    #[error(transparent)]
+    Plan(#[from] super::plan::PlanError),
     /// Writing failed.
     #[error("{path}: {source}")]
     Io {

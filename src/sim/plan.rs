@@ -4,12 +4,23 @@
 //! `forces` and the benchmarks start from it.
 
 use super::episode::{self, Episode};
-use super::generate::GenerateError;
 use super::identified::IdentifiedModel;
 use super::scenario::{IdentifiedRef, Scenario, ScenarioError};
 use super::specimen::{Catalogue, Specimen};
-use crate::robot::{Kinematics, RobotModel};
+use crate::robot::{Kinematics, RobotError, RobotModel};
 use std::path::{Path, PathBuf};
+
+/// Why a scenario could not become a plan: the scenario, a specimen file, the identified arm
+/// it names or its robot is wrong (each error names the file and field).
+#[derive(Debug, thiserror::Error)]
+pub enum PlanError {
+    /// The scenario, the specimen catalogue or the identified model.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// The robot description.
+    #[error(transparent)]
+    Robot(#[from] RobotError),
+}
 
 /// A loaded scenario with everything it refers to.
 pub struct Plan {
@@ -27,7 +38,7 @@ pub struct Plan {
 
 impl Plan {
     /// Loads a scenario and everything it names, checking it all before anything runs.
-    pub fn load(path: &Path, seed: Option<u64>) -> Result<Plan, GenerateError> {
+    pub fn load(path: &Path, seed: Option<u64>) -> Result<Plan, PlanError> {
         let mut scenario = Scenario::from_file(path)?;
         if let Some(s) = seed {
             scenario.seed = s;
@@ -51,7 +62,7 @@ impl Plan {
 
     /// The plan of `scenario` modified in memory (e.g. an ablation variant of a loaded
     /// plan): the specimens are selected again, paths still resolve against `self.path`.
-    pub fn derive(&self, scenario: Scenario) -> Result<Plan, GenerateError> {
+    pub fn derive(&self, scenario: Scenario) -> Result<Plan, PlanError> {
         scenario.validate(&self.path)?;
         let specimens = scenario.selected_specimens(&self.catalogue, &self.path)?;
         Ok(Plan { scenario, path: self.path.clone(), catalogue: self.catalogue.clone(), robot: self.robot.clone(), specimens })
@@ -63,7 +74,7 @@ impl Plan {
     }
 
     /// Samples, places and simulates one episode.
-    pub fn simulate(&self, specimen: &Specimen, repetition: u32) -> Result<Episode, GenerateError> {
+    pub fn simulate(&self, specimen: &Specimen, repetition: u32) -> Result<Episode, PlanError> {
         let kin = Kinematics::new(&self.robot)?;
         let mut params = self.scenario.sample_episode(&self.catalogue, specimen, repetition);
         episode::place(&mut params, &kin);

@@ -26,6 +26,7 @@ use crate::models::train::TrainConfig;
 use crate::seed::derive_seed;
 use crate::sim::generate::{generate_plan, GenerateArgs, Manifest, Plan};
 use crate::sim::scenario::{family_values, EpisodeParams, SpecimenSelection};
+use crate::sim2real::error::Sim2RealError;
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -279,7 +280,7 @@ struct Generated {
     manifest: Manifest,
 }
 
-fn with_overrides(plan: &Plan, cfg: &AblateConfig, name: String, randomize: Vec<String>) -> Result<Plan, String> {
+fn with_overrides(plan: &Plan, cfg: &AblateConfig, name: String, randomize: Vec<String>) -> Result<Plan, Sim2RealError> {
     let mut s = plan.scenario.clone();
     s.name = name;
     s.randomize = randomize;
@@ -289,16 +290,16 @@ fn with_overrides(plan: &Plan, cfg: &AblateConfig, name: String, randomize: Vec<
     if let Some(r) = cfg.repetitions {
         s.repetitions = r;
     }
-    plan.derive(s).map_err(|e| e.to_string())
+    Ok(plan.derive(s)?)
 }
 
-fn generate(plan: &Plan, label: &str, args: &AblateArgs) -> Result<Generated, String> {
+fn generate(plan: &Plan, label: &str, args: &AblateArgs) -> Result<Generated, Sim2RealError> {
     let root = args.out.join("data").join(label);
     let g = GenerateArgs { scenario: plan.path.clone(), out: root.clone(), seed: None, threads: args.threads, shard: None, progress: args.progress, force: false };
     if args.progress {
         eprintln!("ablate: generating {label} ({} episodes)", plan.episodes().len());
     }
-    let report = generate_plan(plan, &g).map_err(|e| e.to_string())?;
+    let report = generate_plan(plan, &g)?;
     let info = DatasetInfo { label: label.into(), scenario: plan.scenario.name.clone(), randomize: plan.scenario.randomize.clone(), episodes: report.manifest.episodes.len() };
     Ok(Generated { info, root, manifest: report.manifest })
 }
@@ -309,14 +310,14 @@ struct Probed {
     params: Vec<EpisodeParams>,
 }
 
-fn load_probed(g: &Generated, window: &WindowConfig) -> Result<Probed, String> {
-    let data = dataset::load_root(&g.root).map_err(|e| e.to_string())?;
+fn load_probed(g: &Generated, window: &WindowConfig) -> Result<Probed, Sim2RealError> {
+    let data = dataset::load_root(&g.root)?;
     let windows = dataset::make_windows(&data, window);
     let by_cut: BTreeMap<(u32, u32), &EpisodeParams> = g.manifest.episodes.iter().map(|e| ((e.params.specimen, e.params.repetition), &e.params)).collect();
     let mut params = Vec::with_capacity(windows.len());
     for &c in &windows.cut {
         let cut = &data.cuts[c];
-        let p = by_cut.get(&(cut.specimen, cut.repetition)).ok_or_else(|| format!("{}: cut_{}_{} is not in manifest.json", g.root.display(), cut.specimen, cut.repetition))?;
+        let p = by_cut.get(&(cut.specimen, cut.repetition)).ok_or_else(|| Sim2RealError::data(&g.root, format!("cut_{}_{} is not in manifest.json", cut.specimen, cut.repetition)))?;
         params.push((*p).clone());
     }
     Ok(Probed { windows, params })
@@ -332,9 +333,9 @@ fn put(map: &mut BTreeMap<String, Vec<f64>>, s: &Scores) {
 }
 
 /// Runs the experiment.
-pub fn run(args: &AblateArgs) -> Result<AblateResults, String> {
+pub fn run(args: &AblateArgs) -> Result<AblateResults, Sim2RealError> {
     let cfg = &args.config;
-    let base_plan = Plan::load(&cfg.base, None).map_err(|e| e.to_string())?;
+    let base_plan = Plan::load(&cfg.base, None)?;
     let base_families = base_plan.scenario.randomize.clone();
     // Every plan is checked before anything is generated.
     let mut families: Vec<(String, Vec<String>, Plan, Plan)> = Vec::new();
@@ -344,18 +345,18 @@ pub fn run(args: &AblateArgs) -> Result<AblateResults, String> {
         s.name = format!("ablation_{f}");
         s.description = format!("ablation: only the {f} family is randomised; every other parameter is fixed at its centre");
         s.randomize = vec![f.clone()];
-        ablations.push((format!("{} (family {f})", cfg.base.display()), base_plan.derive(s).map_err(|e| e.to_string())?));
+        ablations.push((format!("{} (family {f})", cfg.base.display()), base_plan.derive(s)?));
     }
     for path in &cfg.scenarios {
-        ablations.push((path.display().to_string(), Plan::load(path, None).map_err(|e| e.to_string())?));
+        ablations.push((path.display().to_string(), Plan::load(path, None)?));
     }
     for (path, alone) in &ablations {
         let fams = alone.scenario.randomize.clone();
         if fams.is_empty() {
-            return Err(format!("{path}: randomize is empty: an ablation scenario names the family it varies"));
+            return Err(Sim2RealError::data(path, "randomize is empty: an ablation scenario names the family it varies"));
         }
         if let Some(f) = fams.iter().find(|f| !base_families.contains(f)) {
-            return Err(format!("{path}: the base scenario {} does not randomise `{f}`, so removing it changes nothing", cfg.base.display()));
+            return Err(Sim2RealError::data(path, format!("the base scenario {} does not randomise `{f}`, so removing it changes nothing", cfg.base.display())));
         }
         let label = fams.join("+");
         let alone_plan = with_overrides(alone, cfg, alone.scenario.name.clone(), fams.clone())?;
@@ -377,13 +378,13 @@ pub fn run(args: &AblateArgs) -> Result<AblateResults, String> {
         generated.push((label.clone(), fams.clone(), a, w));
     }
 
-    let base_w = dataset::make_windows(&dataset::load_root(&base.root).map_err(|e| e.to_string())?, &cfg.window);
+    let base_w = dataset::make_windows(&dataset::load_root(&base.root)?, &cfg.window);
     let base_bench = SyntheticBench::from_windows(&base_w, &base.root)?;
     let mut prepared = Vec::new();
     for (label, fams, a, w) in &generated {
         let probed = load_probed(a, &cfg.window)?;
         let probe_bench = SyntheticBench::from_windows(&probed.windows, &a.root)?;
-        let ww = dataset::make_windows(&dataset::load_root(&w.root).map_err(|e| e.to_string())?, &cfg.window);
+        let ww = dataset::make_windows(&dataset::load_root(&w.root)?, &cfg.window);
         let without_bench = SyntheticBench::from_windows(&ww, &w.root)?;
         prepared.push((label.clone(), fams.clone(), probed, probe_bench, without_bench));
     }
@@ -396,7 +397,7 @@ pub fn run(args: &AblateArgs) -> Result<AblateResults, String> {
         let model_seed = derive_seed(seed_value, "ablate/vae");
         let rf = bench.fraction(cfg.fraction, seed_value);
         pb.set_message(format!("seed {seed_value}: real only"));
-        let norm_f = Normalizer::fit(&rf).ok_or("the real fraction holds no windows")?;
+        let norm_f = Normalizer::fit(&rf).ok_or_else(|| Sim2RealError::data(&args.real, "the real training fraction holds no windows"))?;
         let (m_r, _) = train_from_scratch(&spec, &norm_f, &rf, &bench.val, &cfg.train, model_seed)?;
         put(&mut results.real_only, &score(&m_r, &norm_f, &rf, &bench)?);
         pb.inc(1);
@@ -449,7 +450,7 @@ pub fn probe_folds(w: &Windows) -> BTreeMap<usize, bool> {
 
 /// Probes one family's parameters from `model`'s latent (and, on the first seed, the peers).
 #[allow(clippy::too_many_arguments)]
-fn probe_family(k: usize, fams: &[String], label: &str, probed: &Probed, model: &crate::models::Model, norm: &Normalizer, probes: &mut BTreeMap<(usize, usize), Probe>) -> Result<(), String> {
+fn probe_family(k: usize, fams: &[String], label: &str, probed: &Probed, model: &crate::models::Model, norm: &Normalizer, probes: &mut BTreeMap<(usize, usize), Probe>) -> Result<(), Sim2RealError> {
     let w = &probed.windows;
     let contact_only = fams.iter().all(|f| CONTACT_FAMILIES.contains(&f.as_str()));
     let rows: Vec<usize> = (0..w.len()).filter(|&i| !contact_only || w.cutting[i]).collect();
@@ -459,8 +460,8 @@ fn probe_family(k: usize, fams: &[String], label: &str, probed: &Probed, model: 
     let sub = w.subset(&rows);
     let dim = sub.input_dim();
     let x = norm.inputs(&sub);
-    let Some((lat, ld)) = map_rows(&x, dim, |t| model.latent(t)).map_err(|e| e.to_string())? else {
-        return Err("the probe model has no latent".into());
+    let Some((lat, ld)) = map_rows(&x, dim, |t| model.latent(t))? else {
+        return Err(Sim2RealError::data(label, "the probe model has no latent"));
     };
     let lat: Vec<f64> = lat.into_iter().map(f64::from).collect();
     let raw: Vec<f64> = x.iter().map(|&v| f64::from(v)).collect();
@@ -515,9 +516,9 @@ pub fn deltas(r: &AblateResults) -> BTreeMap<String, BTreeMap<String, MeanStd>> 
 const METRICS: [&str; 4] = ["cutting", "material", "thickness", "prediction"];
 
 /// Writes `results.json`, `results.md`, `r2.png` and `delta_f1.png` into `out`.
-pub fn write(out: &Path, args: &AblateArgs, r: &AblateResults) -> Result<(), String> {
+pub fn write(out: &Path, args: &AblateArgs, r: &AblateResults) -> Result<(), Sim2RealError> {
     use crate::plot::{bar_chart, BarGroup};
-    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    crate::io::create_dir_all(out)?;
     let summary = |m: &BTreeMap<String, Vec<f64>>| m.iter().map(|(k, v)| (k.clone(), MeanStd::of(v))).collect::<BTreeMap<_, _>>();
     let probes: Vec<serde_json::Value> = r
         .probes
@@ -540,20 +541,20 @@ pub fn write(out: &Path, args: &AblateArgs, r: &AblateResults) -> Result<(), Str
         "f1": { "base": summary(&r.base), "real_only": summary(&r.real_only), "without": r.without.iter().map(|(k, m)| (k.clone(), summary(m))).collect::<BTreeMap<_, _>>() },
         "delta": deltas(r),
     });
-    let write = |name: &str, bytes: &[u8]| crate::io::write_atomic(&out.join(name), bytes).map_err(|e| format!("{}: {e}", out.join(name).display()));
+    let write = |name: &str, bytes: &[u8]| crate::io::write_file(&out.join(name), bytes);
     write("results.json", serde_json::to_string_pretty(&json).expect("serialisable").as_bytes())?;
     write("results.md", markdown(args, r).as_bytes())?;
     let groups: Vec<BarGroup> = r.probes.iter().map(|p| BarGroup { category: p.parameter.clone(), values: vec![MeanStd::of(&p.latent).mean, p.raw_window, p.specimen_only] }).collect();
     if !groups.is_empty() {
         let names = ["VAE latent", "raw window", "specimen only"].map(String::from);
-        bar_chart(&out.join("r2.png"), "What the latent encodes: out-of-sample R² of a linear probe", "R²", &names, &groups).map_err(|e| e.to_string())?;
+        bar_chart(&out.join("r2.png"), "What the latent encodes: out-of-sample R² of a linear probe", "R²", &names, &groups)?;
     }
     let d = deltas(r);
     let groups: Vec<BarGroup> =
         d.iter().map(|(fam, m)| BarGroup { category: fam.clone(), values: ["cutting", "material", "thickness"].iter().map(|t| m.get(*t).map(|x| x.mean).unwrap_or(f64::NAN)).collect() }).collect();
     if !groups.is_empty() {
         let names = ["cutting", "material", "thickness"].map(String::from);
-        bar_chart(&out.join("delta_f1.png"), "Real-data F1 change without each family's randomisation", "ΔF1 (without − base)", &names, &groups).map_err(|e| e.to_string())?;
+        bar_chart(&out.join("delta_f1.png"), "Real-data F1 change without each family's randomisation", "ΔF1 (without − base)", &names, &groups)?;
     }
     Ok(())
 }

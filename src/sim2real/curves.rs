@@ -23,6 +23,7 @@ use crate::eval::svm::{fit, SvmParams};
 use crate::models::train::{train, Data, TrainConfig};
 use crate::models::{build, map_rows, Decoder, LstmConfig, Model, ModelSpec, VaeConfig, VqVaeConfig};
 use crate::seed::{self, derive_seed};
+use crate::sim2real::error::Sim2RealError;
 use candle_nn::VarMap;
 use indicatif::{ProgressBar, ProgressStyle};
 use rand::seq::SliceRandom;
@@ -138,13 +139,13 @@ pub struct RealBench {
 
 impl RealBench {
     /// Loads `real` (and `test`, if given) and splits it by cut.
-    pub fn load(real: &Path, test: Option<&Path>, window: &WindowConfig) -> Result<RealBench, String> {
-        let data = dataset::load_root(real).map_err(|e| e.to_string())?;
+    pub fn load(real: &Path, test: Option<&Path>, window: &WindowConfig) -> Result<RealBench, Sim2RealError> {
+        let data = dataset::load_root(real)?;
         let windows = dataset::make_windows(&data, window);
         let (train, val, test) = match test {
             Some(t) => {
                 let s = dataset::split(&windows, Protocol::ByCut, Fractions { val: 0.1, test: 0.0 }, 0);
-                let td: Dataset = dataset::load_root_as(t, dataset::Role::Test).map_err(|e| e.to_string())?;
+                let td: Dataset = dataset::load_root_as(t, dataset::Role::Test)?;
                 (s.train, windows.subset(&s.val), dataset::make_windows(&td, window))
             }
             None => {
@@ -153,7 +154,7 @@ impl RealBench {
             }
         };
         if train.is_empty() || val.is_empty() || test.is_empty() {
-            return Err(format!("{}: the by-cut split left an empty real train, validation or test set (too few cuts per specimen)", real.display()));
+            return Err(Sim2RealError::data(real, "the by-cut split left an empty real train, validation or test set (too few cuts per specimen)"));
         }
         let eval_norm = Normalizer::fit(&windows.subset(&train)).expect("non-empty");
         Ok(RealBench { windows, train, val, test, eval_norm })
@@ -178,17 +179,17 @@ pub struct SyntheticBench {
 
 impl SyntheticBench {
     /// Loads and splits a synthetic root.
-    pub fn load(root: &Path, window: &WindowConfig) -> Result<SyntheticBench, String> {
-        let data = dataset::load_root_as(root, dataset::Role::Synthetic).map_err(|e| e.to_string())?;
+    pub fn load(root: &Path, window: &WindowConfig) -> Result<SyntheticBench, Sim2RealError> {
+        let data = dataset::load_root_as(root, dataset::Role::Synthetic)?;
         Self::from_windows(&dataset::make_windows(&data, window), root)
     }
 
     /// Splits the windows `w` of the root `root` (named in errors).
-    pub fn from_windows(w: &Windows, root: &Path) -> Result<SyntheticBench, String> {
+    pub fn from_windows(w: &Windows, root: &Path) -> Result<SyntheticBench, Sim2RealError> {
         let s = dataset::split(w, Protocol::ByCut, Fractions { val: 0.1, test: 0.0 }, 0);
         let (train, val) = (w.subset(&s.train), w.subset(&s.val));
         if train.is_empty() || val.is_empty() {
-            return Err(format!("{}: a synthetic root needs at least three cuts per specimen for a training and a validation split", root.display()));
+            return Err(Sim2RealError::data(root, "a synthetic root needs at least three cuts per specimen for a training and a validation split"));
         }
         let norm = Normalizer::fit(&train).expect("non-empty");
         Ok(SyntheticBench { train, val, norm })
@@ -197,13 +198,12 @@ impl SyntheticBench {
 
 /// Scores `model` (inputs normalised by `norm`) on the real test windows; the SVM is fitted on
 /// the latents of `svm_train`.
-pub fn score(model: &Model, norm: &Normalizer, svm_train: &Windows, bench: &RealBench) -> Result<Scores, String> {
+pub fn score(model: &Model, norm: &Normalizer, svm_train: &Windows, bench: &RealBench) -> Result<Scores, Sim2RealError> {
     let test = &bench.test;
     let dim = test.input_dim();
     let xte = norm.inputs(test);
     let mut s = Scores::default();
-    let e = |e: candle_core::Error| e.to_string();
-    if let (Some((lte, ld)), Some((ltr, _))) = (map_rows(&xte, dim, |t| model.latent(t)).map_err(e)?, map_rows(&norm.inputs(svm_train), dim, |t| model.latent(t)).map_err(e)?) {
+    if let (Some((lte, ld)), Some((ltr, _))) = (map_rows(&xte, dim, |t| model.latent(t))?, map_rows(&norm.inputs(svm_train), dim, |t| model.latent(t))?) {
         let (ltr, lte): (Vec<f64>, Vec<f64>) = (ltr.into_iter().map(f64::from).collect(), lte.into_iter().map(f64::from).collect());
         for task in Task::ALL {
             let y = svm_train.labels(task);
@@ -216,7 +216,7 @@ pub fn score(model: &Model, norm: &Normalizer, svm_train: &Windows, bench: &Real
             s.f1.insert(task.name().into(), f1);
         }
     }
-    if let Some((pred, _)) = map_rows(&xte, dim, |t| model.predict(t)).map_err(e)? {
+    if let Some((pred, _)) = map_rows(&xte, dim, |t| model.predict(t))? {
         let phys = norm.predictions_to_physical(test, &pred);
         let mut sq = 0.0;
         for (p, row) in phys.chunks_exact(TARGET_DIM).zip(test.next.chunks_exact(TARGET_DIM)) {
@@ -244,35 +244,31 @@ fn copy_weights(from: &VarMap, to: &VarMap) -> candle_core::Result<()> {
     Ok(())
 }
 
-fn cerr(e: candle_core::Error) -> String {
-    e.to_string()
-}
-
 /// Trains `spec` from scratch on `train` (validation `val`, both normalised by `norm`).
-pub fn train_from_scratch(spec: &ModelSpec, norm: &Normalizer, train_w: &Windows, val: &Windows, cfg: &TrainConfig, model_seed: u64) -> Result<(Model, VarMap), String> {
+pub fn train_from_scratch(spec: &ModelSpec, norm: &Normalizer, train_w: &Windows, val: &Windows, cfg: &TrainConfig, model_seed: u64) -> Result<(Model, VarMap), Sim2RealError> {
     let dim = train_w.input_dim();
-    let (m, vm) = build(spec, model_seed).map_err(cerr)?;
+    let (m, vm) = build(spec, model_seed)?;
     let (x, y, vx, vy) = (norm.inputs(train_w), norm.targets(train_w), norm.inputs(val), norm.targets(val));
-    train(&m, &vm, data(&x, &y, dim), data(&vx, &vy, dim), cfg, model_seed, &ProgressBar::hidden()).map_err(cerr)?;
+    train(&m, &vm, data(&x, &y, dim), data(&vx, &vy, dim), cfg, model_seed, &ProgressBar::hidden())?;
     Ok((m, vm))
 }
 
 /// Pretrains `spec` on the synthetic bench.
-pub fn pretrain(spec: &ModelSpec, syn: &SyntheticBench, cfg: &TrainConfig, model_seed: u64) -> Result<(Model, VarMap), String> {
+pub fn pretrain(spec: &ModelSpec, syn: &SyntheticBench, cfg: &TrainConfig, model_seed: u64) -> Result<(Model, VarMap), Sim2RealError> {
     train_from_scratch(spec, &syn.norm, &syn.train, &syn.val, cfg, model_seed)
 }
 
 /// A copy of the pretrained weights `pretrained`, fine-tuned on `rf` (validation `rval`), both
 /// normalised by the synthetic statistics `syn_norm`.
-pub fn fine_tune(spec: &ModelSpec, pretrained: &VarMap, syn_norm: &Normalizer, rf: &Windows, rval: &Windows, cfg: &TrainConfig, model_seed: u64) -> Result<Model, String> {
+pub fn fine_tune(spec: &ModelSpec, pretrained: &VarMap, syn_norm: &Normalizer, rf: &Windows, rval: &Windows, cfg: &TrainConfig, model_seed: u64) -> Result<Model, Sim2RealError> {
     let dim = rf.input_dim();
-    let (m, vm) = build(spec, model_seed).map_err(cerr)?;
-    copy_weights(pretrained, &vm).map_err(cerr)?;
+    let (m, vm) = build(spec, model_seed)?;
+    copy_weights(pretrained, &vm)?;
     if let Model::VqVae(v) = &m {
-        v.reset_ema().map_err(cerr)?;
+        v.reset_ema()?;
     }
     let (x, y, vx, vy) = (syn_norm.inputs(rf), syn_norm.targets(rf), syn_norm.inputs(rval), syn_norm.targets(rval));
-    train(&m, &vm, data(&x, &y, dim), data(&vx, &vy, dim), cfg, derive_seed(model_seed, "fine-tune"), &ProgressBar::hidden()).map_err(cerr)?;
+    train(&m, &vm, data(&x, &y, dim), data(&vx, &vy, dim), cfg, derive_seed(model_seed, "fine-tune"), &ProgressBar::hidden())?;
     Ok(m)
 }
 
@@ -307,7 +303,7 @@ pub fn trainings_bar(what: &str, total: u64, show: bool) -> ProgressBar {
 }
 
 /// Runs the experiment; returns the raw per-seed values.
-pub fn run(args: &Sim2RealArgs) -> Result<Raw, String> {
+pub fn run(args: &Sim2RealArgs) -> Result<Raw, Sim2RealError> {
     let cfg = &args.config;
     let bench = RealBench::load(&args.real, args.test.as_deref(), &cfg.window)?;
     let syn = SyntheticBench::load(&args.synthetic, &cfg.window)?;
@@ -405,9 +401,9 @@ pub fn summarise(raw: &Raw) -> BTreeMap<String, BTreeMap<String, BTreeMap<String
 /// Writes `results.json` (`curves.<task>.<regime>[<fraction>]`: the VAE for the
 /// classification tasks, the LSTM — or the VAE without it — for prediction; `by_model` for
 /// every model), `results.md` and `curves_<model>.png` into `out`.
-pub fn write(out: &Path, args: &Sim2RealArgs, raw: &Raw) -> Result<(), String> {
+pub fn write(out: &Path, args: &Sim2RealArgs, raw: &Raw) -> Result<(), Sim2RealError> {
     use crate::plot::{line_chart_grid, LineChart, Series};
-    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    crate::io::create_dir_all(out)?;
     let by_model = summarise(raw);
     let mut curves = serde_json::Map::new();
     for task in ["cutting", "material", "thickness"] {
@@ -429,7 +425,7 @@ pub fn write(out: &Path, args: &Sim2RealArgs, raw: &Raw) -> Result<(), String> {
         "curves": curves,
         "by_model": by_model,
     });
-    let write = |name: &str, bytes: &[u8]| crate::io::write_atomic(&out.join(name), bytes).map_err(|e| format!("{}: {e}", out.join(name).display()));
+    let write = |name: &str, bytes: &[u8]| crate::io::write_file(&out.join(name), bytes);
     write("results.json", serde_json::to_string_pretty(&json).expect("serialisable").as_bytes())?;
     let mut md = format!("# sim2real — `{}`\n\nMean ± std over seeds {:?}; fractions of the real training cuts (whole cuts, stratified by specimen). Cutting: binary F1; material, thickness: macro F1; prediction: RMSE in real target-std units (lower is better).\n", args.config.name, args.config.seeds);
     let regimes = ["real_only", "synthetic_only", "pretrained"];
@@ -460,7 +456,7 @@ pub fn write(out: &Path, args: &Sim2RealArgs, raw: &Raw) -> Result<(), String> {
                 y_range: None,
             })
             .collect();
-        line_chart_grid(&out.join(format!("curves_{model}.png")), &format!("{model}: real data vs synthetic pretraining"), &charts, charts.len().min(4)).map_err(|e| e.to_string())?;
+        line_chart_grid(&out.join(format!("curves_{model}.png")), &format!("{model}: real data vs synthetic pretraining"), &charts, charts.len().min(4))?;
     }
-    write("results.md", md.as_bytes())
+    Ok(write("results.md", md.as_bytes())?)
 }

@@ -8,6 +8,7 @@ pub mod blade_force;
 pub mod calibrate;
 pub mod curves;
 pub mod detect;
+pub mod error;
 pub mod gap;
 pub mod identify;
 pub mod labels;

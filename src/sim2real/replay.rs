@@ -17,6 +17,7 @@ use crate::robot::Kinematics;
 use crate::sim::episode::{self, Driver};
 use crate::sim::generate::{GenerateError, Plan};
 use crate::sim::specimen::Specimen;
+use crate::sim2real::error::Sim2RealError;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -115,7 +116,7 @@ pub enum Identity {
 
 /// The specimen and repetition of the bag at `path`: from its file name `cut_C_R.bag`, or from
 /// the flags when the name does not say; flags that contradict the name are an error.
-pub fn bag_identity(path: &Path, specimen: Option<u32>, repetition: Option<u32>) -> Result<(u32, u32, Identity), String> {
+pub fn bag_identity(path: &Path, specimen: Option<u32>, repetition: Option<u32>) -> Result<(u32, u32, Identity), Sim2RealError> {
     let from_name = path
         .file_name()
         .and_then(|n| n.to_str())
@@ -126,34 +127,36 @@ pub fn bag_identity(path: &Path, specimen: Option<u32>, repetition: Option<u32>)
     match (from_name, specimen, repetition) {
         (Some((c, r)), s, p) => {
             if s.is_some_and(|s| s != c) || p.is_some_and(|p| p != r) {
-                return Err(format!(
-                    "{}: the file name says specimen {c} repetition {r}, but --specimen {} --repetition {} were given",
-                    path.display(),
-                    s.map_or("-".into(), |v| v.to_string()),
-                    p.map_or("-".into(), |v| v.to_string())
+                return Err(Sim2RealError::data(
+                    path,
+                    format!(
+                        "the file name says specimen {c} repetition {r}, but --specimen {} --repetition {} were given",
+                        s.map_or("-".into(), |v| v.to_string()),
+                        p.map_or("-".into(), |v| v.to_string())
+                    ),
                 ));
             }
             Ok((c, r, Identity::FileName))
         }
         (None, Some(c), Some(r)) => Ok((c, r, Identity::Flags)),
-        (None, _, _) => Err(format!("{}: the file name is not cut_C_R.bag, so pass the cut it records with --specimen C --repetition R", path.display())),
+        (None, _, _) => Err(Sim2RealError::data(path, "the file name is not cut_C_R.bag, so pass the cut it records with --specimen C --repetition R")),
     }
 }
 
 /// Checks a bag against the real root's export of cut `cut_C_R`: the export's first row must be
 /// one of the bag's joint states (positions within 1e-4 rad). `Ok(false)` when the root has no
 /// export of that cut (nothing to check against).
-pub fn check_against_export(bag: &Bag, real: &Path, specimen: u32, repetition: u32) -> Result<bool, String> {
+pub fn check_against_export(bag: &Bag, real: &Path, specimen: u32, repetition: u32) -> Result<bool, Sim2RealError> {
     let dir = crate::dataset::layout::cut_dir(real, specimen, repetition);
     if !dir.is_dir() {
         return Ok(false);
     }
-    let cut = crate::dataset::loader::load_cut(&dir, specimen, repetition).map_err(|e| e.to_string())?;
+    let cut = crate::dataset::loader::load_cut(&dir, specimen, repetition)?;
     let q0 = cut.position_rad[0];
     if bag.joint_states.iter().any(|js| js.position_rad.iter().zip(&q0).all(|(a, b)| (a - b).abs() < 1e-4)) {
         Ok(true)
     } else {
-        Err(format!("the bag's joint states do not contain the first row of {} (its export): is the bag really cut_{specimen}_{repetition}?", dir.display()))
+        Err(Sim2RealError::data(&dir, format!("the bag's joint states do not contain this export's first row: is the bag really cut_{specimen}_{repetition}?")))
     }
 }
 

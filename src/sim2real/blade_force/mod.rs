@@ -23,7 +23,7 @@ use crate::dataset::{Cut, Dataset, DatasetError};
 use crate::eval::metrics::{median, pearson};
 use crate::plot::{self, BarGroup, Panel, Trace};
 use crate::robot::{Dynamics, Kinematics};
-use crate::sim::generate::{GenerateError, Plan};
+use crate::sim::generate::Plan;
 use crate::sim::scenario::IdentifiedRef;
 use align::Alignment;
 use estimator::{norm, BladeForceEstimator};
@@ -113,7 +113,7 @@ pub enum ForceError {
     Dataset(#[from] DatasetError),
     /// The scenario (robot, identified model) could not be loaded.
     #[error(transparent)]
-    Scenario(#[from] GenerateError),
+    Scenario(#[from] crate::sim::plan::PlanError),
     /// The scenario names no identified arm, so there is no torque model.
     #[error("{path}: the scenario names no identified arm ([controller] identified = \"…\"); the force estimate needs its free-motion torque model")]
     NoTorqueModel {
@@ -121,17 +121,11 @@ pub enum ForceError {
         path: PathBuf,
     },
     /// The robot model failed.
-    #[error("robot model: {0}")]
-    Robot(String),
+    #[error(transparent)]
+    Robot(#[from] crate::robot::RobotError),
     /// Writing the output failed.
-    #[error("{path}: {source}")]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// The error.
-        #[source]
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    File(#[from] crate::io::FileError),
     /// A figure could not be drawn.
     #[error(transparent)]
     Plot(#[from] plot::PlotError),
@@ -314,8 +308,8 @@ pub fn estimator_for(scenario: &Path) -> Result<(BladeForceEstimator, String), F
     let Some(m) = plan.scenario.controller.identified.as_ref().and_then(IdentifiedRef::model) else {
         return Err(ForceError::NoTorqueModel { path: scenario.to_path_buf() });
     };
-    let dynamics = Dynamics::new(&plan.robot).map_err(|e| ForceError::Robot(e.to_string()))?;
-    let kinematics = Kinematics::new(&plan.robot).map_err(|e| ForceError::Robot(e.to_string()))?;
+    let dynamics = Dynamics::new(&plan.robot)?;
+    let kinematics = Kinematics::new(&plan.robot)?;
     Ok((BladeForceEstimator::new(dynamics, kinematics, m.torque.clone()), m.provenance.produced_by.clone()))
 }
 
@@ -639,17 +633,13 @@ pub fn markdown(r: &ForceReport) -> String {
     s
 }
 
-fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> ForceError + '_ {
-    move |source| ForceError::Io { path: path.to_path_buf(), source }
-}
-
 /// Writes `OUT/forces/cut_C_R.csv`, `forces.json`, `forces.md` and the figures.
 pub fn write(out: &Path, r: &ForceReport, forces: &[CutForce]) -> Result<Vec<PathBuf>, ForceError> {
     let dir = out.join("forces");
-    std::fs::create_dir_all(&dir).map_err(io_err(&dir))?;
+    crate::io::create_dir_all(&dir)?;
     let mut written = Vec::new();
     let mut put = |p: PathBuf, text: &str| -> Result<(), ForceError> {
-        crate::io::write_atomic(&p, text.as_bytes()).map_err(io_err(&p))?;
+        crate::io::write_file(&p, text.as_bytes())?;
         written.push(p);
         Ok(())
     };

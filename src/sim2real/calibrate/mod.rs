@@ -36,7 +36,7 @@ pub mod optim;
 pub mod sensor;
 
 pub use objective::{load_cases, loss, signature, units, BagCase, Objective};
-pub use optim::{nelder_mead, unit_spread};
+pub use optim::{nelder_mead, unit_spread, OptimError};
 pub use sensor::{fit_bias, free_residual, BiasFit};
 
 use super::replay::Errors;
@@ -46,6 +46,7 @@ use crate::sim::dist::{Dist, Param};
 use crate::sim::generate::{generate_plan, GenerateArgs, Plan};
 use crate::sim::scenario::Scenario;
 use crate::sim::specimen::Catalogue;
+use crate::sim2real::error::Sim2RealError;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -223,22 +224,18 @@ fn bar(show: bool, len: u64) -> indicatif::ProgressBar {
 }
 
 /// Runs the calibration and writes its files (all at the end, each atomically).
-pub fn calibrate(args: &CalibrateArgs) -> Result<Calibration, String> {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads.unwrap_or(0)).build().map_err(|e| format!("--threads: {e}"))?;
+pub fn calibrate(args: &CalibrateArgs) -> Result<Calibration, Sim2RealError> {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads.unwrap_or(0)).build()?;
     pool.install(|| run(args))
 }
 
-fn run(args: &CalibrateArgs) -> Result<Calibration, String> {
+fn run(args: &CalibrateArgs) -> Result<Calibration, Sim2RealError> {
     let plan = args.plan;
     let specimens = plan.catalogue.specimens();
     let cases = load_cases(&args.real, &specimens, args.reps)?;
     let all: Vec<&BagCase> = cases.iter().collect();
-    let ft_targets: BTreeMap<u32, f64> = ft_stats(&args.real)
-        .map_err(|e| e.to_string())?
-        .into_iter()
-        .filter(|(_, eps)| !eps.is_empty())
-        .map(|(s, eps)| (s, eps.iter().map(|e| e.force_mean_n).sum::<f64>() / eps.len() as f64))
-        .collect();
+    let ft_targets: BTreeMap<u32, f64> =
+        ft_stats(&args.real)?.into_iter().filter(|(_, eps)| !eps.is_empty()).map(|(s, eps)| (s, eps.iter().map(|e| e.force_mean_n).sum::<f64>() / eps.len() as f64)).collect();
     let pb = bar(args.progress, (all.len() * (2 * args.max_iters as usize + 4) * 2) as u64);
 
     // 1. Controller: the DLS damping, on the free-motion joint position RMSE.
@@ -279,7 +276,7 @@ fn run(args: &CalibrateArgs) -> Result<Calibration, String> {
     };
     let residuals: Vec<[f64; N_JOINTS]> = tuned.iter().flatten().filter_map(|o| o.free_residual).collect();
     let centre: [f64; N_JOINTS] = std::array::from_fn(|j| plan.scenario.sensor.torque_bias_nm[j].center());
-    let bias = fit_bias(centre, &residuals).ok_or("no replayed cut has free-motion rows")?;
+    let bias = fit_bias(centre, &residuals).ok_or_else(|| Sim2RealError::data(&args.real, "no replayed cut has free-motion rows"))?;
     for j in 0..N_JOINTS {
         scenario.sensor.torque_bias_nm[j] = Param::Dist(Dist::Normal { mean: bias.after_nm[j], std: bias.residual_std_nm[j].max(1e-3), min: None, max: None });
     }
@@ -387,26 +384,25 @@ fn run(args: &CalibrateArgs) -> Result<Calibration, String> {
     let mut gap = Vec::new();
     let mut gap_floor = None;
     if args.gap_repetitions > 0 {
-        let real = crate::dataset::load_root(&args.real).map_err(|e| e.to_string())?;
+        let real = crate::dataset::load_root(&args.real)?;
         let (even, odd) = super::gap::halves(&real);
-        gap_floor = Some(GapSummary::from(&super::gap::gap(&even, &odd, 0, 4000).map_err(|e| e.to_string())?));
+        gap_floor = Some(GapSummary::from(&super::gap::gap(&even, &odd, 0, 4000)?));
         for (label, p) in STAGES.iter().zip(stage_plans) {
             let mut s = p.scenario.clone();
             s.name = format!("{}-calibrate-{}", s.name, label.replace('+', "-"));
             s.repetitions = args.gap_repetitions;
-            let derived = p.derive(s).map_err(|e| e.to_string())?;
+            let derived = p.derive(s)?;
             // This run's own artefact: regenerated, never resumed from an earlier calibration.
             let root = args.out.join("calibration").join("data").join(label.replace('+', "-"));
             if root.exists() {
-                std::fs::remove_dir_all(&root).map_err(|e| format!("{}: {e}", root.display()))?;
+                std::fs::remove_dir_all(&root).map_err(crate::io::FileError::at(&root))?;
             }
             if args.progress {
                 eprintln!("calibrate: generating the {label} dataset ({} episodes)", derived.episodes().len());
             }
-            generate_plan(&derived, &GenerateArgs { scenario: p.path.clone(), out: root.clone(), seed: None, threads: args.threads, shard: None, progress: args.progress, force: false })
-                .map_err(|e| e.to_string())?;
-            let syn = crate::dataset::load_root(&root).map_err(|e| e.to_string())?;
-            gap.push((label.to_string(), GapSummary::from(&super::gap::gap(&real, &syn, 0, 4000).map_err(|e| e.to_string())?)));
+            generate_plan(&derived, &GenerateArgs { scenario: p.path.clone(), out: root.clone(), seed: None, threads: args.threads, shard: None, progress: args.progress, force: false })?;
+            let syn = crate::dataset::load_root(&root)?;
+            gap.push((label.to_string(), GapSummary::from(&super::gap::gap(&real, &syn, 0, 4000)?)));
         }
     }
     let cal = Calibration {
@@ -423,14 +419,14 @@ fn run(args: &CalibrateArgs) -> Result<Calibration, String> {
     Ok(cal)
 }
 
-fn write(args: &CalibrateArgs, cal: &Calibration, calibrated: &Plan) -> Result<(), String> {
+fn write(args: &CalibrateArgs, cal: &Calibration, calibrated: &Plan) -> Result<(), Sim2RealError> {
     let out = &args.out;
     let dir = out.join("calibration");
-    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-    let put = |p: PathBuf, bytes: &[u8]| crate::io::write_atomic(&p, bytes).map_err(|e| format!("{}: {e}", p.display()));
+    crate::io::create_dir_all(&dir)?;
+    let put = |p: PathBuf, bytes: &[u8]| crate::io::write_file(&p, bytes);
     for (m, src) in calibrated.catalogue.materials.iter().zip(&calibrated.catalogue.paths) {
         let name = src.file_name().map(PathBuf::from).unwrap_or_else(|| PathBuf::from(format!("{}.toml", m.name.to_lowercase())));
-        put(out.join(name), toml::to_string(m).map_err(|e| e.to_string())?.as_bytes())?;
+        put(out.join(name), toml::to_string(m)?.as_bytes())?;
     }
     let abs = |p: &Path| std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
     let mut s = calibrated.scenario.clone();
@@ -438,7 +434,7 @@ fn write(args: &CalibrateArgs, cal: &Calibration, calibrated: &Plan) -> Result<(
     s.specimens_dir = abs(out);
     s.robot.urdf = abs(&Scenario::base_dir(&calibrated.path).join(&s.robot.urdf));
     let header = format!("# {} with the torque bias calibrated by `cutbench calibrate`; specimens from {}.\n", calibrated.scenario.name, s.specimens_dir.display());
-    put(dir.join("scenario.toml"), (header + &toml::to_string(&s).map_err(|e| e.to_string())?).as_bytes())?;
+    put(dir.join("scenario.toml"), (header + &toml::to_string(&s)?).as_bytes())?;
     put(dir.join("calibration.json"), serde_json::to_string_pretty(cal).expect("serialisable").as_bytes())?;
     put(dir.join("calibration.md"), markdown(cal).as_bytes())?;
     let groups: Vec<crate::plot::BarGroup> = (0..N_JOINTS)
@@ -451,7 +447,8 @@ fn write(args: &CalibrateArgs, cal: &Calibration, calibrated: &Plan) -> Result<(
         })
         .collect();
     let names = ["free: before", "free: after", "contact: before", "contact: after"].map(String::from);
-    crate::plot::bar_chart(&dir.join("replay_torque.png"), "Replay torque RMSE per joint, before and after calibration", "RMSE (N·m)", &names, &groups).map_err(|e| e.to_string())
+    crate::plot::bar_chart(&dir.join("replay_torque.png"), "Replay torque RMSE per joint, before and after calibration", "RMSE (N·m)", &names, &groups)?;
+    Ok(())
 }
 
 fn fmt6(v: &[f64; N_JOINTS]) -> String {

@@ -15,6 +15,7 @@ use crate::dataset::{Cut, N_JOINTS};
 use crate::sim::generate::Plan;
 use crate::sim::specimen::Specimen;
 use crate::sim2real::bag::{read_bag, Bag};
+use crate::sim2real::error::Sim2RealError;
 use crate::sim2real::replay::{replay, Errors};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
@@ -34,7 +35,7 @@ pub struct BagCase {
 
 /// The first `reps` repetitions (by number) of every specimen of the catalogue with a bag
 /// under `real/robot_data` (all of them when `reps` is 0).
-pub fn load_cases(real: &std::path::Path, specimens: &[Specimen], reps: usize) -> Result<Vec<BagCase>, String> {
+pub fn load_cases(real: &std::path::Path, specimens: &[Specimen], reps: usize) -> Result<Vec<BagCase>, Sim2RealError> {
     let mut out = Vec::new();
     for s in specimens {
         let dir = real.join(crate::dataset::layout::BAG_DIR).join(format!("cut_{}", s.number));
@@ -50,12 +51,12 @@ pub fn load_cases(real: &std::path::Path, specimens: &[Specimen], reps: usize) -
             found.truncate(reps);
         }
         for (r, p) in found {
-            let bag = read_bag(&p).map_err(|e| e.to_string())?;
+            let bag = read_bag(&p)?;
             out.push(BagCase { specimen: s.number, repetition: r, path: p, bag });
         }
     }
     if out.is_empty() {
-        return Err(format!("{}: no bags under robot_data/cut_C/ for the catalogue's specimens", real.display()));
+        return Err(Sim2RealError::data(real, "no bags under robot_data/cut_C/ for the catalogue's specimens"));
     }
     Ok(out)
 }

@@ -3,6 +3,11 @@
 use argmin::core::{CostFunction, Executor};
 use argmin::solver::neldermead::NelderMead;
 
+/// The optimiser failed (argmin's message).
+#[derive(Debug, thiserror::Error)]
+#[error("Nelder–Mead: {0}")]
+pub struct OptimError(pub String);
+
 struct Problem<'a> {
     f: &'a (dyn Fn(&[f64]) -> f64 + Sync),
 }
@@ -17,17 +22,17 @@ impl CostFunction for Problem<'_> {
 
 /// Minimises `f` from `x0` with Nelder–Mead (initial simplex `x0` and `x0 + step_i e_i`),
 /// at most `max_iters` iterations; returns the best point and value.
-pub fn nelder_mead(f: &(dyn Fn(&[f64]) -> f64 + Sync), x0: &[f64], step: &[f64], max_iters: u64) -> Result<(Vec<f64>, f64), String> {
+pub fn nelder_mead(f: &(dyn Fn(&[f64]) -> f64 + Sync), x0: &[f64], step: &[f64], max_iters: u64) -> Result<(Vec<f64>, f64), OptimError> {
     let mut simplex = vec![x0.to_vec()];
     for (i, s) in step.iter().enumerate() {
         let mut x = x0.to_vec();
         x[i] += s;
         simplex.push(x);
     }
-    let solver = NelderMead::new(simplex).with_sd_tolerance(1e-8).map_err(|e| e.to_string())?;
-    let res = Executor::new(Problem { f }, solver).configure(|s| s.max_iters(max_iters)).run().map_err(|e| e.to_string())?;
+    let solver = NelderMead::new(simplex).with_sd_tolerance(1e-8).map_err(|e| OptimError(e.to_string()))?;
+    let res = Executor::new(Problem { f }, solver).configure(|s| s.max_iters(max_iters)).run().map_err(|e| OptimError(e.to_string()))?;
     let state = res.state();
-    let best = state.best_param.clone().ok_or("Nelder–Mead returned no parameter")?;
+    let best = state.best_param.clone().ok_or_else(|| OptimError("returned no parameter".into()))?;
     Ok((best, state.best_cost))
 }
 

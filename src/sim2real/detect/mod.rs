@@ -68,15 +68,12 @@ pub enum DetectError {
     /// A model failed to train.
     #[error("{0}")]
     Train(String),
+    /// The VAE failed to train.
+    #[error(transparent)]
+    Vae(#[from] crate::sim2real::error::Sim2RealError),
     /// Writing the output failed.
-    #[error("{path}: {source}")]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// The error.
-        #[source]
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    File(#[from] crate::io::FileError),
     /// A figure could not be drawn.
     #[error(transparent)]
     Plot(#[from] plot::PlotError),
@@ -371,8 +368,7 @@ pub fn run(args: &DetectArgs) -> Result<DetectRun, DetectError> {
         let is_val = |i: usize| if syn.cuts.len() >= 10 { syn_w.cut[i] % 10 == 9 } else { i % 10 == 9 };
         let val_idx: Vec<usize> = (0..syn_w.len()).filter(|&i| is_val(i)).collect();
         let tr_idx: Vec<usize> = (0..syn_w.len()).filter(|&i| !is_val(i)).collect();
-        let (m, _) = crate::sim2real::curves::train_from_scratch(&spec, &norm, &syn_w.subset(&tr_idx), &syn_w.subset(&val_idx), &args.train, derive_seed(args.seed, "detect/vae"))
-            .map_err(DetectError::Train)?;
+        let (m, _) = crate::sim2real::curves::train_from_scratch(&spec, &norm, &syn_w.subset(&tr_idx), &syn_w.subset(&val_idx), &args.train, derive_seed(args.seed, "detect/vae"))?;
         std::rc::Rc::new(m)
     };
     trained.push((
@@ -505,10 +501,6 @@ pub fn markdown(r: &DetectReport) -> String {
     s
 }
 
-fn io(path: &Path) -> impl FnOnce(std::io::Error) -> DetectError + '_ {
-    move |source| DetectError::Io { path: path.to_path_buf(), source }
-}
-
 fn predictions_csv(cut: &Cut, p: &(Vec<f64>, Vec<bool>)) -> String {
     let mut s = String::from("time_s,contact_probability,contact\n");
     for ((t, pr), c) in cut.time_s.iter().zip(&p.0).zip(&p.1) {
@@ -523,9 +515,9 @@ pub fn write(out: &Path, run: &DetectRun) -> Result<Vec<PathBuf>, DetectError> {
     let mut written = Vec::new();
     let mut put = |p: PathBuf, text: &str| -> Result<(), DetectError> {
         if let Some(d) = p.parent() {
-            std::fs::create_dir_all(d).map_err(io(d))?;
+            crate::io::create_dir_all(d)?;
         }
-        crate::io::write_atomic(&p, text.as_bytes()).map_err(io(&p))?;
+        crate::io::write_file(&p, text.as_bytes())?;
         written.push(p);
         Ok(())
     };

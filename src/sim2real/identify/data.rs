@@ -140,11 +140,12 @@ pub fn find_bags(real: &Path) -> Result<Vec<(u32, u32, PathBuf)>, IdentifyError>
 pub fn load_cuts(real: &Path, model: &RobotModel) -> Result<Vec<IdCut>, IdentifyError> {
     use rayon::prelude::*;
     let bags = find_bags(real)?;
+    Kinematics::new(model)?;
     bags.par_iter()
         .map_init(
             || Kinematics::new(model),
             |kin, (s, r, p)| {
-                let kin = kin.as_ref().map_err(|e| IdentifyError::Robot(e.to_string()))?;
+                let kin = kin.as_ref().map_err(|e| IdentifyError::Data { path: p.clone(), problem: format!("kinematic model: {e}") })?;
                 let bag = read_bag(p)?;
                 cut_from_bag(&bag, *s, *r, p, kin)
             },

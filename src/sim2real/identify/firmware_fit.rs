@@ -452,8 +452,8 @@ fn step_rmse(p: &FirmwareParams, data: &[Prepared]) -> ([f64; 3], [f64; 3], [f64
 
 /// Fits the firmware map on `train` and scores each stage on `test`. `progress` gets a message
 /// per stage.
-pub fn fit(train: &[&IdCut], test: &[&IdCut], model: &crate::robot::RobotModel, hand_set_damping: f64, max_iters: u64, progress: &dyn Fn(&str)) -> Result<FirmwareFit, String> {
-    let kin = Kinematics::new(model).map_err(|e| e.to_string())?;
+pub fn fit(train: &[&IdCut], test: &[&IdCut], model: &crate::robot::RobotModel, hand_set_damping: f64, max_iters: u64, progress: &dyn Fn(&str)) -> Result<FirmwareFit, super::IdentifyError> {
+    let kin = Kinematics::new(model)?;
     let mut p = initial();
     let tr = prepare(train, p.loop_period_s);
     let te = prepare(test, p.loop_period_s);

@@ -50,20 +50,17 @@ pub enum IdentifyError {
         problem: String,
     },
     /// The robot model failed.
-    #[error("robot model: {0}")]
-    Robot(String),
-    /// A fit failed.
+    #[error(transparent)]
+    Robot(#[from] crate::robot::RobotError),
+    /// A fit has nothing to fit.
     #[error("{0}")]
     Fit(String),
+    /// The optimiser failed.
+    #[error(transparent)]
+    Optimiser(#[from] crate::sim2real::calibrate::OptimError),
     /// Writing the output failed.
-    #[error("{path}: {source}")]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// The error.
-        #[source]
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    File(#[from] crate::io::FileError),
     /// A figure could not be drawn.
     #[error(transparent)]
     Plot(#[from] plot::PlotError),
@@ -126,9 +123,9 @@ pub fn hand_set_map(s: &Scenario) -> Map {
 pub fn identify(args: &IdentifyArgs) -> Result<Identification, IdentifyError> {
     let base = Scenario::base_dir(&args.scenario_path);
     // The nominal URDF (not an already identified payload): the fit's prior.
-    let model = RobotModel::load(&args.scenario.robot, &base).map_err(|e| IdentifyError::Robot(e.to_string()))?;
-    let kin = Kinematics::new(&model).map_err(|e| IdentifyError::Robot(e.to_string()))?;
-    let dynamics = Dynamics::new(&model).map_err(|e| IdentifyError::Robot(e.to_string()))?;
+    let model = RobotModel::load(&args.scenario.robot, &base)?;
+    let kin = Kinematics::new(&model)?;
+    let dynamics = Dynamics::new(&model)?;
     let pb = indicatif::ProgressBar::with_draw_target(None, crate::progress::target(args.progress));
     pb.enable_steady_tick(std::time::Duration::from_millis(200));
     pb.set_message("reading bags");
@@ -147,7 +144,7 @@ pub fn identify(args: &IdentifyArgs) -> Result<Identification, IdentifyError> {
         Map::HandSet(_, l) => *l,
         Map::Identified(_) => 0.0,
     };
-    let firmware = firmware_fit::fit(&train, &test, &model, hand_damping, args.max_iters, &say).map_err(IdentifyError::Fit)?;
+    let firmware = firmware_fit::fit(&train, &test, &model, hand_damping, args.max_iters, &say)?;
     say("held-out open loop");
     let mut zero = firmware.params.clone();
     zero.gain_xy = 0.0;
@@ -160,10 +157,10 @@ pub fn identify(args: &IdentifyArgs) -> Result<Identification, IdentifyError> {
         ("identified firmware".to_string(), firmware_fit::open_loop_error(&Map::Identified(firmware.params.clone()), &test, &model)),
     ];
     say("servo");
-    let servo = servo_fit::fit(&train, &test, args.max_iters).map_err(IdentifyError::Fit)?;
+    let servo = servo_fit::fit(&train, &test, args.max_iters)?;
     say("torque model");
     let payload_link = "saw_fixture";
-    let torque = torque_fit::fit(&train, &test, &dynamics, payload_link, HAND_SET_BIAS_NM).map_err(IdentifyError::Fit)?;
+    let torque = torque_fit::fit(&train, &test, &dynamics, payload_link, HAND_SET_BIAS_NM)?;
     pb.finish_and_clear();
     let names = |v: &[&IdCut]| v.iter().map(|c| c.name()).collect::<Vec<_>>();
     let model_file = IdentifiedModel {
@@ -262,10 +259,10 @@ fn joints_groups(series: &[[f64; 6]]) -> Vec<BarGroup> {
 
 /// Writes the model, the report and the figures into `out`; `cuts` are re-read for the figures.
 pub fn write(out: &Path, id: &Identification, args: &IdentifyArgs) -> Result<(), IdentifyError> {
-    std::fs::create_dir_all(out).map_err(|source| IdentifyError::Io { path: out.to_path_buf(), source })?;
+    crate::io::create_dir_all(out)?;
     let put = |name: &str, text: &str| {
         let p = out.join(name);
-        crate::io::write_atomic(&p, text.as_bytes()).map_err(|source| IdentifyError::Io { path: p, source })
+        crate::io::write_file(&p, text.as_bytes())
     };
     put("identified.toml", &format!("# The Kinova Jaco 2 of the AML Robot Cutting Dataset, identified from its recordings.\n# Written by `cutbench identify`; see identify.md beside it for every stage and its held-out errors.\n\n{}", id.model.to_toml()))?;
     put("identify.json", &serde_json::to_string_pretty(id).expect("serialisable"))?;
@@ -291,8 +288,8 @@ pub fn write(out: &Path, id: &Identification, args: &IdentifyArgs) -> Result<(),
     order.sort_by(|a, b| a.1.iter().sum::<f64>().total_cmp(&b.1.iter().sum::<f64>()).then(a.0.cmp(&b.0)));
     let Some((name, _)) = order.get(order.len() / 2).copied() else { return Ok(()) };
     let base = Scenario::base_dir(&args.scenario_path);
-    let model = RobotModel::load(&args.scenario.robot, &base).map_err(|e| IdentifyError::Robot(e.to_string()))?;
-    let kin = Kinematics::new(&model).map_err(|e| IdentifyError::Robot(e.to_string()))?;
+    let model = RobotModel::load(&args.scenario.robot, &base)?;
+    let kin = Kinematics::new(&model)?;
     let (spec, rep) = name.strip_prefix("cut_").and_then(|n| n.split_once('_')).and_then(|(a, b)| Some((a.parse::<u32>().ok()?, b.parse::<u32>().ok()?))).unwrap_or((0, 0));
     let path = crate::dataset::layout::bag_path(&args.real, spec, rep);
     let bag = crate::sim2real::bag::read_bag(&path)?;
@@ -314,9 +311,9 @@ pub fn write(out: &Path, id: &Identification, args: &IdentifyArgs) -> Result<(),
         .collect();
     let shade: Vec<(f64, f64)> = cut.contact_window.into_iter().collect();
     plot::time_series_grid(&out.join("reference_heldout.png"), &format!("{name} (held out): joint reference, open loop from the recorded commands"), &panels, 3, &shade)?;
-    let ident_model = model.clone().with_payload(&id.model.torque.payload_link, id.model.torque.payload_mass_kg, id.model.torque.payload_com_m).map_err(|e| IdentifyError::Robot(e.to_string()))?;
-    let dyn_id = Dynamics::new(&ident_model).map_err(|e| IdentifyError::Robot(e.to_string()))?;
-    let dyn_0 = Dynamics::new(&model).map_err(|e| IdentifyError::Robot(e.to_string()))?;
+    let ident_model = model.clone().with_payload(&id.model.torque.payload_link, id.model.torque.payload_mass_kg, id.model.torque.payload_com_m)?;
+    let dyn_id = Dynamics::new(&ident_model)?;
+    let dyn_0 = Dynamics::new(&model)?;
     let s = &cut.states;
     let (mut t, mut meas, mut before, mut after) = (Vec::new(), vec![Vec::new(); 6], vec![Vec::new(); 6], vec![Vec::new(); 6]);
     for i in 1..s.len().saturating_sub(1) {

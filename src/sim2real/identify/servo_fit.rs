@@ -73,7 +73,7 @@ fn stats(cuts: &[&IdCut], j: usize, delay: f64, lag: f64) -> (f64, f64, usize) {
 }
 
 /// Fits every joint's delay and lag on `train`, scores on `test`.
-pub fn fit(train: &[&IdCut], test: &[&IdCut], max_iters: u64) -> Result<ServoFit, String> {
+pub fn fit(train: &[&IdCut], test: &[&IdCut], max_iters: u64) -> Result<ServoFit, super::IdentifyError> {
     let mut delay = [0.0; 6];
     let mut lag = [0.0; 6];
     let mut offset = [0.0; 6];

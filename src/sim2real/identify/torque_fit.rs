@@ -174,13 +174,13 @@ fn rmse(rows: &[Row], n_cuts: usize, pred: impl Fn(&Row) -> [f64; 6], per_cut: b
 
 /// Fits on `train`, scores on `test`. `payload_link` names the payload body; `bias_before` is
 /// the hand-set sensor bias (the "before" model's offsets).
-pub fn fit(train: &[&IdCut], test: &[&IdCut], dyn_: &Dynamics, payload_link: &str, bias_before: [f64; 6]) -> Result<TorqueFit, String> {
-    let payload = dyn_.bodies.iter().position(|b| b.name == payload_link).ok_or_else(|| format!("the robot has no body `{payload_link}` to carry the payload"))?;
+pub fn fit(train: &[&IdCut], test: &[&IdCut], dyn_: &Dynamics, payload_link: &str, bias_before: [f64; 6]) -> Result<TorqueFit, super::IdentifyError> {
+    let payload = dyn_.bodies.iter().position(|b| b.name == payload_link).ok_or_else(|| super::IdentifyError::Fit(format!("the robot has no body `{payload_link}` to carry the payload")))?;
     let theta0 = first_moment(dyn_, payload);
     let tr = rows(train, dyn_, payload);
     let te = rows(test, dyn_, payload);
     if tr.is_empty() || te.is_empty() {
-        return Err("no free-motion joint states to fit the torque model".into());
+        return Err(super::IdentifyError::Fit("no free-motion joint states to fit the torque model".into()));
     }
     let mut fixed = [false; N];
     let mut x = solve(&tr, train.len(), &theta0, &fixed);
