@@ -11,6 +11,7 @@
 pub mod data_file;
 pub mod dataset;
 pub mod eval;
+pub mod export;
 pub mod io;
 pub mod models;
 pub mod plot;

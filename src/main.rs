@@ -53,6 +53,76 @@ enum Command {
     /// Cutting detection trained on the simulator's ground-truth contact (and on the heuristic
     /// flag), scored against the F/T-measured contact of held-out real LVL cuts.
     Detect(DetectCmd),
+    /// Export a dataset root, real or synthetic, for other tools: `npz` (the model windows,
+    /// split and normaliser, for numpy/PyTorch).
+    Export(ExportCmd),
+    /// Check a generated root: every planned episode present and unchanged (checksums), one
+    /// code version; lists the shards to rerun. Exit 1 when incomplete.
+    Verify(VerifyCmd),
+}
+
+/// Export formats.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum ExportFormat {
+    /// OUT/windows.npz + OUT/windows.json: the windows as `reproduce` cuts, splits and normalises them.
+    Npz,
+}
+
+#[derive(Args)]
+struct ExportCmd {
+    /// Dataset root, real or synthetic. Default: $CUTBENCH_REAL_DATA, else ../shared/datasets/aml_robot_cutting_dataset.
+    #[arg(long, env = REAL_DATA_ENV)]
+    root: Option<PathBuf>,
+    /// Output format.
+    #[arg(long, value_enum)]
+    format: ExportFormat,
+    /// Output folder (new or empty).
+    #[arg(long)]
+    out: PathBuf,
+    /// Window length H in rows (as the reproduction scenario's `history_steps`).
+    #[arg(long, default_value_t = 5, value_parser = at_least_one)]
+    history_steps: usize,
+    /// Split protocol, as `reproduce --protocol`.
+    #[arg(long, value_enum, default_value = "by-cut")]
+    protocol: Protocol,
+    /// Split seed, as the reproduction scenario's `seed`.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+}
+
+fn run_export(cmd: ExportCmd) -> Result<()> {
+    let window = cutbench::dataset::WindowConfig { history_steps: cmd.history_steps, ..Default::default() };
+    let args = cutbench::export::ExportArgs { root: real_root(cmd.root), out: cmd.out, window, protocol: cmd.protocol, seed: cmd.seed };
+    match cmd.format {
+        ExportFormat::Npz => {
+            let s = cutbench::export::npz::export(&args).context("export")?;
+            eprintln!(
+                "wrote {} ({} train, {} validation, {} test windows{})",
+                s.files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", "),
+                s.windows[0],
+                s.windows[1],
+                s.windows[2],
+                if s.contact { ", with ground-truth contact" } else { "" }
+            );
+        }
+    }
+    Ok(())
+}
+
+#[derive(Args)]
+struct VerifyCmd {
+    /// The generated root (holds manifest.json).
+    dir: PathBuf,
+    /// The number of shards the root was generated with, to name the shards to rerun.
+    #[arg(long, value_parser = at_least_one)]
+    shards: Option<usize>,
+}
+
+/// Whether the root is whole.
+fn run_verify(cmd: VerifyCmd) -> Result<bool> {
+    let v = cutbench::sim::verify::verify(&cmd.dir, cmd.shards)?;
+    println!("{}", v.summary());
+    Ok(v.ok())
 }
 
 #[derive(Args)]
@@ -498,7 +568,9 @@ struct GenerateCmd {
     /// Worker threads (default: all cores). The output does not depend on it.
     #[arg(long, value_parser = at_least_one)]
     threads: Option<usize>,
-    /// Run only shard K of N (`K/N`, 1-based); shards write disjoint episodes.
+    /// Run only shard K of N (`K/N`, 1-based); shards write disjoint episodes. Default: from
+    /// SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT (a SLURM job array) or JOB_COMPLETION_INDEX
+    /// with CUTBENCH_SHARD_COUNT (a Kubernetes Indexed Job), else the whole scenario.
     #[arg(long, value_parser = parse_shard)]
     shard: Option<(usize, usize)>,
     /// Do not draw a progress bar.
@@ -521,7 +593,19 @@ fn parse_shard(s: &str) -> std::result::Result<(usize, usize), String> {
 }
 
 fn run_generate(cmd: GenerateCmd) -> Result<()> {
-    let args = cutbench::sim::generate::GenerateArgs { scenario: cmd.scenario, out: cmd.out, seed: cmd.seed, threads: cmd.threads, shard: cmd.shard, progress: !cmd.no_progress, force: cmd.force };
+    let shard = cutbench::sim::shard::resolve(cmd.shard, |v| std::env::var(v).ok()).map_err(anyhow::Error::msg)?;
+    if let Some(s) = shard {
+        eprintln!("generate: shard {}/{} (from {})", s.k, s.n, s.source);
+    }
+    let args = cutbench::sim::generate::GenerateArgs {
+        scenario: cmd.scenario,
+        out: cmd.out,
+        seed: cmd.seed,
+        threads: cmd.threads,
+        shard: shard.map(|s| (s.k, s.n)),
+        progress: !cmd.no_progress,
+        force: cmd.force,
+    };
     let start = std::time::Instant::now();
     let report = cutbench::sim::generate::generate(&args).with_context(|| format!("generate {}", args.scenario.display()))?;
     let eps = &report.manifest.episodes;
@@ -664,6 +748,8 @@ fn main() -> ExitCode {
         Command::Identify(c) => Some(&c.out),
         Command::Forces(c) => Some(&c.out),
         Command::Detect(c) => Some(&c.out),
+        Command::Verify(_) => None,
+        Command::Export(c) => Some(&c.out),
     };
     if let Some(Err(e)) = out.map(|o| cutbench::io::check_output_folder(o)) {
         eprintln!("error: --out {e}");
@@ -690,6 +776,12 @@ fn main() -> ExitCode {
         Command::Identify(cmd) => run_identify(cmd),
         Command::Forces(cmd) => run_forces(cmd),
         Command::Detect(cmd) => run_detect(cmd),
+        Command::Export(cmd) => run_export(cmd),
+        Command::Verify(cmd) => match run_verify(cmd) {
+            Ok(true) => Ok(()),
+            Ok(false) => return ExitCode::FAILURE,
+            Err(e) => Err(e),
+        },
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

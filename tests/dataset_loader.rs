@@ -242,3 +242,34 @@ fn the_real_dataset_loads_and_validates() {
     assert!((0.10..0.20).contains(&flagged), "about 15 % of rows are flagged cutting, got {flagged}");
     let _ = write_dataset; // shared fixture used by other test files
 }
+
+#[test]
+fn fixture_forces_lose_the_median_of_their_first_two_seconds_per_axis() {
+    use cutbench::dataset::ft::{is_contact, read_forces};
+    // 200 Hz: 0.8 s at one offset, 1.2 s at another (the median of the first 2 s), then 1 s of
+    // force; each axis with its own offsets.
+    let d = tmp();
+    let p = d.path().join("cut_1_1.csv");
+    let mut text = String::new();
+    for i in 0..600 {
+        let (fx, fy, fz) = match i {
+            0..160 => (1.0, -4.0, 0.5),
+            160..400 => (3.0, -2.0, 1.5),
+            _ => (5.0, 1.0, 2.5),
+        };
+        text.push_str(&format!("{fx},{fy},{fz},0,0,0,1000.0,1000.0\n"));
+    }
+    std::fs::write(&p, text).unwrap();
+    let f = read_forces(&p).unwrap();
+    assert_eq!(f.len(), 600);
+    assert_eq!(f[500], [2.0, 3.0, 1.0], "force after the bias window");
+    assert_eq!(f[200], [0.0, 0.0, 0.0], "inside the majority of the bias window");
+    assert_eq!(f[0], [-2.0, -2.0, -1.0], "the first samples");
+    // Six columns (forces and torques, without the logger's two) are enough; five are not.
+    std::fs::write(&p, "1,2,3,0,0,0\n").unwrap();
+    assert_eq!(read_forces(&p).unwrap(), vec![[0.0, 0.0, 0.0]]);
+    std::fs::write(&p, "1,2,3,0,0\n").unwrap();
+    assert!(read_forces(&p).unwrap_err().to_string().contains("cut_1_1.csv:1"));
+    // The contact rule's thresholds: mean force above 3 N and vibration above 1.5 N, both.
+    assert!(is_contact(3.01, 1.51) && !is_contact(2.99, 10.0) && !is_contact(10.0, 1.49) && !is_contact(3.0, 1.5));
+}

@@ -168,4 +168,28 @@ fn quick_mode_on_the_real_data_is_identical_with_one_and_two_threads() {
     // Quick mode says it is a smoke test, in results.md and on stdout.
     let md = std::fs::read_to_string(d.path().join("t1/results.md")).unwrap();
     assert!(md.contains("Quick mode is a smoke test"), "{md}");
+    // `export --format npz` of the real root holds exactly the windows this run trained on: the
+    // same count per split, the same normaliser, the same normalised training inputs.
+    let exp = d.path().join("npz");
+    let o = cutbench().args(["export", "--format", "npz", "--root"]).arg(&root).arg("--out").arg(&exp).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let arrays: std::collections::BTreeMap<String, candle_core::Tensor> = candle_core::Tensor::read_npz(exp.join("windows.npz")).unwrap().into_iter().collect();
+    let split: Vec<u8> = arrays["split"].to_vec1().unwrap();
+    for (code, name) in [(0u8, "train"), (1, "val"), (2, "test")] {
+        assert_eq!(split.iter().filter(|&&s| s == code).count() as u64, json["data"]["n_windows"][name].as_u64().unwrap(), "{name} windows");
+    }
+    let model = std::fs::read_dir(d.path().join("t1/models")).unwrap().next().unwrap().unwrap().path();
+    let (meta, _, _) = cutbench::models::checkpoint::load(&model).unwrap();
+    assert_eq!(arrays["input_mean"].to_vec1::<f64>().unwrap(), meta.normalizer.input_mean);
+    assert_eq!(arrays["input_std"].to_vec1::<f64>().unwrap(), meta.normalizer.input_std);
+    assert_eq!(arrays["target_std"].to_vec1::<f64>().unwrap(), meta.normalizer.target_std);
+    use cutbench::dataset::{load_root, make_windows, split as split_windows, Fractions, Protocol, WindowConfig};
+    let all = make_windows(&load_root(&root).unwrap(), &WindowConfig::default());
+    let s = split_windows(&all, Protocol::ByCut, Fractions::default(), 0);
+    let train_inputs = meta.normalizer.inputs(&all.subset(&s.train));
+    let exported: Vec<f32> = arrays["inputs"].flatten_all().unwrap().to_vec1().unwrap();
+    let per = exported.len() / split.len();
+    let exported_train: Vec<f32> = split.iter().enumerate().filter(|(_, &c)| c == 0).flat_map(|(i, _)| exported[i * per..(i + 1) * per].to_vec()).collect();
+    assert!(exported_train == train_inputs, "the exported training inputs differ from the ones reproduce trains on");
+    assert!(!arrays.contains_key("contact"), "a real root has no ground-truth contact");
 }

@@ -288,7 +288,7 @@ fn generation_is_byte_identical_across_threads_and_shards_and_resumes() {
     run(&c, 1, Some((2, 2)));
     run(&c, 2, Some((1, 2)));
     let ta = tree(&a);
-    assert_eq!(ta.len(), 4 * 8 + 1, "4 cuts × (6 joints + contact + episode) + manifest");
+    assert_eq!(ta.len(), 4 * 8 + 2, "4 cuts × (6 joints + contact + episode) + manifest + its lock");
     assert!(ta == tree(&b), "thread count changed the output");
     assert!(ta == tree(&c), "sharding changed the output");
     // The real loader reads the synthetic root, and labels mean the same thing.
@@ -457,4 +457,160 @@ fn episodes_that_differ_only_by_repetition_differ() {
     assert_ne!(a.seed, b.seed);
     assert_ne!(a.contact, b.contact, "contact parameters are drawn per episode");
     assert_ne!(a.start_q_rad, b.start_q_rad, "start poses are drawn per episode");
+}
+
+/// `cutbench generate` of the smoke scenario into `out` as a separate process with `env`.
+fn generate_process(out: &Path, env: &[(&str, String)]) -> std::process::Child {
+    let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_cutbench"));
+    c.args(["generate", "--no-progress", "--threads", "1", "--scenario"]).arg(root().join("scenarios/smoke.toml")).arg("--out").arg(out);
+    for v in ["SLURM_ARRAY_TASK_ID", "SLURM_ARRAY_TASK_COUNT", "SLURM_ARRAY_TASK_MIN", "JOB_COMPLETION_INDEX", "CUTBENCH_SHARD_COUNT"] {
+        c.env_remove(v);
+    }
+    c.envs(env.iter().map(|(k, v)| (*k, v.clone()))).stderr(std::process::Stdio::piped()).stdout(std::process::Stdio::null());
+    c.spawn().unwrap()
+}
+
+fn verify(dir: &Path, extra: &[&str]) -> (bool, String) {
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_cutbench")).arg("verify").arg(dir).args(extra).output().unwrap();
+    (o.status.success(), format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr)))
+}
+
+#[test]
+fn slurm_and_kubernetes_shards_run_at_once_into_one_folder_give_the_unsharded_bytes_and_verify_names_what_is_missing() {
+    let d = tempfile::tempdir().unwrap();
+    let whole = d.path().join("whole");
+    run(&whole, 2, None);
+    assert!(verify(&whole, &[]).0);
+    // A SLURM array --array=1-3 and a Kubernetes Indexed Job of 2 completions, all shards at once.
+    let slurm = d.path().join("slurm");
+    let jobs: Vec<_> = (1..=3).map(|id| generate_process(&slurm, &[("SLURM_ARRAY_TASK_ID", id.to_string()), ("SLURM_ARRAY_TASK_COUNT", "3".into()), ("SLURM_ARRAY_TASK_MIN", "1".into())])).collect();
+    for (i, j) in jobs.into_iter().enumerate() {
+        let o = j.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{err}");
+        assert!(err.contains(&format!("shard {}/3 (from SLURM_ARRAY_TASK_ID", i + 1)), "{err}");
+    }
+    let k8s = d.path().join("k8s");
+    let jobs: Vec<_> = (0..2).map(|i| generate_process(&k8s, &[("JOB_COMPLETION_INDEX", i.to_string()), ("CUTBENCH_SHARD_COUNT", "2".into())])).collect();
+    for j in jobs {
+        let o = j.wait_with_output().unwrap();
+        assert!(o.status.success() && String::from_utf8_lossy(&o.stderr).contains("(from JOB_COMPLETION_INDEX"), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let t = tree(&whole);
+    assert!(t == tree(&slurm), "SLURM shards differ from one unsharded run");
+    assert!(t == tree(&k8s), "Kubernetes shards differ from one unsharded run");
+    let (ok, out) = verify(&slurm, &["--shards", "3"]);
+    assert!(ok, "{out}");
+    assert!(out.contains("4/4 episodes complete"), "{out}");
+    // A deleted episode and a truncated file: verify fails and names them and their shards.
+    std::fs::remove_dir_all(slurm.join("data/cut_12/cut_12_1")).unwrap();
+    let f = slurm.join("data/cut_1/cut_1_2/joint_4.csv");
+    let text = std::fs::read_to_string(&f).unwrap();
+    std::fs::write(&f, &text[..text.len() / 2]).unwrap();
+    let (ok, out) = verify(&slurm, &["--shards", "3"]);
+    assert!(!ok, "{out}");
+    assert!(out.contains("2/4 episodes complete"), "{out}");
+    assert!(out.contains("cut_12_1 (shard 3/3): missing"), "{out}");
+    assert!(out.contains("cut_1_2 (shard 2/3): joint_4.csv: changed or cut short"), "{out}");
+    assert!(out.contains("rerun shards 2,3 of 3"), "{out}");
+    // Rerunning those shards repairs the root.
+    for id in [2, 3] {
+        let o = generate_process(&slurm, &[("SLURM_ARRAY_TASK_ID", id.to_string()), ("SLURM_ARRAY_TASK_COUNT", "3".into()), ("SLURM_ARRAY_TASK_MIN", "1".into())]).wait_with_output().unwrap();
+        assert!(o.status.success());
+    }
+    assert!(verify(&slurm, &[]).0);
+    assert!(t == tree(&slurm));
+    // Not a generated root, and a malformed shard variable: clear errors.
+    let (ok, out) = verify(d.path(), &[]);
+    assert!(!ok && out.contains("manifest.json") && out.contains("not a cutbench generated root"), "{out}");
+    let o = generate_process(&d.path().join("bad"), &[("JOB_COMPLETION_INDEX", "0".into())]).wait_with_output().unwrap();
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("CUTBENCH_SHARD_COUNT"));
+    assert!(!d.path().join("bad").exists(), "nothing is written before the shard is known");
+}
+
+#[test]
+fn the_shard_comes_from_the_flag_then_slurm_then_kubernetes() {
+    use cutbench::sim::shard::{resolve, shard_of, ShardSource};
+    let env = |pairs: &'static [(&'static str, &'static str)]| move |k: &str| pairs.iter().find(|(n, _)| *n == k).map(|(_, v)| v.to_string());
+    assert_eq!(resolve(None, env(&[])).unwrap(), None);
+    let s = resolve(Some((2, 5)), env(&[("SLURM_ARRAY_TASK_ID", "0"), ("SLURM_ARRAY_TASK_COUNT", "3")])).unwrap().unwrap();
+    assert_eq!((s.k, s.n, s.source), (2, 5, ShardSource::Flag));
+    let s = resolve(None, env(&[("SLURM_ARRAY_TASK_ID", "0"), ("SLURM_ARRAY_TASK_COUNT", "3")])).unwrap().unwrap();
+    assert_eq!((s.k, s.n, s.source), (1, 3, ShardSource::Slurm));
+    let s = resolve(None, env(&[("SLURM_ARRAY_TASK_ID", "7"), ("SLURM_ARRAY_TASK_COUNT", "4"), ("SLURM_ARRAY_TASK_MIN", "5")])).unwrap().unwrap();
+    assert_eq!((s.k, s.n), (3, 4));
+    let s = resolve(None, env(&[("JOB_COMPLETION_INDEX", "3"), ("CUTBENCH_SHARD_COUNT", "4")])).unwrap().unwrap();
+    assert_eq!((s.k, s.n, s.source), (4, 4, ShardSource::Kubernetes));
+    for (bad, names) in [
+        (&[("SLURM_ARRAY_TASK_ID", "2")][..], "SLURM_ARRAY_TASK_COUNT"),
+        (&[("SLURM_ARRAY_TASK_ID", "x"), ("SLURM_ARRAY_TASK_COUNT", "2")][..], "SLURM_ARRAY_TASK_ID=x"),
+        (&[("SLURM_ARRAY_TASK_ID", "3"), ("SLURM_ARRAY_TASK_COUNT", "3")][..], "outside 1..=3"),
+        (&[("JOB_COMPLETION_INDEX", "4"), ("CUTBENCH_SHARD_COUNT", "4")][..], "outside 1..=4"),
+        (&[("JOB_COMPLETION_INDEX", "1")][..], "CUTBENCH_SHARD_COUNT"),
+    ] {
+        let pairs: &'static [(&'static str, &'static str)] = Box::leak(bad.to_vec().into_boxed_slice());
+        let e = resolve(None, env(pairs)).unwrap_err();
+        assert!(e.contains(names), "{e}");
+    }
+    // Shard K of N generates the episodes at positions i % N == K − 1.
+    assert_eq!((0..7).map(|i| shard_of(i, 3)).collect::<Vec<_>>(), vec![1, 2, 3, 1, 2, 3, 1]);
+}
+
+#[test]
+fn the_shipped_slurm_script_runs_a_shard_and_the_kubernetes_job_counts_its_shards() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("out");
+    let o = std::process::Command::new("bash")
+        .arg(root().join("deploy/slurm/generate.sbatch"))
+        .arg(root().join("scenarios/smoke.toml"))
+        .arg(&out)
+        .env("CUTBENCH", env!("CARGO_BIN_EXE_cutbench"))
+        .envs([("SLURM_ARRAY_TASK_ID", "1"), ("SLURM_ARRAY_TASK_COUNT", "2"), ("SLURM_ARRAY_TASK_MIN", "0"), ("SLURM_CPUS_PER_TASK", "1")])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success() && err.contains("shard 2/2 (from SLURM"), "{err}");
+    let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["episodes"].as_array().unwrap().len(), 2, "shard 2 of 2 of the smoke scenario's 4 episodes");
+    // The Job's shard count is its number of completions, and it runs `generate`.
+    let job = std::fs::read_to_string(root().join("deploy/kubernetes/generate-job.yaml")).unwrap();
+    let value_after = |key: &str| job.split(key).nth(1).and_then(|r| r.split_whitespace().next()).map(|v| v.trim_matches('"').to_string());
+    assert_eq!(value_after("completions:"), value_after("CUTBENCH_SHARD_COUNT\n              value:"));
+    assert!(job.contains("completionMode: Indexed") && job.contains("- generate"));
+}
+
+#[test]
+fn export_npz_of_a_synthetic_root_carries_the_ground_truth_contact_and_refuses_bad_input() {
+    let d = tempfile::tempdir().unwrap();
+    let syn = d.path().join("syn");
+    run(&syn, 2, None);
+    let exp = d.path().join("npz");
+    let cmd = |args: &[&str]| std::process::Command::new(env!("CARGO_BIN_EXE_cutbench")).args(args).output().unwrap();
+    let o = cmd(&["export", "--format", "npz", "--history-steps", "3", "--root", syn.to_str().unwrap(), "--out", exp.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let a: std::collections::BTreeMap<String, candle_core::Tensor> = candle_core::Tensor::read_npz(exp.join("windows.npz")).unwrap().into_iter().collect();
+    assert_eq!(a["x"].dims()[1..], [3, 18]);
+    // Each window's contact label is contact.csv's at the window's last row, of its own cut.
+    let (spec, rep, end, contact): (Vec<i64>, Vec<i64>, Vec<i64>, Vec<u8>) =
+        (a["specimen"].to_vec1().unwrap(), a["repetition"].to_vec1().unwrap(), a["end_row"].to_vec1().unwrap(), a["contact"].to_vec1().unwrap());
+    assert!(contact.contains(&1) && contact.contains(&0));
+    for i in 0..contact.len() {
+        let rows = cutbench::dataset::layout::read_contact(&cutbench::dataset::layout::cut_dir(&syn, spec[i] as u32, rep[i] as u32)).unwrap().unwrap();
+        assert_eq!(rows[end[i] as usize].contact as u8, contact[i], "window {i}");
+    }
+    // The raw window ends at the row it names: its last position of joint 1 is that row's.
+    let cut = cutbench::dataset::loader::load_cut(&cutbench::dataset::layout::cut_dir(&syn, spec[0] as u32, rep[0] as u32), spec[0] as u32, rep[0] as u32).unwrap();
+    let x0: Vec<f64> = a["x"].get(0).unwrap().flatten_all().unwrap().to_vec1().unwrap();
+    assert_eq!(x0[2 * 18], cut.position_rad[end[0] as usize][0]);
+    let meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(exp.join("windows.json")).unwrap()).unwrap();
+    assert_eq!(meta["arrays"]["contact"]["shape"][0].as_u64().unwrap() as usize, contact.len());
+    // An existing --out, a root that is not a dataset, an unknown format: clear errors, nothing written.
+    let o = cmd(&["export", "--format", "npz", "--root", syn.to_str().unwrap(), "--out", exp.to_str().unwrap()]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("not empty"), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = cmd(&["export", "--format", "npz", "--root", d.path().join("nothing").to_str().unwrap(), "--out", d.path().join("e2").to_str().unwrap()]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("not found"));
+    assert!(!d.path().join("e2").exists());
+    let o = cmd(&["export", "--format", "hdf5", "--root", syn.to_str().unwrap(), "--out", d.path().join("e3").to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("hdf5") && err.contains("npz"), "{err}");
 }

@@ -97,11 +97,20 @@ pub struct EpisodeRecord {
     /// that a resumed run re-simulates an episode whose files were changed or cut short.
     #[serde(default)]
     pub crc32: BTreeMap<String, u32>,
+    /// The cutbench that wrote the episode (`verify` refuses a root of mixed versions).
+    #[serde(default)]
+    pub code_version: String,
 }
+
+/// Version of the layout of `manifest.json` and `episode.json` (docs/dataset_format.md).
+pub const FORMAT_VERSION: u32 = 1;
 
 /// `OUT/manifest.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Manifest {
+    /// Layout version ([`FORMAT_VERSION`]; 0: written before the field existed).
+    #[serde(default)]
+    pub format_version: u32,
     /// The scenario as read (after the seed override).
     pub scenario: Scenario,
     /// Scenario file.
@@ -114,6 +123,10 @@ pub struct Manifest {
     pub episodes: Vec<EpisodeRecord>,
     /// Episodes of the scenario not (yet) generated in this folder.
     pub missing: Vec<String>,
+    /// Every episode of the scenario, `cut_C_R`, in plan order (shard `K` of `N` generates the
+    /// episodes at positions `i % N == K − 1`).
+    #[serde(default)]
+    pub planned: Vec<String>,
 }
 
 /// Outcome of a run.
@@ -154,20 +167,29 @@ pub fn code_version() -> String {
 
 use crate::dataset::layout::{cut_dir, CONTACT_FILE, CONTACT_HEADER};
 
-/// Whether an episode folder is complete: every file present and, against the checksums in
-/// its `episode.json`, unchanged (a record without checksums, from an older cutbench: every
-/// joint file has the record's number of rows).
+/// Whether an episode folder is complete (see [`check_episode`]).
 pub fn complete(dir: &Path) -> bool {
+    check_episode(dir).is_ok()
+}
+
+/// An episode folder's record when the folder is complete: every file present and, against the
+/// checksums in its `episode.json`, unchanged (a record without checksums, from an older
+/// cutbench: every joint file has the record's number of rows). Otherwise what is wrong.
+pub fn check_episode(dir: &Path) -> Result<EpisodeRecord, String> {
     let names: Vec<String> = (1..=6).map(|j| format!("joint_{j}.csv")).chain([CONTACT_FILE.to_string()]).collect();
-    let Ok(text) = std::fs::read_to_string(dir.join("episode.json")) else { return false };
-    let Ok(record) = serde_json::from_str::<EpisodeRecord>(&text) else { return false };
-    names.iter().all(|n| match std::fs::read(dir.join(n)) {
-        Err(_) => false,
-        Ok(bytes) => match record.crc32.get(n) {
+    let text = std::fs::read_to_string(dir.join("episode.json")).map_err(|e| format!("episode.json: {e}"))?;
+    let record = serde_json::from_str::<EpisodeRecord>(&text).map_err(|e| format!("episode.json: {e}"))?;
+    for n in &names {
+        let bytes = std::fs::read(dir.join(n)).map_err(|e| format!("{n}: {e}"))?;
+        let ok = match record.crc32.get(n) {
             Some(c) => crc32fast::hash(&bytes) == *c,
             None => !n.starts_with("joint_") || bytes.iter().filter(|b| **b == b'\n').count() == record.summary.rows,
-        },
-    })
+        };
+        if !ok {
+            return Err(format!("{n}: changed or cut short since it was written (CRC-32 or row count differs from episode.json)"));
+        }
+    }
+    Ok(record)
 }
 
 fn fmt_label(v: usize) -> String {
@@ -200,7 +222,7 @@ pub fn episode_files(ep: &Episode) -> Vec<(String, String)> {
     }
     files.push((CONTACT_FILE.into(), c));
     let crc32 = files.iter().map(|(n, c): &(String, String)| (n.clone(), crc32fast::hash(c.as_bytes()))).collect();
-    let record = EpisodeRecord { params: ep.params.clone(), summary: ep.summary.clone(), crc32 };
+    let record = EpisodeRecord { params: ep.params.clone(), summary: ep.summary.clone(), crc32, code_version: code_version() };
     files.push(("episode.json".into(), serde_json::to_string_pretty(&record).expect("serialisable")));
     files
 }
@@ -259,7 +281,9 @@ pub fn check_output(out: &Path, force: bool) -> Result<(), GenerateError> {
     if crate::dataset::layout::holds_recordings(out) {
         return refuse("looks like a real dataset (it has robot_data/ or ft_sensor_data/); writing synthetic cuts into it would overwrite real recordings: choose another --out".into());
     }
-    let non_empty = std::fs::read_dir(out).map_err(|source| GenerateError::Io { path: out.to_path_buf(), source })?.next().is_some();
+    // Another shard starting at the same moment may be writing the manifest (its lock
+    // `.manifest.lock` or a `.manifest.json.*` temporary file): that folder is ours too.
+    let non_empty = std::fs::read_dir(out).map_err(|source| GenerateError::Io { path: out.to_path_buf(), source })?.flatten().any(|e| !e.file_name().to_string_lossy().starts_with(".manifest."));
     if non_empty && !force {
         return refuse("is not empty and holds no cutbench manifest.json: choose an empty or new --out, or pass --force to write into it".into());
     }
@@ -310,10 +334,20 @@ pub fn generate_plan(plan: &Plan, args: &GenerateArgs) -> Result<GenerateReport,
 }
 
 /// Collects every complete episode of the plan under `out` into `out/manifest.json`.
+///
+/// Shards of one run may finish at the same moment, each in its own process: the collection is
+/// done under an exclusive lock on `out/.manifest.lock`, so the last shard to finish (it wrote
+/// all its episodes before asking for the lock, as did every shard before it) lists them all.
 pub fn write_manifest(plan: &Plan, out: &Path) -> Result<Manifest, GenerateError> {
+    let lock_path = out.join(".manifest.lock");
+    let io = |source| GenerateError::Io { path: lock_path.clone(), source };
+    let lock = std::fs::OpenOptions::new().create(true).truncate(false).write(true).open(&lock_path).map_err(io)?;
+    lock.lock().map_err(io)?;
     let mut episodes = Vec::new();
     let mut missing = Vec::new();
+    let mut planned = Vec::new();
     for (s, r) in plan.episodes() {
+        planned.push(format!("cut_{}_{}", s.number, r));
         let dir = cut_dir(out, s.number, r);
         if complete(&dir) {
             let p = dir.join("episode.json");
@@ -324,7 +358,16 @@ pub fn write_manifest(plan: &Plan, out: &Path) -> Result<Manifest, GenerateError
             missing.push(format!("cut_{}_{}", s.number, r));
         }
     }
-    let manifest = Manifest { scenario: plan.scenario.clone(), scenario_path: plan.path.display().to_string(), seed: plan.scenario.seed, code_version: code_version(), episodes, missing };
+    let manifest = Manifest {
+        format_version: FORMAT_VERSION,
+        scenario: plan.scenario.clone(),
+        scenario_path: plan.path.display().to_string(),
+        seed: plan.scenario.seed,
+        code_version: code_version(),
+        episodes,
+        missing,
+        planned,
+    };
     let path = out.join("manifest.json");
     crate::io::write_atomic(&path, serde_json::to_string_pretty(&manifest).expect("serialisable").as_bytes()).map_err(|source| GenerateError::Io { path, source })?;
     Ok(manifest)

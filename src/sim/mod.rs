@@ -13,4 +13,6 @@ pub mod operator;
 pub mod plan;
 pub mod scenario;
 pub mod sensor;
+pub mod shard;
 pub mod specimen;
+pub mod verify;
