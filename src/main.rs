@@ -66,6 +66,8 @@ enum Command {
 enum ExportFormat {
     /// OUT/windows.npz + OUT/windows.json: the windows as `reproduce` cuts, splits and normalises them.
     Npz,
+    /// A LeRobot v3.0 dataset: one episode per cut, one frame per row (parquet + meta/*.json).
+    Lerobot,
 }
 
 #[derive(Args)]
@@ -79,13 +81,13 @@ struct ExportCmd {
     /// Output folder (new or empty).
     #[arg(long)]
     out: PathBuf,
-    /// Window length H in rows (as the reproduction scenario's `history_steps`).
+    /// Window length H in rows (as the reproduction scenario's `history_steps`; npz only).
     #[arg(long, default_value_t = 5, value_parser = at_least_one)]
     history_steps: usize,
-    /// Split protocol, as `reproduce --protocol`.
+    /// Split protocol, as `reproduce --protocol` (npz only).
     #[arg(long, value_enum, default_value = "by-cut")]
     protocol: Protocol,
-    /// Split seed, as the reproduction scenario's `seed`.
+    /// Split seed, as the reproduction scenario's `seed` (npz only).
     #[arg(long, default_value_t = 0)]
     seed: u64,
 }
@@ -102,6 +104,19 @@ fn run_export(cmd: ExportCmd) -> Result<()> {
                 s.windows[0],
                 s.windows[1],
                 s.windows[2],
+                if s.contact { ", with ground-truth contact" } else { "" }
+            );
+        }
+        ExportFormat::Lerobot => {
+            let s = cutbench::export::lerobot::export(&args.root, &args.out).context("export")?;
+            eprintln!(
+                "wrote {}: LeRobot {} dataset, {} episodes, {} frames, {} tasks, {} data file(s){}",
+                args.out.display(),
+                cutbench::export::lerobot::CODEBASE_VERSION,
+                s.episodes,
+                s.frames,
+                s.tasks,
+                s.data_files,
                 if s.contact { ", with ground-truth contact" } else { "" }
             );
         }

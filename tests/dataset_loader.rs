@@ -270,6 +270,10 @@ fn fixture_forces_lose_the_median_of_their_first_two_seconds_per_axis() {
     assert_eq!(read_forces(&p).unwrap(), vec![[0.0, 0.0, 0.0]]);
     std::fs::write(&p, "1,2,3,0,0\n").unwrap();
     assert!(read_forces(&p).unwrap_err().to_string().contains("cut_1_1.csv:1"));
+    // A non-finite force names its line and axis.
+    std::fs::write(&p, "1,2,3,0,0,0\n1,2,3,0,0,0\n1,NaN,3,0,0,0\n").unwrap();
+    let e = read_forces(&p).unwrap_err().to_string();
+    assert!(e.contains("cut_1_1.csv:3") && e.contains("fy_n"), "{e}");
     // The contact rule's thresholds: mean force above 3 N and vibration above 1.5 N, both.
     assert!(is_contact(3.01, 1.51) && !is_contact(2.99, 10.0) && !is_contact(10.0, 1.49) && !is_contact(3.0, 1.5));
 }

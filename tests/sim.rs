@@ -8,6 +8,7 @@ use cutbench::sim::contact::{ContactSample, Cut, RodGeometry};
 use cutbench::sim::generate::{generate, GenerateArgs};
 use cutbench::sim::scenario::Scenario;
 use cutbench::sim::specimen::{Catalogue, Material};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 fn root() -> PathBuf {
@@ -613,4 +614,66 @@ fn export_npz_of_a_synthetic_root_carries_the_ground_truth_contact_and_refuses_b
     let o = cmd(&["export", "--format", "hdf5", "--root", syn.to_str().unwrap(), "--out", d.path().join("e3").to_str().unwrap()]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("hdf5") && err.contains("npz"), "{err}");
+}
+
+#[test]
+fn export_lerobot_round_trips_to_the_source_csvs() {
+    use parquet::file::reader::{FileReader, SerializedFileReader};
+    use parquet::record::Field;
+    let d = tempfile::tempdir().unwrap();
+    let syn = d.path().join("syn");
+    run(&syn, 2, None);
+    let out = d.path().join("lerobot");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_cutbench")).args(["export", "--format", "lerobot", "--root"]).arg(&syn).arg("--out").arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let info: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("meta/info.json")).unwrap()).unwrap();
+    assert_eq!(info["codebase_version"], "v3.0");
+    assert_eq!(info["total_episodes"], 4);
+    // Every frame of the data file against the joint files and contact.csv it came from.
+    let rows = |p: &Path| -> Vec<BTreeMap<String, Field>> {
+        let r = SerializedFileReader::new(std::fs::File::open(p).unwrap()).unwrap();
+        r.get_row_iter(None).unwrap().map(|row| row.unwrap().get_column_iter().map(|(k, v)| (k.clone(), v.clone())).collect()).collect()
+    };
+    let frames = rows(&out.join("data/chunk-000/file-000.parquet"));
+    let episodes = rows(&out.join("meta/episodes/chunk-000/file-000.parquet"));
+    assert_eq!(frames.len() as u64, info["total_frames"].as_u64().unwrap());
+    let long = |f: &Field| if let Field::Long(v) = f { *v } else { panic!("{f:?} is not an int64") };
+    let list = |f: &Field| -> Vec<f32> {
+        let Field::ListInternal(l) = f else { panic!("{f:?} is not a list") };
+        l.elements().iter().map(|e| if let Field::Float(x) = e { *x } else { panic!("{e:?}") }).collect()
+    };
+    let data = cutbench::dataset::load_root(&syn).unwrap();
+    let mut checked = 0;
+    for ep in &episodes {
+        let (spec, rep) = (long(&ep["specimen"]) as u32, long(&ep["repetition"]) as u32);
+        let cut = data.cuts.iter().find(|c| c.specimen == spec && c.repetition == rep).unwrap();
+        let contact = cutbench::dataset::layout::read_contact(&cut.path).unwrap().unwrap();
+        let (from, to) = (long(&ep["dataset_from_index"]) as usize, long(&ep["dataset_to_index"]) as usize);
+        assert_eq!(to - from, cut.time_s.len());
+        for (r, f) in frames[from..to].iter().enumerate() {
+            let f32s = |v: &[f64; 6]| v.iter().map(|&x| x as f32).collect::<Vec<_>>();
+            assert_eq!(list(&f["observation.state"]), f32s(&cut.position_rad[r]));
+            assert_eq!(list(&f["observation.velocity"]), f32s(&cut.velocity_rad_per_s[r]));
+            assert_eq!(list(&f["observation.effort"]), f32s(&cut.torque_nm[r]));
+            assert_eq!(f["timestamp"], Field::Float(cut.time_s[r] as f32));
+            assert_eq!(long(&f["cutting"]), cut.cutting[r] as i64);
+            assert_eq!(long(&f["material"]), cut.material as i64);
+            assert_eq!(long(&f["thickness"]), cut.thickness as i64);
+            assert_eq!(long(&f["contact"]), contact[r].contact as i64);
+            assert_eq!((long(&f["frame_index"]), long(&f["index"])), (r as i64, (from + r) as i64));
+            assert_eq!(long(&f["episode_index"]), long(&ep["episode_index"]));
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, frames.len());
+    // The task of an episode is its specimen's; stats cover every feature.
+    let tasks = rows(&out.join("meta/tasks.parquet"));
+    assert!(tasks.iter().any(|t| t["__index_level_0__"] == Field::Str("cut a 3/8 in Hardwood rod".into())), "{tasks:?}");
+    let stats: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("meta/stats.json")).unwrap()).unwrap();
+    for k in info["features"].as_object().unwrap().keys() {
+        assert!(stats[k]["count"][0].as_u64() == Some(frames.len() as u64), "stats of {k}");
+    }
+    // An existing output is refused.
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_cutbench")).args(["export", "--format", "lerobot", "--root"]).arg(&syn).arg("--out").arg(&out).output().unwrap();
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("not empty"));
 }

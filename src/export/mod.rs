@@ -1,7 +1,10 @@
 //! `cutbench export`: a dataset root, real or synthetic, in a form other tools read without
-//! cutbench — `npz` (the model windows, for numpy/PyTorch; [`npz`]).
+//! cutbench — `npz` (the model windows, for numpy/PyTorch; [`npz`]) and `lerobot` (the cuts as a
+//! LeRobot v3.0 dataset; [`lerobot`]).
 
+pub mod lerobot;
 pub mod npz;
+pub mod parquet_table;
 
 use crate::dataset::{DatasetError, Protocol, WindowConfig};
 use std::path::{Path, PathBuf};
