@@ -78,6 +78,14 @@ fn detectors_run_end_to_end_and_files_line_up_with_the_csvs() {
     assert_eq!(flag.vs_flag.f1, 1.0, "the flag agrees with itself");
     // The physics detector holds up on measured contact even trained on four synthetic cuts.
     assert!(r.detectors[1].vs_ft.f1 > 0.6, "{:?}", r.detectors[1]);
+    // Every F1 carries its interval over test cuts, and every detector its paired difference
+    // to the flag on the same cuts (zero for the flag itself).
+    for d in &r.detectors {
+        let iv = d.vs_ft.f1_ci95;
+        assert!(iv.lo < iv.hi && iv.lo <= d.vs_ft.f1 && d.vs_ft.f1 <= iv.hi, "{}: {} not in {iv:?}", d.name, d.vs_ft.f1);
+        assert!((d.minus_flag.delta - (d.vs_ft.f1 - flag.vs_ft.f1)).abs() < 1e-12, "{}", d.name);
+    }
+    assert_eq!((flag.minus_flag.delta, flag.minus_flag.ci95.lo, flag.minus_flag.ci95.hi), (0.0, 0.0, 0.0));
     let dir = tempfile::tempdir().unwrap();
     detect::write(dir.path(), &run).unwrap();
     let c = &run.test_root.cuts[run.test_idx[0]];

@@ -49,3 +49,127 @@ fn rmse_by_hand() {
     // Columns 1..3 of two rows of width 3: errors (0, 2) and (1, 0).
     close(rmse_columns(&[0.0, 1.0, 2.0, 3.0, 4.0, 5.0], &[9.0, 1.0, 4.0, 9.0, 3.0, 5.0], 3, 1..3), (5.0f64 / 4.0).sqrt());
 }
+
+#[test]
+fn the_cut_bootstrap_interval_covers_the_mean_at_about_its_level_and_is_seeded() {
+    use cutbench::eval::uncertainty::{bootstrap_groups, ci95, percentile_interval};
+    use rand_distr::{Distribution, Normal};
+    // 400 datasets of 30 cuts from N(2, 1): the 95 % interval of the mean covers 2 in about 95 %.
+    let mut r = cutbench::seed::rng(7, "coverage");
+    let normal = Normal::new(2.0, 1.0).unwrap();
+    let mut covered = 0;
+    for trial in 0..400 {
+        let x: Vec<f64> = (0..30).map(|_| normal.sample(&mut r)).collect();
+        let mean = |pick: &[usize]| pick.iter().map(|&i| x[i]).sum::<f64>() / pick.len() as f64;
+        let iv = percentile_interval(&bootstrap_groups(x.len(), 400, trial, mean), 0.95);
+        assert!(iv.lo < iv.hi);
+        covered += iv.contains(2.0) as usize;
+    }
+    let rate = covered as f64 / 400.0;
+    assert!((0.90..=0.985).contains(&rate), "coverage {rate}");
+    // Same seed, same interval; another seed, another; a constant statistic, a point.
+    let x: Vec<f64> = (0..20).map(|i| (i as f64).sin()).collect();
+    let mean = |pick: &[usize]| pick.iter().map(|&i| x[i]).sum::<f64>() / pick.len() as f64;
+    assert_eq!(ci95(20, 3, mean), ci95(20, 3, mean));
+    assert_ne!(ci95(20, 3, mean), ci95(20, 4, mean));
+    let c = ci95(20, 3, |_| 0.5);
+    assert_eq!((c.lo, c.hi), (0.5, 0.5));
+    assert!(c.excludes_zero() && !ci95(20, 3, |_| 0.0).excludes_zero());
+    // Percentiles by interpolation: 0..=100 gives 2.5 and 97.5.
+    let v: Vec<f64> = (0..=100).map(f64::from).collect();
+    let iv = percentile_interval(&v, 0.95);
+    assert!((iv.lo - 2.5).abs() < 1e-12 && (iv.hi - 97.5).abs() < 1e-12, "{iv:?}");
+}
+
+#[test]
+fn grouped_folds_put_every_cut_in_one_fold_and_spread_each_specimen() {
+    use cutbench::eval::uncertainty::grouped_folds;
+    // 5 specimens with 3, 7, 13, 15 and 4 cuts.
+    let mut cuts = Vec::new();
+    let mut id = 0;
+    for (s, n) in [(1u32, 3usize), (2, 7), (3, 13), (4, 15), (5, 4)] {
+        for _ in 0..n {
+            cuts.push((id, s));
+            id += 1;
+        }
+    }
+    let folds = grouped_folds(&cuts, 5, 11);
+    assert_eq!(folds.len(), 5);
+    let mut all: Vec<usize> = folds.iter().flatten().copied().collect();
+    all.sort_unstable();
+    assert_eq!(all, (0..id).collect::<Vec<_>>(), "every cut in exactly one fold");
+    let sizes: Vec<usize> = folds.iter().map(Vec::len).collect();
+    assert!(sizes.iter().max().unwrap() - sizes.iter().min().unwrap() <= 1, "{sizes:?}");
+    for s in 1..=5u32 {
+        let per: Vec<usize> = folds.iter().map(|f| f.iter().filter(|c| cuts[**c].1 == s).count()).collect();
+        assert!(per.iter().max().unwrap() - per.iter().min().unwrap() <= 1, "specimen {s}: {per:?}");
+    }
+    assert_eq!(grouped_folds(&cuts, 5, 11), folds, "seeded");
+    assert_ne!(grouped_folds(&cuts, 5, 12), folds);
+}
+
+#[test]
+fn a_paired_f1_difference_is_significant_only_when_one_detector_is_better_on_most_cuts() {
+    use cutbench::sim2real::detect::score::paired_f1_delta;
+    // 20 cuts of 10 rows, half in contact; `good` errs on one row per cut, `bad` on three.
+    let truth: Vec<Vec<bool>> = (0..20).map(|_| (0..10).map(|r| r < 5).collect()).collect();
+    let flip = |n: usize| -> Vec<Vec<bool>> { truth.iter().map(|t| t.iter().enumerate().map(|(r, &v)| if r < n { !v } else { v }).collect()).collect() };
+    let (good, bad) = (flip(1), flip(3));
+    let pairs = |p: &[Vec<bool>]| -> Vec<(Vec<bool>, Vec<bool>)> { truth.iter().cloned().zip(p.iter().cloned()).collect() };
+    let (g, b) = (pairs(&good), pairs(&bad));
+    fn view(v: &[(Vec<bool>, Vec<bool>)]) -> Vec<(&[bool], &[bool])> {
+        v.iter().map(|(t, p)| (t.as_slice(), p.as_slice())).collect()
+    }
+    let d = paired_f1_delta(&view(&g), &view(&b));
+    assert!(d.delta > 0.0 && d.ci95.excludes_zero(), "{d:?}");
+    let same = paired_f1_delta(&view(&g), &view(&g));
+    assert_eq!(same.delta, 0.0);
+    assert!(!same.ci95.excludes_zero());
+}
+
+#[test]
+fn pca_finds_the_known_directions_their_variances_and_a_fixed_sign() {
+    use cutbench::eval::pca::Pca;
+    // 3-D points: variance 9 along (3, 4, 0)/5, variance 1 along z, none along (4, −3, 0)/5; mean (1, 2, 3).
+    let mut x = Vec::new();
+    // s = ±3 and t = ±1 in patterns of period 2 and 4: zero mean, uncorrelated over 48 rows.
+    for i in 0..48 {
+        let (s, t) = (if i % 2 == 0 { 3.0 } else { -3.0 }, if (i / 2) % 2 == 0 { 1.0 } else { -1.0 });
+        x.extend([1.0 + 0.6 * s, 2.0 + 0.8 * s, 3.0 + t]);
+    }
+    let p = Pca::fit(&x, 3, 2).unwrap();
+    let n = 48.0;
+    let mean = |k: usize| x.iter().skip(k).step_by(3).sum::<f64>() / n;
+    for k in 0..3 {
+        assert!((p.mean[k] - mean(k)).abs() < 1e-12);
+    }
+    assert_eq!(p.components.len(), 2);
+    // Unit components, first along (0.6, 0.8, 0) with its largest entry positive, second along z.
+    let c0 = &p.components[0];
+    assert!((c0[0] - 0.6).abs() < 1e-9 && (c0[1] - 0.8).abs() < 1e-9 && c0[2].abs() < 1e-6, "{c0:?}");
+    assert!(p.components[1][2] > 0.999, "{:?}", p.components[1]);
+    // Explained variances: the sample variances (n − 1) of the data along those directions.
+    let proj = p.transform(&x);
+    let var = |k: usize| {
+        let m = proj.iter().map(|r| r[k]).sum::<f64>() / n;
+        proj.iter().map(|r| (r[k] - m).powi(2)).sum::<f64>() / (n - 1.0)
+    };
+    assert!((p.explained_variance[0] - var(0)).abs() < 1e-9 && (p.explained_variance[1] - var(1)).abs() < 1e-9, "{:?}", p.explained_variance);
+    assert!((p.explained_variance[0] - 9.0 * n / (n - 1.0)).abs() < 1e-9 && (p.explained_variance[1] - n / (n - 1.0)).abs() < 1e-9);
+    // The projection of the mean is the origin; of the mean + the first direction, (1, 0).
+    let t = p.transform(&[1.6, 2.8, 3.0, 1.0, 2.0, 3.0]);
+    assert!((t[0][0] - 1.0).abs() < 1e-9 && t[0][1].abs() < 1e-6 && t[1][0].abs() < 1e-12, "{t:?}");
+    // Entries of equal size: the first decides the sign.
+    let d: Vec<f64> = (0..8)
+        .flat_map(|i| {
+            let v = i as f64 - 3.5;
+            [v, -v]
+        })
+        .collect();
+    let c = &Pca::fit(&d, 2, 1).unwrap().components[0];
+    assert!(c[0] > 0.0 && c[1] < 0.0 && (c[0].abs() - c[1].abs()).abs() < 1e-15, "{c:?}");
+    // k above dim is clamped; empty input gives none.
+    assert_eq!(Pca::fit(&x, 3, 5).unwrap().components.len(), 3);
+    assert!(Pca::fit(&[], 3, 2).is_none());
+    assert!(Pca::fit(&[1.0, 2.0], 3, 2).is_none());
+}

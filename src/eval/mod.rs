@@ -5,3 +5,4 @@ pub mod distance;
 pub mod metrics;
 pub mod pca;
 pub mod svm;
+pub mod uncertainty;

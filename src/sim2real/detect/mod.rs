@@ -136,6 +136,8 @@ pub struct DetectorResult {
     pub vs_ft_validation: Score,
     /// Against the heuristic flag on every test cut.
     pub vs_flag: Score,
+    /// F1 against the F/T contact minus the flag's, paired over the same LVL test cuts.
+    pub minus_flag: score::PairedDelta,
 }
 
 /// The whole run.
@@ -409,8 +411,15 @@ pub fn run(args: &DetectArgs) -> Result<DetectRun, DetectError> {
         let vs_flag = score::score(&test_cuts.iter().zip(&pred).map(|(c, p)| (c.time_s.as_slice(), c.cutting.as_slice(), p.1.as_slice())).collect::<Vec<_>>());
         let vp = det.predict(&est, &val_cuts, h)?;
         let vs_ft_validation = score::score(&val.iter().zip(&val_cuts).zip(&vp).map(|((l, c), p)| (c.time_s.as_slice(), l.contact.as_slice(), p.1.as_slice())).collect::<Vec<_>>());
-        results.push(DetectorResult { name: name.to_string(), description: description.clone(), vs_ft, vs_ft_validation, vs_flag });
+        results.push(DetectorResult { name: name.to_string(), description: description.clone(), vs_ft, vs_ft_validation, vs_flag, minus_flag: score::PairedDelta::default() });
         predictions.insert(name.to_string(), pred);
+    }
+    // Each detector against the dataset's flag on the same F/T-labelled test cuts.
+    let on_ft = |name: &str| -> Vec<(&[bool], &[bool])> { test_ft.iter().map(|(k, l)| (l.contact.as_slice(), predictions[name][*k].1.as_slice())).collect() };
+    if predictions.contains_key("flag") {
+        for r in &mut results {
+            r.minus_flag = score::paired_f1_delta(&on_ft(&r.name), &on_ft("flag"));
+        }
     }
     pb.finish_and_clear();
     let default_detector = results
@@ -461,18 +470,24 @@ pub fn markdown(r: &DetectReport) -> String {
     );
     let _ = writeln!(
         s,
-        "| detector | vs F/T contact (LVL test): P / R / F1 | onset delay median, mean \\|·\\| (s) | events missed | vs flag (all test cuts): F1 | validation F1 vs F/T |\n|---|---|---|---|---|---|"
+        "| detector | vs F/T contact (LVL test): P / R / F1 [95 % CI over cuts] | F1 − flag's [95 % CI, paired] | onset delay median, mean \\|·\\| (s) | events missed | vs flag (all test cuts): F1 | validation F1 vs F/T |\n|---|---|---|---|---|---|---|"
     );
     for d in &r.detectors {
         let f = &d.vs_ft;
         let _ = writeln!(
             s,
-            "| `{}`{} | {:.3} / {:.3} / **{:.3}** | {:+.2}, {:.2} | {} / {} | {:.3} | {:.3} |",
+            "| `{}`{} | {:.3} / {:.3} / **{:.3}** [{:.3}, {:.3}] | {:+.3} [{:+.3}, {:+.3}]{} | {:+.2}, {:.2} | {} / {} | {:.3} | {:.3} |",
             d.name,
             if d.name == r.default_detector { " (default)" } else { "" },
             f.precision,
             f.recall,
             f.f1,
+            f.f1_ci95.lo,
+            f.f1_ci95.hi,
+            d.minus_flag.delta,
+            d.minus_flag.ci95.lo,
+            d.minus_flag.ci95.hi,
+            if d.minus_flag.ci95.excludes_zero() { " *" } else { "" },
             f.onset_delay_median_s,
             f.onset_delay_mean_abs_s,
             f.missed_events,

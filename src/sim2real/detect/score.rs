@@ -2,6 +2,7 @@
 //! onset delay of each reference contact event (the detector's nearest event onset within
 //! [`ONSET_WINDOW_S`]; events it never flags in that window are counted as missed).
 
+use crate::eval::uncertainty::{ci95, Interval};
 use crate::sim2real::blade_force::{events, onsets};
 use serde::{Deserialize, Serialize};
 
@@ -98,6 +99,8 @@ pub struct Score {
     pub recall: f64,
     /// F1.
     pub f1: f64,
+    /// 95 % bootstrap interval of the F1, resampling whole cuts (1,000 replicates, seed 0).
+    pub f1_ci95: Interval,
     /// Reference contact events.
     pub events: usize,
     /// Events the detector never flags within [`ONSET_WINDOW_S`].
@@ -111,9 +114,13 @@ pub struct Score {
 /// Scores `pred` against `truth` over cuts `(time, truth, pred)`.
 pub fn score(cuts: &[(&[f64], &[bool], &[bool])]) -> Score {
     let mut c = Counts::default();
+    let mut per_cut = Vec::with_capacity(cuts.len());
     let mut delays = Vec::new();
     let mut missed = 0;
     for (t, truth, pred) in cuts {
+        let mut one = Counts::default();
+        one.add(truth, pred);
+        per_cut.push(one);
         c.add(truth, pred);
         let (d, m) = onset_delays(t, truth, pred);
         delays.extend(d);
@@ -134,9 +141,46 @@ pub fn score(cuts: &[(&[f64], &[bool], &[bool])]) -> Score {
         precision: c.precision(),
         recall: c.recall(),
         f1: c.f1(),
+        f1_ci95: ci95(cuts.len(), 0, |pick| pooled_f1(&per_cut, pick)),
         events: delays.len() + missed,
         missed_events: missed,
         onset_delay_median_s: median,
         onset_delay_mean_abs_s: if delays.is_empty() { f64::NAN } else { delays.iter().map(|d| d.abs()).sum::<f64>() / delays.len() as f64 },
     }
+}
+
+/// A paired difference of F1 between two detectors on the same cuts, with its 95 % bootstrap
+/// interval (both detectors scored on the same resampled cuts).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PairedDelta {
+    /// F1(a) − F1(b) on all cuts.
+    pub delta: f64,
+    /// Its 95 % interval over cuts.
+    pub ci95: Interval,
+}
+
+/// F1(`a`) − F1(`b`), each a list of `(truth, pred)` over the same cuts in the same order.
+pub fn paired_f1_delta(a: &[(&[bool], &[bool])], b: &[(&[bool], &[bool])]) -> PairedDelta {
+    let counts = |v: &[(&[bool], &[bool])]| {
+        v.iter()
+            .map(|(t, p)| {
+                let mut c = Counts::default();
+                c.add(t, p);
+                c
+            })
+            .collect::<Vec<_>>()
+    };
+    let (ca, cb) = (counts(a), counts(b));
+    let all: Vec<usize> = (0..ca.len().min(cb.len())).collect();
+    PairedDelta { delta: pooled_f1(&ca, &all) - pooled_f1(&cb, &all), ci95: ci95(all.len(), 0, |pick| pooled_f1(&ca, pick) - pooled_f1(&cb, pick)) }
+}
+
+/// The F1 of the rows of the cuts `pick` (with repeats) pooled.
+fn pooled_f1(per_cut: &[Counts], pick: &[usize]) -> f64 {
+    let mut s = Counts::default();
+    for &i in pick {
+        let o = per_cut[i];
+        (s.tp, s.fp, s.fn_, s.tn) = (s.tp + o.tp, s.fp + o.fp, s.fn_ + o.fn_, s.tn + o.tn);
+    }
+    s.f1()
 }

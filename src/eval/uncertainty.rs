@@ -1,0 +1,111 @@
+//! Uncertainty over whole cuts (issue 14): the percentile bootstrap that resamples cuts, not
+//! windows or rows (rows of one cut are not independent), and grouped k-fold over cuts,
+//! stratified by specimen, for model selection.
+
+use crate::seed::rng;
+use rand::seq::SliceRandom;
+use rand::RngExt;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// Bootstrap replicates used by default.
+pub const BOOTSTRAP_REPLICATES: usize = 1000;
+
+/// A two-sided interval `[lo, hi]`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Interval {
+    /// Lower bound.
+    pub lo: f64,
+    /// Upper bound.
+    pub hi: f64,
+}
+
+impl Default for Interval {
+    /// Not measured: NaN bounds.
+    fn default() -> Self {
+        Interval { lo: f64::NAN, hi: f64::NAN }
+    }
+}
+
+impl Interval {
+    /// Whether `x` lies inside (bounds included).
+    pub fn contains(&self, x: f64) -> bool {
+        self.lo <= x && x <= self.hi
+    }
+
+    /// Whether the interval excludes zero: a difference it bounds is significant at its level.
+    pub fn excludes_zero(&self) -> bool {
+        self.lo > 0.0 || self.hi < 0.0
+    }
+}
+
+/// The `statistic` of `n_groups` groups (cuts) resampled with replacement `replicates` times:
+/// `statistic` gets the chosen group indices (with repeats) and returns the value on them.
+/// Deterministic for a `seed`.
+pub fn bootstrap_groups(n_groups: usize, replicates: usize, seed: u64, statistic: impl Fn(&[usize]) -> f64) -> Vec<f64> {
+    let mut r = rng(seed, "bootstrap");
+    let mut pick = vec![0usize; n_groups];
+    (0..replicates)
+        .map(|_| {
+            for p in pick.iter_mut() {
+                *p = r.random_range(0..n_groups.max(1));
+            }
+            statistic(&pick)
+        })
+        .collect()
+}
+
+/// The central `level` percentile interval of `values` (NaN values ignored; NaN bounds when
+/// none is finite), by linear interpolation between order statistics.
+pub fn percentile_interval(values: &[f64], level: f64) -> Interval {
+    let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        return Interval { lo: f64::NAN, hi: f64::NAN };
+    }
+    v.sort_by(f64::total_cmp);
+    let q = |p: f64| {
+        let pos = p * (v.len() - 1) as f64;
+        let (i, frac) = (pos.floor() as usize, pos - pos.floor());
+        if i + 1 < v.len() {
+            v[i] + frac * (v[i + 1] - v[i])
+        } else {
+            v[i]
+        }
+    };
+    let tail = (1.0 - level) / 2.0;
+    Interval { lo: q(tail), hi: q(1.0 - tail) }
+}
+
+/// The 95 % percentile-bootstrap interval of `statistic` over `n_groups` cuts.
+pub fn ci95(n_groups: usize, seed: u64, statistic: impl Fn(&[usize]) -> f64) -> Interval {
+    percentile_interval(&bootstrap_groups(n_groups, BOOTSTRAP_REPLICATES, seed, statistic), 0.95)
+}
+
+/// Grouped k-fold over cuts, stratified by specimen: each specimen's cuts are shuffled (seeded)
+/// and dealt to the folds in turn, so every cut is in exactly one fold and each fold holds a
+/// near-equal share of every specimen. `cuts` are `(cut id, specimen)`; returns the cut ids of
+/// each fold (validation fold `k` trains on the others).
+pub fn grouped_folds(cuts: &[(usize, u32)], k: usize, seed: u64) -> Vec<Vec<usize>> {
+    let k = k.max(1);
+    let mut by_specimen: BTreeMap<u32, Vec<usize>> = BTreeMap::new();
+    for &(c, s) in cuts {
+        by_specimen.entry(s).or_default().push(c);
+    }
+    let mut folds = vec![Vec::new(); k];
+    let mut r = rng(seed, "grouped-folds");
+    let mut next = 0;
+    for ids in by_specimen.values_mut() {
+        ids.sort_unstable();
+        ids.dedup();
+        ids.shuffle(&mut r);
+        // Start each specimen where the previous one stopped, so fold sizes stay balanced.
+        for &c in ids.iter() {
+            folds[next % k].push(c);
+            next += 1;
+        }
+    }
+    for f in &mut folds {
+        f.sort_unstable();
+    }
+    folds
+}
