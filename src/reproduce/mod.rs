@@ -81,14 +81,8 @@ pub enum ReproduceError {
     #[error(transparent)]
     Checkpoint(#[from] CheckpointError),
     /// Writing a result file failed.
-    #[error("{path}: {source}")]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// The error.
-        #[source]
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    File(#[from] crate::io::FileError),
     /// Drawing a figure failed.
     #[error(transparent)]
     Plot(#[from] crate::plot::PlotError),
@@ -401,5 +395,5 @@ fn persistence_norm(norm: &Normalizer, n: usize) -> Vec<f32> {
 
 /// Creates `dir` or fails naming it.
 pub fn ensure_dir(dir: &Path) -> Result<(), ReproduceError> {
-    std::fs::create_dir_all(dir).map_err(|source| ReproduceError::Io { path: dir.to_path_buf(), source })
+    Ok(crate::io::create_dir_all(dir)?)
 }

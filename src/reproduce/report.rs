@@ -249,7 +249,7 @@ pub fn write_all(out: &Path, args: &ReproduceArgs, outcome: &Outcome) -> Result<
     let json = serde_json::to_string_pretty(&results_json(args, outcome)).expect("results are serialisable");
     for (name, bytes) in [("results.json", json.into_bytes()), ("results.md", results_markdown(args, outcome).into_bytes())] {
         let path = out.join(name);
-        crate::io::write_atomic(&path, &bytes).map_err(|source| ReproduceError::Io { path, source })?;
+        crate::io::write_file(&path, &bytes)?;
     }
     Ok(())
 }

@@ -271,11 +271,11 @@ pub fn markdown(c: &Comparison) -> String {
 
 /// Writes `compare.json`, `compare.md` and the overlay plots into `out`.
 pub fn write(c: &Comparison, out: &Path) -> Result<Vec<PathBuf>, CompareError> {
-    std::fs::create_dir_all(out).map_err(|source| CompareError::Io { path: out.to_path_buf(), source })?;
+    crate::io::create_dir_all(out)?;
     let mut written = Vec::new();
     for (name, bytes) in [("compare.json", serde_json::to_string_pretty(c).expect("serialisable").into_bytes()), ("compare.md", markdown(c).into_bytes())] {
         let p = out.join(name);
-        crate::io::write_atomic(&p, &bytes).map_err(|source| CompareError::Io { path: p.clone(), source })?;
+        crate::io::write_file(&p, &bytes)?;
         written.push(p);
     }
     let names = vec!["real".to_string(), "synthetic".to_string()];
@@ -319,15 +319,12 @@ pub fn write_all(c: &Comparison, real: &Dataset, synthetic: &Dataset, out: &Path
 /// A comparison that cannot be written.
 #[derive(Debug, thiserror::Error)]
 pub enum CompareError {
-    /// File system error.
-    #[error("{path}: {source}")]
-    Io {
-        /// The path.
-        path: PathBuf,
-        /// The error.
-        #[source]
-        source: std::io::Error,
-    },
+    /// A file could not be written.
+    #[error(transparent)]
+    File(#[from] crate::io::FileError),
+    /// A root's F/T or contact file could not be read.
+    #[error(transparent)]
+    Dataset(#[from] crate::dataset::DatasetError),
     /// Plotting failed.
     #[error(transparent)]
     Plot(#[from] PlotError),
@@ -406,12 +403,12 @@ pub fn show_contact(real: &Dataset, synthetic: &Dataset, out: &Path) -> Result<(
         files.sort();
         let mut real_traces = Vec::new();
         for f in files {
-            let forces = crate::dataset::ft::read_forces(&f).map_err(|e| CompareError::Io { path: f.clone(), source: std::io::Error::other(e.to_string()) })?;
+            let forces = crate::dataset::ft::read_forces(&f)?;
             real_traces.push(crate::dataset::ft::windows(&forces));
         }
         let mut syn_traces = Vec::new();
         for c in synthetic.cuts.iter().filter(|c| c.specimen == spec) {
-            let rows = crate::dataset::layout::read_contact(&c.path).map_err(|e| CompareError::Io { path: c.path.clone(), source: std::io::Error::other(e.to_string()) })?;
+            let rows = crate::dataset::layout::read_contact(&c.path)?;
             if let Some(rows) = rows {
                 syn_traces.push(rows.iter().map(|r| (r.ft_force_n, r.ft_vibration_n)).collect());
             }

@@ -178,14 +178,12 @@ pub fn markdown(syn: &Gap, floor: &Gap) -> String {
 
 /// Writes `gap.json` (`synthetic_vs_real`, `real_vs_real`), `gap.md` and `gap_w1_torque.png`.
 pub fn write(out: &std::path::Path, syn: &Gap, floor: &Gap) -> Result<(), crate::sim::compare::CompareError> {
-    use crate::sim::compare::CompareError;
-    let io = |p: std::path::PathBuf| move |source| CompareError::Io { path: p, source };
-    std::fs::create_dir_all(out).map_err(io(out.to_path_buf()))?;
+    crate::io::create_dir_all(out)?;
     let json = serde_json::json!({ "synthetic_vs_real": syn, "real_vs_real": floor });
     let p = out.join("gap.json");
-    crate::io::write_atomic(&p, serde_json::to_string_pretty(&json).expect("serialisable").as_bytes()).map_err(io(p.clone()))?;
+    crate::io::write_file(&p, serde_json::to_string_pretty(&json).expect("serialisable").as_bytes())?;
     let p = out.join("gap.md");
-    crate::io::write_atomic(&p, markdown(syn, floor).as_bytes()).map_err(io(p.clone()))?;
+    crate::io::write_file(&p, markdown(syn, floor).as_bytes())?;
     let groups: Vec<crate::plot::BarGroup> = (0..N_JOINTS)
         .map(|j| crate::plot::BarGroup {
             category: format!("j{}", j + 1),
