@@ -677,3 +677,15 @@ fn export_lerobot_round_trips_to_the_source_csvs() {
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_cutbench")).args(["export", "--format", "lerobot", "--root"]).arg(&syn).arg("--out").arg(&out).output().unwrap();
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("not empty"));
 }
+
+#[test]
+fn the_hand_set_controller_moves_the_tool_at_gain_times_command() {
+    use cutbench::sim::controller::ControllerSample;
+    let c = ControllerSample { gain: [0.9, 1.1, 0.7, 1.0, 1.0, 1.0], dead_time_s: 0.1, lag_s: 0.1, dls_damping: 0.05, servo_bandwidth_hz: 8.0, servo_damping_ratio: 0.9, pose_feedback_per_s: 0.0, identified: None };
+    let v = c.steady_velocity(&[0.02, -0.01, -0.05, 0.3, 0.0, 0.0]);
+    let want = [0.9 * 0.02, 1.1 * -0.01, 0.7 * -0.05];
+    for k in 0..3 {
+        assert!((v[k] - want[k]).abs() < 1e-15, "{v:?} vs {want:?}");
+    }
+    assert_eq!(c.steady_velocity(&[0.0; 6]), [0.0; 3]);
+}

@@ -448,3 +448,29 @@ fn blobs_reach_high_accuracy() {
     assert!((0.05..0.6).contains(&frac_sv), "support fraction {frac_sv}");
     eprintln!("blobs: 2000 x 5 in {elapsed:?}, {} SV, {} iterations, accuracy {acc}", model.n_support(), model.iterations());
 }
+
+#[test]
+fn the_rbf_svm_on_wide_rows_does_not_depend_on_the_order_of_the_features() {
+    // 13 features (more than the kernel's eight accumulators, not a multiple of them): the
+    // reference data padded with deterministic extra features, then the columns reversed. An RBF
+    // kernel only sees distances, so both fits give the same decision values.
+    let (x3, yb, _) = dataset();
+    let d = 13;
+    let mut x = Vec::with_capacity(N * d);
+    for i in 0..N {
+        x.extend_from_slice(&x3[i * 3..i * 3 + 3]);
+        for k in 0..d - 3 {
+            x.push(frac(i, 17 + 2 * k, k, 31 + k) - 0.5);
+        }
+    }
+    let reversed: Vec<f64> = x.chunks_exact(d).flat_map(|r| r.iter().rev().copied().collect::<Vec<_>>()).collect();
+    let params = SvmParams::default();
+    let a = fit(&x, d, &yb, &params).unwrap().decision_function_binary(&x).unwrap();
+    let b = fit(&reversed, d, &yb, &params).unwrap().decision_function_binary(&reversed).unwrap();
+    for (u, v) in a.iter().zip(&b) {
+        assert!((u - v).abs() < 1e-6, "{u} vs {v}");
+    }
+    // And it is not a constant: the decision values separate the classes.
+    let mean = |c: usize| a.iter().zip(&yb).filter(|(_, &y)| y == c).map(|(v, _)| *v).sum::<f64>() / yb.iter().filter(|&&y| y == c).count() as f64;
+    assert!((mean(1) - mean(0)).abs() > 0.5, "{} vs {}", mean(1), mean(0));
+}
