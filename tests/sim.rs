@@ -305,6 +305,18 @@ fn generation_is_byte_identical_across_threads_and_shards_and_resumes() {
     let m = &r.manifest;
     assert!(m.episodes.iter().all(|e| e.summary.contact_fraction > 0.0), "every episode reaches the rod");
     assert!(m.episodes.iter().all(|e| e.summary.rows > 20));
+    // The F/T-equivalent signal of a cut: finite, never negative, vibrating while in contact.
+    let rows = cutbench::dataset::layout::read_contact(&a.join("data/cut_1/cut_1_1")).unwrap().unwrap();
+    assert!(rows.iter().all(|r| r.ft_vibration_n.is_finite() && r.ft_vibration_n >= 0.0 && r.ft_force_n >= 0.0));
+    let in_contact: Vec<f64> = rows.iter().filter(|r| r.contact).map(|r| r.ft_vibration_n).collect();
+    assert!(in_contact.iter().cloned().fold(0.0, f64::max) > 0.5, "no vibration in contact: {in_contact:?}");
+    assert!(m.episodes.iter().all(|e| e.summary.engaged_vibration_rms_n > 0.0));
+    // Ground-truth engaged time: positive, within the episode, no longer than its contact rows.
+    for e in &m.episodes {
+        let s = &e.summary;
+        let contact_rows_s = s.contact_fraction * s.rows as f64 * 0.1;
+        assert!(s.engaged_time_s > 0.0 && s.engaged_time_s <= s.duration_s && s.engaged_time_s <= contact_rows_s + 0.1 + 1e-9, "{s:?}");
+    }
 }
 
 #[test]
@@ -681,11 +693,109 @@ fn export_lerobot_round_trips_to_the_source_csvs() {
 #[test]
 fn the_hand_set_controller_moves_the_tool_at_gain_times_command() {
     use cutbench::sim::controller::ControllerSample;
-    let c = ControllerSample { gain: [0.9, 1.1, 0.7, 1.0, 1.0, 1.0], dead_time_s: 0.1, lag_s: 0.1, dls_damping: 0.05, servo_bandwidth_hz: 8.0, servo_damping_ratio: 0.9, pose_feedback_per_s: 0.0, identified: None };
+    let c = ControllerSample {
+        gain: [0.9, 1.1, 0.7, 1.0, 1.0, 1.0],
+        dead_time_s: 0.1,
+        lag_s: 0.1,
+        dls_damping: 0.05,
+        servo_bandwidth_hz: 8.0,
+        servo_damping_ratio: 0.9,
+        pose_feedback_per_s: 0.0,
+        identified: None,
+    };
     let v = c.steady_velocity(&[0.02, -0.01, -0.05, 0.3, 0.0, 0.0]);
     let want = [0.9 * 0.02, 1.1 * -0.01, 0.7 * -0.05];
     for k in 0..3 {
         assert!((v[k] - want[k]).abs() < 1e-15, "{v:?} vs {want:?}");
     }
     assert_eq!(c.steady_velocity(&[0.0; 6]), [0.0; 3]);
+}
+
+#[test]
+fn torque_sensors_filter_bias_drift_and_quantise_as_configured() {
+    use cutbench::sim::sensor::{SensorSample, Sensors};
+    let base = SensorSample {
+        torque_noise_nm: [0.0; 6],
+        torque_bias_nm: [0.0; 6],
+        torque_drift_nm: [0.0; 6],
+        torque_drift_corr_s: 0.5,
+        torque_quantization_nm: 0.0,
+        torque_filter_hz: 2.0,
+        velocity_scale: 1.07,
+        velocity_noise_rad_per_s: [0.0; 6],
+        velocity_noise_per_speed: [0.0; 6],
+    };
+    let mut rng = cutbench::seed::rng(5, "sensor-test");
+    let dt = 0.001;
+    // A torque step through the first-order low-pass: 1 − e^{−1} of it after one time constant.
+    let mut s = Sensors::new(base.clone());
+    s.update(&[0.0; 6], dt, &mut rng);
+    let tau_s = 1.0 / (2.0 * std::f64::consts::PI * base.torque_filter_hz);
+    for _ in 0..(tau_s / dt).round() as usize {
+        s.update(&[1.0, 2.0, 0.0, 0.0, 0.0, -1.0], dt, &mut rng);
+    }
+    let r = s.read_torque(&mut rng);
+    let k = 1.0 - (-1.0f64).exp();
+    assert!((r[0] - k).abs() < 0.01 && (r[1] - 2.0 * k).abs() < 0.02 && (r[5] + k).abs() < 0.01, "{r:?}");
+    // Bias adds, quantisation rounds to its step.
+    let mut p = base.clone();
+    p.torque_bias_nm = [0.5, 0.0, 0.0, 0.0, 0.0, 0.0];
+    p.torque_quantization_nm = 0.25;
+    let mut s = Sensors::new(p);
+    s.update(&[1.1, 0.0, 0.0, 0.0, 0.0, 0.0], dt, &mut rng);
+    assert_eq!(s.read_torque(&mut rng)[0], 1.5, "1.1 + 0.5 rounded to 0.25 steps");
+    // The drift is a stationary process of the configured std.
+    let mut p = base.clone();
+    p.torque_drift_nm = [0.2; 6];
+    let mut s = Sensors::new(p);
+    let mut readings = Vec::new();
+    for step in 0..300_000 {
+        s.update(&[0.0; 6], dt, &mut rng);
+        if step % 100 == 0 && step > 5_000 {
+            readings.push(s.read_torque(&mut rng)[2]);
+        }
+    }
+    let m = readings.iter().sum::<f64>() / readings.len() as f64;
+    let sd = (readings.iter().map(|v| (v - m).powi(2)).sum::<f64>() / readings.len() as f64).sqrt();
+    assert!((sd - 0.2).abs() < 0.05, "drift std {sd}, configured 0.2");
+    // Velocities are scaled like the driver's and exact without noise.
+    assert_eq!(s.read_velocity(&[0.5, 0.0, 0.0, 0.0, 0.0, -0.1], &mut rng)[0], 0.5 * 1.07);
+    // With noise: none on a still joint, the configured std once it moves (plus the per-speed part).
+    let mut p = base.clone();
+    p.velocity_noise_rad_per_s = [0.01; 6];
+    p.velocity_noise_per_speed = [0.1; 6];
+    let s = Sensors::new(p);
+    let qd = [0.0, 0.01, 0.2, 0.0, 0.0, 0.0];
+    let reads: Vec<[f64; 6]> = (0..20_000).map(|_| s.read_velocity(&qd, &mut rng)).collect();
+    let sd = |j: usize| {
+        let m = reads.iter().map(|r| r[j]).sum::<f64>() / reads.len() as f64;
+        assert!((m - qd[j] * 1.07).abs() < 1e-3, "joint {j}: mean {m}");
+        (reads.iter().map(|r| (r[j] - m).powi(2)).sum::<f64>() / reads.len() as f64).sqrt()
+    };
+    assert_eq!(sd(0), 0.0);
+    assert!((sd(1) - (0.005 + 0.001)).abs() < 0.0005, "{}", sd(1));
+    assert!((sd(2) - (0.01 + 0.02)).abs() < 0.002, "{}", sd(2));
+}
+
+#[test]
+fn a_control_rate_faster_than_the_physics_step_is_refused() {
+    let text = scenario_text().replace("control_rate_hz = 100.0", "control_rate_hz = 5000.0");
+    assert!(text.contains("5000.0"));
+    let e = Scenario::parse(&text, Path::new("scenarios/fast.toml")).unwrap_err().to_string();
+    assert!(e.contains("fast.toml") && e.contains("control_rate_hz") && e.contains("no faster than the physics step"), "{e}");
+}
+
+#[test]
+fn a_twist_beyond_the_joint_speed_limits_is_scaled_down_to_them() {
+    let (kin, mut arm, mut ctrl, dt) = arm_and_controller([1.0; 6]);
+    let limit = model().velocity_limit_rad_per_s;
+    let mut worst: f64 = 0.0;
+    for _ in 0..1500 {
+        let (explicit, _) = ctrl.step(&kin, arm.gravity_torque(), [0.0, -2.0, 1.0, 0.0, 0.0, 0.0], arm.q(), arm.qd(), dt);
+        arm.step(&explicit, [0.0; 3], [0.0; 3]);
+        let qd = arm.qd();
+        worst = worst.max((0..6).map(|i| qd[i].abs() / limit[i]).fold(0.0, f64::max));
+    }
+    // The fastest joint runs near its limit (the command asks for far more), never well above.
+    assert!(worst > 0.7 && worst < 1.15, "fastest joint at {worst:.2} × its limit");
 }
