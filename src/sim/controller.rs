@@ -289,3 +289,30 @@ impl Controller {
         (explicit, total)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::{matmul, rotation};
+
+    fn close(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> bool {
+        a.iter().flatten().zip(b.iter().flatten()).all(|(x, y)| (x - y).abs() < 1e-12)
+    }
+
+    #[test]
+    fn rotation_is_rodrigues_and_composes() {
+        let quarter_z = rotation([0.0, 0.0, std::f64::consts::FRAC_PI_2], 1.0);
+        assert!(close(&quarter_z, &[[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]), "{quarter_z:?}");
+        let quarter_x = rotation([std::f64::consts::PI, 0.0, 0.0], 0.5);
+        assert!(close(&quarter_x, &[[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]]), "{quarter_x:?}");
+        // A generic axis: orthonormal, and two steps are one step of twice the time.
+        let w = [0.3, -0.5, 0.8];
+        let r = rotation(w, 0.2);
+        let rt = [[r[0][0], r[1][0], r[2][0]], [r[0][1], r[1][1], r[2][1]], [r[0][2], r[1][2], r[2][2]]];
+        assert!(close(&matmul(&r, &rt), &[[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]));
+        assert!(close(&matmul(&r, &r), &rotation(w, 0.4)));
+        // The axis itself does not move.
+        let axis: Vec<f64> = (0..3).map(|i| (0..3).map(|k| r[i][k] * w[k]).sum()).collect();
+        assert!(axis.iter().zip(&w).all(|(a, b)| (a - b).abs() < 1e-12), "{axis:?}");
+        assert_eq!(rotation([0.0; 3], 1.0), [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]);
+    }
+}
