@@ -121,7 +121,7 @@ pub fn score(cuts: &[(&[f64], &[bool], &[bool])]) -> Score {
         let mut one = Counts::default();
         one.add(truth, pred);
         per_cut.push(one);
-        c.add(truth, pred);
+        (c.tp, c.fp, c.fn_, c.tn) = (c.tp + one.tp, c.fp + one.fp, c.fn_ + one.fn_, c.tn + one.tn);
         let (d, m) = onset_delays(t, truth, pred);
         delays.extend(d);
         missed += m;
