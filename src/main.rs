@@ -672,6 +672,10 @@ struct ReproduceCmd {
     /// Override the scenario's window length H (rows).
     #[arg(long)]
     history_steps: Option<usize>,
+    /// Override the scenario's `[selection] folds`: grouped k-fold over the non-test cuts for
+    /// model selection (1 = a single train/validation split).
+    #[arg(long)]
+    folds: Option<usize>,
     /// Do not draw progress bars.
     #[arg(long)]
     no_progress: bool,
@@ -716,6 +720,10 @@ fn run_reproduce(cmd: ReproduceCmd) -> Result<()> {
     if let Some(h) = cmd.history_steps {
         anyhow::ensure!(h >= 1, "--history-steps {h}: expected at least 1");
         cfg.window.history_steps = h;
+    }
+    if let Some(k) = cmd.folds {
+        anyhow::ensure!(k >= 1, "--folds {k}: expected at least 1 (1 = a single train/validation split)");
+        cfg.selection.folds = k;
     }
     let args = ReproduceArgs { real: real_root(cmd.real), test: cmd.test, protocol: cmd.protocol, out: cmd.out, config: cfg, progress: !cmd.no_progress };
     if args.protocol.leaks() && args.test.is_none() {

@@ -80,6 +80,10 @@ pub struct Series {
     pub name: String,
     /// The points, drawn in this order (not sorted); non-finite points leave a gap.
     pub points: Vec<(f64, f64)>,
+    /// Error bars `(x, low, high)` in the series' colour (e.g. a 95 % interval); empty = none.
+    /// Non-finite bars are skipped; with a fixed y range they are clipped to it.
+    #[serde(default)]
+    pub errors: Vec<(f64, f64, f64)>,
 }
 
 /// A chart of lines with markers.
@@ -842,6 +846,8 @@ struct PreparedLines {
     runs: Vec<Vec<Vec<(f64, f64)>>>,
     /// Per series: marker positions.
     markers: Vec<Vec<(f64, f64)>>,
+    /// Per series: error bars `(x, low, high)`, clipped to the y range.
+    errors: Vec<Vec<(f64, f64, f64)>>,
     x_range: (f64, f64),
     y_range: (f64, f64),
 }
@@ -857,6 +863,14 @@ fn prepare_lines(chart: &LineChart) -> Option<PreparedLines> {
     for &(x, y) in raw.iter().flatten().flatten() {
         xs.add(x);
         ys.add(y);
+    }
+    // A chart needs a drawable point; its error bars widen the automatic ranges.
+    xs.get()?;
+    let bar_ok = |&(x, lo, hi): &(f64, f64, f64)| usable(x) && usable(lo) && usable(hi) && (!log || (lo > 0.0 && hi > 0.0));
+    for &(x, lo, hi) in chart.series.iter().flat_map(|s| s.errors.iter()).filter(|b| bar_ok(b)) {
+        xs.add(x);
+        ys.add(lo);
+        ys.add(hi);
     }
     let (xr, yr) = (xs.get()?, ys.get()?);
     let x_range = padded_range(xr.0, xr.1, false);
@@ -883,7 +897,10 @@ fn prepare_lines(chart: &LineChart) -> Option<PreparedLines> {
             None => series.clone(),
         });
     }
-    Some(PreparedLines { runs: all_runs, markers, x_range, y_range })
+    let (ylo, yhi) = (y_range.0.min(y_range.1), y_range.0.max(y_range.1));
+    let errors =
+        chart.series.iter().map(|s| s.errors.iter().filter(|b| bar_ok(b)).map(|&(x, lo, hi)| (x, lo.min(hi).max(ylo), hi.max(lo).min(yhi))).filter(|(_, lo, hi)| lo <= hi).collect()).collect();
+    Some(PreparedLines { runs: all_runs, markers, errors, x_range, y_range })
 }
 
 /// Distinct non-empty names in order of first appearance.
@@ -1124,6 +1141,7 @@ fn draw_line_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, chart: &Li
         let c = colors.get(i).copied().unwrap_or_else(|| palette(i));
         ctx.draw_series(series_runs.iter().filter(|r| r.len() >= 2).map(|r| PathElement::new(r.clone(), c.stroke_width(look.line)))).msg()?;
         ctx.draw_series(markers.iter().map(|&p| Circle::new(p, look.marker, c.filled()))).msg()?;
+        ctx.draw_series(prep.errors[i].iter().map(|&(x, lo, hi)| PathElement::new(vec![(x, lo), (x, hi)], c.stroke_width(look.line.max(1))))).msg()?;
     }
     if legend {
         let entries: Vec<LegendEntry> = chart

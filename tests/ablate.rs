@@ -126,6 +126,9 @@ fn ablate_runs_end_to_end_with_stable_keys_and_same_bytes_for_any_thread_count()
         let delta = json["delta"]["contact_stiffness"][m]["mean"].as_f64().unwrap();
         let (w, b) = (json["f1"]["without"]["contact_stiffness"][m]["mean"].as_f64().unwrap(), json["f1"]["base"][m]["mean"].as_f64().unwrap());
         assert!((delta - (w - b)).abs() < 1e-12, "delta.{m} is without − base");
+        for e in [&json["f1"]["base"][m], &json["delta"]["contact_stiffness"][m]] {
+            assert!(e["ci95"]["lo"].as_f64().unwrap_or_else(|| panic!("{m}: {e}")) <= e["ci95"]["hi"].as_f64().unwrap() && e["std"].as_f64().unwrap() >= 0.0, "{m}: {e}");
+        }
     }
     assert!(out.join("r2.png").is_file() && out.join("delta_f1.png").is_file() && out.join("results.md").is_file());
     // One thread, a fresh folder: the same bytes.

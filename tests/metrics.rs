@@ -173,3 +173,43 @@ fn pca_finds_the_known_directions_their_variances_and_a_fixed_sign() {
     assert!(Pca::fit(&[], 3, 2).is_none());
     assert!(Pca::fit(&[1.0, 2.0], 3, 2).is_none());
 }
+
+#[test]
+fn an_estimate_over_runs_averages_them_and_its_cut_interval_covers_at_about_its_level() {
+    use cutbench::eval::uncertainty::{estimate, mean_std, Run};
+    use rand_distr::{Distribution, Normal};
+    let mean = |rows: &[f64]| rows.iter().sum::<f64>() / rows.len() as f64;
+    // Three runs on the same 25 cuts of 4 rows each, every cut's rows sharing one N(1, 1)
+    // offset (rows of a cut are not independent) plus a run-specific shift: the interval of
+    // the run mean covers the truth (1 + mean shift = 1) at about 95 %, whatever the shifts.
+    let mut r = cutbench::seed::rng(5, "estimate-coverage");
+    let normal = Normal::new(1.0, 1.0).unwrap();
+    let mut covered = 0;
+    for trial in 0..200 {
+        let offsets: Vec<f64> = (0..25).map(|_| normal.sample(&mut r)).collect();
+        let runs: Vec<Run<f64>> = [-0.1, 0.0, 0.1]
+            .iter()
+            .map(|&shift| Run { cut: (0..100).map(|i| 10 + i / 4).collect(), rows: (0..100).map(|i| offsets[i / 4] + shift + 0.01 * (i % 4) as f64 - 0.015).collect() })
+            .collect();
+        let e = estimate(&runs, trial, mean);
+        assert_eq!((e.runs, e.cuts), (3, 25));
+        assert!((e.std - 0.1).abs() < 1e-9, "std over the runs: {}", e.std);
+        covered += e.ci95.contains(1.0) as usize;
+    }
+    let rate = covered as f64 / 200.0;
+    assert!((0.88..=0.99).contains(&rate), "coverage {rate}");
+    // Runs on disjoint cuts (each fold's validation cuts): the mean is the mean of the runs'
+    // scores; a replicate scores each run only on its own drawn cuts (with 20 cuts each, every
+    // replicate draws some of both, and each run's score is constant on any draw of its cuts).
+    let a = Run { cut: (0..20).collect(), rows: vec![0.0; 20] };
+    let b = Run { cut: (20..40).collect(), rows: vec![1.0; 20] };
+    let e = estimate(&[a.clone(), b], 1, mean);
+    assert_eq!((e.mean, e.cuts), (0.5, 40));
+    assert_eq!((e.ci95.lo, e.ci95.hi), (0.5, 0.5));
+    // A replicate that draws none of a run's cuts leaves it out instead of scoring it on nothing.
+    let tiny = Run { cut: vec![99], rows: vec![1.0] };
+    let e = estimate(&[a, tiny], 1, mean);
+    assert!(e.ci95.lo == 0.0 && e.ci95.hi == 0.5, "{:?}", e.ci95);
+    assert_eq!(mean_std(&[1.0, 3.0]), (2.0, 2f64.sqrt()));
+    assert_eq!(mean_std(&[4.0]), (4.0, 0.0));
+}

@@ -75,9 +75,9 @@ fn loss_chart() -> LineChart {
         x_label: "epoch".into(),
         y_label: "loss".into(),
         series: vec![
-            Series { name: "train".into(), points: curve(30, |x| 1.0 / (1.0 + 0.3 * x) + 0.02) },
-            Series { name: "validation".into(), points: curve(30, |x| 1.1 / (1.0 + 0.25 * x) + 0.05 + 0.01 * (x * 1.7).sin()) },
-            Series { name: "baseline".into(), points: vec![(0.0, 0.6), (29.0, 0.6)] },
+            Series { name: "train".into(), points: curve(30, |x| 1.0 / (1.0 + 0.3 * x) + 0.02), errors: vec![] },
+            Series { name: "validation".into(), points: curve(30, |x| 1.1 / (1.0 + 0.25 * x) + 0.05 + 0.01 * (x * 1.7).sin()), errors: vec![] },
+            Series { name: "baseline".into(), points: vec![(0.0, 0.6), (29.0, 0.6)], errors: vec![] },
         ],
         log_y: false,
         y_range: None,
@@ -141,13 +141,13 @@ fn line_chart_constant_and_single_point_series() {
         title: "Constant".into(),
         x_label: "x".into(),
         y_label: "y".into(),
-        series: vec![Series { name: "flat".into(), points: curve(10, |_| 2.5) }, Series { name: "one point".into(), points: vec![(4.0, 2.5)] }],
+        series: vec![Series { name: "flat".into(), points: curve(10, |_| 2.5), errors: vec![] }, Series { name: "one point".into(), points: vec![(4.0, 2.5)], errors: vec![] }],
         log_y: false,
         y_range: None,
     };
     check_deterministic(&out.dir, "png", |p| line_chart(p, &chart));
     // A single point at zero, x and y constant.
-    let single = LineChart { series: vec![Series { name: "zero".into(), points: vec![(0.0, 0.0)] }], ..chart.clone() };
+    let single = LineChart { series: vec![Series { name: "zero".into(), points: vec![(0.0, 0.0)], errors: vec![] }], ..chart.clone() };
     line_chart(&out.dir.join("single.png"), &single).unwrap();
     assert_png(&out.dir.join("single.png"));
     // Constant on a log axis.
@@ -176,17 +176,17 @@ fn line_chart_fixed_y_range_and_odd_ranges() {
     line_chart(&out.dir.join("log_range.png"), &chart).unwrap();
     // Huge and tiny magnitudes.
     let extreme = LineChart {
-        series: vec![Series { name: "huge".into(), points: curve(20, |x| 1e12 + x * 1e9) }, Series { name: "tiny".into(), points: curve(20, |x| 1e-9 * x) }],
+        series: vec![Series { name: "huge".into(), points: curve(20, |x| 1e12 + x * 1e9), errors: vec![] }, Series { name: "tiny".into(), points: curve(20, |x| 1e-9 * x), errors: vec![] }],
         y_range: None,
         ..loss_chart()
     };
     line_chart(&out.dir.join("extreme.png"), &extreme).unwrap();
     assert_png(&out.dir.join("extreme.png"));
-    let nearly_constant = LineChart { series: vec![Series { name: "nearly constant".into(), points: curve(20, |x| 1000.0 + x * 1e-12) }], ..extreme };
+    let nearly_constant = LineChart { series: vec![Series { name: "nearly constant".into(), points: curve(20, |x| 1000.0 + x * 1e-12), errors: vec![] }], ..extreme };
     line_chart(&out.dir.join("nearly_constant.png"), &nearly_constant).unwrap();
     // The ends of the f64 range, linear and log: drawn, no panic, no hang.
     let ends = LineChart {
-        series: vec![Series { name: "ends".into(), points: vec![(-1e300, -1e300), (0.0, 1e-300), (1e300, 1e300), (2.0, f64::MAX), (3.0, f64::MIN_POSITIVE), (4.0, 5e-324)] }],
+        series: vec![Series { name: "ends".into(), points: vec![(-1e300, -1e300), (0.0, 1e-300), (1e300, 1e300), (2.0, f64::MAX), (3.0, f64::MIN_POSITIVE), (4.0, 5e-324)], errors: vec![] }],
         ..nearly_constant
     };
     line_chart(&out.dir.join("ends.png"), &ends).unwrap();
@@ -202,10 +202,11 @@ fn line_chart_empty_inputs() {
     let mut chart = loss_chart();
     chart.series.clear();
     assert_empty(line_chart(&p, &chart));
-    chart.series = vec![Series { name: "nothing".into(), points: vec![] }, Series { name: "nan".into(), points: vec![(f64::NAN, 1.0), (1.0, f64::NAN), (f64::INFINITY, 0.0)] }];
+    chart.series =
+        vec![Series { name: "nothing".into(), points: vec![], errors: vec![] }, Series { name: "nan".into(), points: vec![(f64::NAN, 1.0), (1.0, f64::NAN), (f64::INFINITY, 0.0)], errors: vec![] }];
     assert_empty(line_chart(&p, &chart));
     // On a log axis, non-positive values alone are nothing to plot.
-    chart.series = vec![Series { name: "non-positive".into(), points: vec![(0.0, 0.0), (1.0, -2.0)] }];
+    chart.series = vec![Series { name: "non-positive".into(), points: vec![(0.0, 0.0), (1.0, -2.0)], errors: vec![] }];
     chart.log_y = true;
     assert_empty(line_chart(&p, &chart));
     assert!(!p.exists());
@@ -242,7 +243,7 @@ fn grid_charts() -> Vec<LineChart> {
             series: ["LSTM", "TCN", "Transformer"]
                 .iter()
                 .enumerate()
-                .map(|(j, name)| Series { name: name.to_string(), points: curve(8, |x| 0.95 - 0.04 * x * (1.0 + 0.3 * j as f64) / (1.0 + k as f64 * 0.2)) })
+                .map(|(j, name)| Series { name: name.to_string(), points: curve(8, |x| 0.95 - 0.04 * x * (1.0 + 0.3 * j as f64) / (1.0 + k as f64 * 0.2)), errors: vec![] })
                 .collect(),
             log_y: k == 4,
             y_range: if k == 0 { Some((0.0, 1.0)) } else { None },
@@ -274,7 +275,7 @@ fn line_chart_grid_odd_inputs() {
     let many: Vec<LineChart> = (0..4)
         .map(|k| LineChart {
             title: format!("chart {k}"),
-            series: (0..4).map(|j| Series { name: format!("s{k}-{j}"), points: curve(5, |x| x * j as f64 + k as f64) }).collect(),
+            series: (0..4).map(|j| Series { name: format!("s{k}-{j}"), points: curve(5, |x| x * j as f64 + k as f64), errors: vec![] }).collect(),
             ..LineChart::default()
         })
         .collect();
@@ -491,7 +492,8 @@ fn a_line_chart_draws_every_point_of_the_series_across_the_plot_area() {
     let out = out_dir("content_line");
     let n = 21;
     let draw = |name: &str, f: &dyn Fn(f64) -> f64| {
-        let chart = LineChart { title: "t".into(), x_label: "x".into(), y_label: "y".into(), series: vec![Series { name: "s".into(), points: curve(n, f) }], log_y: false, y_range: None };
+        let chart =
+            LineChart { title: "t".into(), x_label: "x".into(), y_label: "y".into(), series: vec![Series { name: "s".into(), points: curve(n, f), errors: vec![] }], log_y: false, y_range: None };
         let p = out.dir.join(name);
         line_chart(&p, &chart).unwrap();
         std::fs::read_to_string(&p).unwrap()
@@ -543,4 +545,41 @@ fn bar_heights_are_proportional_to_the_values_from_a_zero_baseline() {
     // Every bar stands on the same baseline.
     let bottoms: Vec<f64> = bars.iter().map(|b| b.1 + b.2).collect();
     assert!(bottoms.iter().all(|b| (b - bottoms[0]).abs() <= 1.0), "{bottoms:?}");
+}
+
+#[test]
+fn error_bars_are_vertical_segments_spanning_their_interval_and_widen_the_axis() {
+    let out = out_dir("content_error_bars");
+    let n = 5;
+    let points = curve(n, |x| x);
+    // Bars of half-width 1 around every point, the last one reaching far above the line.
+    let mut errors: Vec<(f64, f64, f64)> = points.iter().map(|&(x, y)| (x, y - 1.0, y + 1.0)).collect();
+    errors[n - 1].2 = 40.0;
+    let chart = LineChart { title: "t".into(), x_label: "x".into(), y_label: "y".into(), series: vec![Series { name: "s".into(), points: points.clone(), errors }], log_y: false, y_range: None };
+    let p = out.dir.join("bars.svg");
+    line_chart(&p, &chart).unwrap();
+    let svg = std::fs::read_to_string(&p).unwrap();
+    // Polylines in the series colour (#1F77B4): the line, the legend swatch, the bars.
+    let in_colour = |svg: &str| -> Vec<Vec<(f64, f64)>> { svg_elements(svg, "polyline").iter().filter(|e| e.get("stroke").map(String::as_str) == Some("#1F77B4")).map(polyline_points).collect() };
+    let polys = in_colour(&svg);
+    let line = polys.iter().find(|p| p.len() == n).expect("the series line");
+    // Two-point vertical segments at the series' x positions: the error bars.
+    let bars: Vec<&Vec<(f64, f64)>> = polys.iter().filter(|p| p.len() == 2 && (p[0].0 - p[1].0).abs() < 0.5 && (p[0].1 - p[1].1).abs() > 1.0).collect();
+    assert_eq!(bars.len(), n, "one bar per point");
+    for (bar, pt) in bars.iter().zip(line) {
+        assert!((bar[0].0 - pt.0).abs() < 1.0, "bar at the point's x");
+        let (top, bottom) = (bar[0].1.min(bar[1].1), bar[0].1.max(bar[1].1));
+        assert!(top < pt.1 && pt.1 < bottom, "the bar spans its point");
+    }
+    // The last bar's top (y = 40, the data's maximum) sets the axis: the line's own top point
+    // (y = 4) sits near the bottom tenth of the drawn range, not at the top.
+    let last = bars[n - 1];
+    let (bar_top, line_top) = (last[0].1.min(last[1].1), line[n - 1].1);
+    assert!(line_top - bar_top > 0.6 * 600.0 * 0.7, "bar top {bar_top} px vs line top {line_top} px");
+    // Without bars the same line fills the height.
+    let plain = LineChart { series: vec![Series { name: "s".into(), points, errors: vec![] }], ..chart };
+    let q = out.dir.join("plain.svg");
+    line_chart(&q, &plain).unwrap();
+    let polys = in_colour(&std::fs::read_to_string(&q).unwrap());
+    assert_eq!(polys.iter().filter(|p| p.len() == 2 && (p[0].0 - p[1].0).abs() < 0.5 && (p[0].1 - p[1].1).abs() > 1.0).count(), 0);
 }

@@ -193,3 +193,94 @@ fn quick_mode_on_the_real_data_is_identical_with_one_and_two_threads() {
     assert!(exported_train == train_inputs, "the exported training inputs differ from the ones reproduce trains on");
     assert!(!arrays.contains_key("contact"), "a real root has no ground-truth contact");
 }
+
+#[test]
+fn k_fold_selection_keeps_each_cut_in_one_role_and_reports_intervals_over_cuts() {
+    let d = tempfile::tempdir().unwrap();
+    let root = d.path().join("real");
+    common::write_dataset(&root, &[(1, 0, 0), (2, 1, 1), (3, 2, 3)], 6, 30);
+    // The folds: test cuts as the single split's, every other cut validated in exactly one fold
+    // and never trained on in that fold.
+    {
+        use cutbench::dataset::{load_root, make_windows, split, Fractions, Protocol, WindowConfig};
+        use cutbench::reproduce::folds::folds;
+        use std::collections::BTreeSet;
+        let all = make_windows(&load_root(&root).unwrap(), &WindowConfig { history_steps: 3, ..WindowConfig::default() });
+        let (test, fs) = folds(&all, Protocol::ByCut, 3, 3, false);
+        assert_eq!(test, split(&all, Protocol::ByCut, Fractions::default(), 3).test);
+        let cuts = |idx: &[usize]| -> BTreeSet<usize> { idx.iter().map(|&i| all.cut[i]).collect() };
+        let test_cuts = cuts(&test);
+        let mut validated = BTreeSet::new();
+        for f in &fs {
+            let (tr, va) = (cuts(&f.train), cuts(&f.val));
+            assert!(tr.is_disjoint(&va) && tr.is_disjoint(&test_cuts) && va.is_disjoint(&test_cuts));
+            assert_eq!(f.train.len() + f.val.len() + test.len(), all.len());
+            for c in &va {
+                assert!(validated.insert(*c), "cut {c} validated in two folds");
+            }
+            // Stratified: every fold validates on every specimen.
+            assert_eq!(f.val.iter().map(|&i| all.specimen[i]).collect::<BTreeSet<_>>().len(), 3);
+        }
+        assert_eq!(validated.len() + test_cuts.len(), 18, "every cut has a role");
+        assert_ne!(folds(&all, Protocol::ByCut, 3, 4, false).1, fs, "seeded");
+    }
+    let scenario = d.path().join("tiny.toml");
+    std::fs::write(&scenario, TINY).unwrap();
+    let out = d.path().join("out");
+    let o = run(&root, &out, &scenario, &["--folds", "3"], "2");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(out.join("results.json")).unwrap();
+    let json: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(json["data"]["folds"], 3);
+    assert_eq!(json["data"]["val_cuts_per_fold"].as_array().unwrap().len(), 3);
+    for task in ["cutting", "material", "thickness"] {
+        for model in ["vae", "vqvae", "baseline"] {
+            let e = &json["classification"][task][model];
+            assert_eq!(e["folds"], 3, "{task}/{model}");
+            let (f1, sd) = (e["f1"].as_f64().unwrap(), e["f1_std"].as_f64().unwrap());
+            let ci = [e["f1_ci95"]["lo"].as_f64().unwrap(), e["f1_ci95"]["hi"].as_f64().unwrap()];
+            assert!(sd >= 0.0 && ci[0] <= ci[1] && (0.0..=1.0).contains(&ci[0]) && (0.0..=1.0).contains(&ci[1]), "{task}/{model}: {e}");
+            assert!(e["test_within_val_ci95"].is_boolean());
+            for key in ["val_f1", "binary_f1", "macro_f1", "weighted_f1", "accuracy"] {
+                let (lo, hi) = (e[format!("{key}_ci95")]["lo"].as_f64(), e[format!("{key}_ci95")]["hi"].as_f64());
+                assert!(lo.unwrap() <= hi.unwrap() && e[format!("{key}_std")].as_f64().unwrap() >= 0.0 && e[key].is_number(), "{task}/{model}/{key}: {e}");
+            }
+            let headline = if task == "cutting" { "binary_f1" } else { "macro_f1" };
+            assert_eq!(e["f1"], e[headline], "{task}/{model}: the headline is the {headline}");
+            assert_eq!(e.get("minus_baseline").is_some(), model != "baseline", "{task}/{model}");
+            // A chosen model's F1 is the mean of its fold models' test F1 (sweep entry).
+            if model != "baseline" {
+                let m = json["sweep"].as_array().unwrap().iter().find(|m| m["label"] == e["model"]).unwrap();
+                let key = if task == "cutting" { "binary" } else { "macro_avg" };
+                let folds: Vec<f64> = m["classification"][task]["folds"].as_array().unwrap().iter().map(|f| f["test"][key].as_f64().unwrap()).collect();
+                assert_eq!(folds.len(), 3);
+                assert!((f1 - folds.iter().sum::<f64>() / 3.0).abs() < 1e-12, "{task}/{model}: {f1} vs {folds:?}");
+            }
+        }
+    }
+    for model in ["vae", "vqvae", "lstm", "persistence"] {
+        let p = &json["prediction"][model];
+        for key in ["rmse", "rmse_position_rad", "rmse_velocity_rad_per_s"] {
+            let ci = &p[format!("{key}_ci95")];
+            assert!(ci["lo"].as_f64().unwrap() <= ci["hi"].as_f64().unwrap() && p[format!("{key}_std")].as_f64().unwrap() >= 0.0, "{model}.{key}_ci95");
+        }
+    }
+    // One training per fold, each checkpointed.
+    for m in json["sweep"].as_array().unwrap() {
+        assert_eq!(m["train"].as_array().unwrap().len(), 3, "{}", m["label"]);
+    }
+    for k in 1..=3 {
+        assert!(out.join(format!("models/vae_d2_b0.1_both/fold-{k}/model.safetensors")).is_file());
+    }
+    let md = std::fs::read_to_string(out.join("results.md")).unwrap();
+    assert!(md.contains("grouped 3-fold") && md.contains("Selection check"), "{md}");
+    // Folds run in parallel; the bytes do not depend on it.
+    let out1 = d.path().join("out1");
+    let o = run(&root, &out1, &scenario, &["--folds", "3"], "1");
+    assert!(o.status.success());
+    assert_eq!(text, std::fs::read_to_string(out1.join("results.json")).unwrap(), "1 and 2 threads differ");
+    // --folds 0 is refused.
+    let o = run(&root, &d.path().join("bad"), &scenario, &["--folds", "0"], "2");
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--folds 0"));
+}

@@ -115,6 +115,7 @@ fn sim2real_runs_end_to_end_with_stable_keys() {
         .arg(&scenario)
         .arg("--out")
         .arg(&out)
+        .env("RAYON_NUM_THREADS", "2")
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -126,8 +127,37 @@ fn sim2real_runs_end_to_end_with_stable_keys() {
         }
         assert!(json["curves"][task]["real_only"]["0.5"]["mean"].is_number());
         assert!(json["curves"][task]["real_only"].get("0").is_none(), "no real-only model at fraction 0");
+        // Every cell carries the seed std and an interval over the test cuts; the paired
+        // difference's mean is the difference of the means.
+        let model = if task == "prediction" { "lstm" } else { "vae" };
+        let cell = |regime: &str| json["by_model"][model][task][regime]["0.5"].clone();
+        let (pre, real) = (cell("pretrained"), cell("real_only"));
+        for c in [&pre, &real] {
+            let (lo, hi) = (c["ci95"]["lo"].as_f64().unwrap(), c["ci95"]["hi"].as_f64().unwrap());
+            assert!(lo <= hi && c["runs"] == 2 && c["cuts"] == 2, "{task}: {c}");
+        }
+        let d = &json["differences"][model][task]["pretrained_minus_real_only"]["0.5"];
+        assert!((d["mean"].as_f64().unwrap() - (pre["mean"].as_f64().unwrap() - real["mean"].as_f64().unwrap())).abs() < 1e-12, "{task}: {d}");
+        assert!(d["ci95"]["lo"].as_f64().unwrap() <= d["ci95"]["hi"].as_f64().unwrap());
     }
     assert!(out.join("curves_vae.png").is_file() && out.join("results.md").is_file());
+    assert!(std::fs::read_to_string(out.join("results.md")).unwrap().contains("Δ pretrained − real only"));
+    // Models and seeds train in parallel; one thread gives the same bytes.
+    let out1 = d.path().join("out1");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_cutbench"))
+        .args(["sim2real", "--no-progress", "--synthetic"])
+        .arg(&syn)
+        .arg("--real")
+        .arg(&real)
+        .arg("--scenario")
+        .arg(&scenario)
+        .arg("--out")
+        .arg(&out1)
+        .env("RAYON_NUM_THREADS", "1")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(std::fs::read(out.join("results.json")).unwrap(), std::fs::read(out1.join("results.json")).unwrap(), "1 and 2 threads differ");
 }
 
 #[test]

@@ -42,15 +42,27 @@ pub struct Features<'a> {
     pub y: &'a [usize],
 }
 
+/// Scores of one SVM and its predicted class of every validation and test row.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Classified {
+    /// The scores.
+    pub scores: TaskScores,
+    /// Predicted class of every validation row.
+    pub val_pred: Vec<usize>,
+    /// Predicted class of every test row.
+    pub test_pred: Vec<usize>,
+}
+
 /// Fits the SVM on `train` and scores it on `val` and `test`.
 pub fn classify(task: Task, dim: usize, train: Features, val: Features, test: Features, params: &SvmParams) -> Result<TaskScores, SvmError> {
+    classify_with_predictions(task, dim, train, val, test, params).map(|c| c.scores)
+}
+
+/// [`classify`], keeping the predictions (for intervals over cuts).
+pub fn classify_with_predictions(task: Task, dim: usize, train: Features, val: Features, test: Features, params: &SvmParams) -> Result<Classified, SvmError> {
     let model = fit(train.x, dim, train.y, params)?;
-    let score = |f: Features| {
-        if f.y.is_empty() {
-            f1_scores(&[], &[], task.n_classes())
-        } else {
-            f1_scores(f.y, &model.predict(f.x), task.n_classes())
-        }
-    };
-    Ok(TaskScores { val: score(val), test: score(test), n_support: model.n_support() })
+    let predict = |f: Features| if f.y.is_empty() { Vec::new() } else { model.predict(f.x) };
+    let (val_pred, test_pred) = (predict(val), predict(test));
+    let scores = TaskScores { val: f1_scores(val.y, &val_pred, task.n_classes()), test: f1_scores(test.y, &test_pred, task.n_classes()), n_support: model.n_support() };
+    Ok(Classified { scores, val_pred, test_pred })
 }

@@ -109,3 +109,81 @@ pub fn grouped_folds(cuts: &[(usize, u32)], k: usize, seed: u64) -> Vec<Vec<usiz
     }
     folds
 }
+
+/// The rows one run (a fold's or a seed's model) scored, each tagged with the cut it comes from.
+#[derive(Clone, Debug, Default)]
+pub struct Run<T> {
+    /// Source cut of every row.
+    pub cut: Vec<usize>,
+    /// What was measured on every row (a label pair, squared errors, …).
+    pub rows: Vec<T>,
+}
+
+/// A score over several runs: its mean and spread over the runs, and a 95 % bootstrap interval
+/// over the scored cuts.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Estimate {
+    /// Mean of the runs' scores.
+    pub mean: f64,
+    /// Sample std of the runs' scores (0 for one run).
+    pub std: f64,
+    /// 95 % percentile-bootstrap interval of the mean: whole cuts resampled with replacement,
+    /// every run scored on the resampled cuts it holds, the scores averaged.
+    pub ci95: Interval,
+    /// Runs averaged.
+    pub runs: usize,
+    /// Distinct cuts scored (over all runs).
+    pub cuts: usize,
+}
+
+/// The mean and sample std of `v` (std 0 for fewer than two values; NaN mean when empty).
+pub fn mean_std(v: &[f64]) -> (f64, f64) {
+    if v.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    let std = if v.len() < 2 { 0.0 } else { (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt() };
+    (mean, std)
+}
+
+/// [`Estimate`] of `metric` over `runs`. Runs may score the same cuts (models of several
+/// seeds or folds on one test set) or different ones (each fold's validation cuts): a bootstrap
+/// replicate draws as many cuts as the runs hold in all, with replacement, and scores every run
+/// on the drawn cuts it holds (a cut drawn twice counts twice); runs that hold none are left out
+/// of that replicate. Deterministic for a `seed`.
+pub fn estimate<T: Clone>(runs: &[Run<T>], seed: u64, metric: impl Fn(&[T]) -> f64) -> Estimate {
+    let scores: Vec<f64> = runs.iter().map(|r| metric(&r.rows)).collect();
+    let (mean, std) = mean_std(&scores);
+    let mut cuts: Vec<usize> = runs.iter().flat_map(|r| r.cut.iter().copied()).collect();
+    cuts.sort_unstable();
+    cuts.dedup();
+    // rows_of[run][position of the cut in `cuts`] = that run's rows of the cut
+    let rows_of: Vec<Vec<Vec<usize>>> = runs
+        .iter()
+        .map(|r| {
+            let mut by = vec![Vec::new(); cuts.len()];
+            for (i, c) in r.cut.iter().enumerate() {
+                by[cuts.binary_search(c).expect("collected above")].push(i);
+            }
+            by
+        })
+        .collect();
+    let replicates = bootstrap_groups(cuts.len(), BOOTSTRAP_REPLICATES, seed, |pick| {
+        let mut total = 0.0;
+        let mut used = 0usize;
+        for (run, by) in runs.iter().zip(&rows_of) {
+            let rows: Vec<T> = pick.iter().flat_map(|&c| by[c].iter().map(|&i| run.rows[i].clone())).collect();
+            if !rows.is_empty() {
+                total += metric(&rows);
+                used += 1;
+            }
+        }
+        if used == 0 {
+            f64::NAN
+        } else {
+            total / used as f64
+        }
+    });
+    Estimate { mean, std, ci95: percentile_interval(&replicates, 0.95), runs: runs.len(), cuts: cuts.len() }
+}

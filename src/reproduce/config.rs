@@ -81,6 +81,28 @@ impl Default for SvmConfig {
     }
 }
 
+/// How the latent size, decoder and β are chosen.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SelectionConfig {
+    /// Folds of the grouped k-fold over the non-test cuts (stratified by specimen; over windows
+    /// under the random protocol): every model of the sweep is trained once per fold, selected by
+    /// its mean validation score, and its fold models are scored on the test cuts. 1 = the single
+    /// train/validation split. (default: 1)
+    #[serde(default = "default_folds")]
+    pub folds: usize,
+}
+
+fn default_folds() -> usize {
+    1
+}
+
+impl Default for SelectionConfig {
+    fn default() -> Self {
+        Self { folds: default_folds() }
+    }
+}
+
 /// A reproduction experiment.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -104,6 +126,9 @@ pub struct ReproduceConfig {
     /// SVM.
     #[serde(default)]
     pub svm: SvmConfig,
+    /// Model selection.
+    #[serde(default)]
+    pub selection: SelectionConfig,
 }
 
 /// A reproduction file that cannot be used.
@@ -150,6 +175,9 @@ impl ReproduceConfig {
         }
         if let Some(m) = self.vqvae.codes_per_window.iter().find(|&&m| m == 0) {
             return bad("vqvae.codes_per_window", m.to_string(), "at least 1");
+        }
+        if self.selection.folds == 0 {
+            return bad("selection.folds", "0".into(), "at least 1 (1 = a single train/validation split)");
         }
         if !(self.svm.c > 0.0) {
             return bad("svm.c", self.svm.c.to_string(), "a positive number");

@@ -4,6 +4,9 @@
 //! size), `fig3c_vae_pca.png` / `fig4c_vqvae_pca.png` (2-D PCA of the test latents of the
 //! model chosen for cutting detection, coloured free vs cutting).
 //!
+//! With several selection folds, each point is the mean over the fold models and carries a
+//! ± one std error bar over them.
+//!
 //! Where the sweep holds several models at one latent size and decoder (several β, or several
 //! `D × K` with the same `M·D`), the point drawn is the one with the lowest validation loss.
 
@@ -12,6 +15,7 @@ use super::{ModelResult, Outcome, ReproduceError};
 use crate::dataset::Task;
 use crate::eval::classify::{headline, headline_averaging};
 use crate::eval::pca::Pca;
+use crate::eval::uncertainty::mean_std;
 use crate::models::{Decoder, ModelSpec};
 use crate::plot::{line_chart, line_chart_grid, scatter, LineChart, ScatterGroup, Series};
 use std::collections::BTreeMap;
@@ -31,12 +35,18 @@ fn best_by_latent<'a>(outcome: &'a Outcome, family: &str, decoder: Decoder) -> B
     for m in outcome.models.iter().filter(|m| m.family == family && decoder_of(m) == Some(decoder)) {
         if let Some(l) = m.latent {
             let e = best.entry(l).or_insert(m);
-            if m.train.best_val_loss < e.train.best_val_loss {
+            if m.mean_val_loss() < e.mean_val_loss() {
                 *e = m;
             }
         }
     }
     best
+}
+
+/// The error bar `mean ± std` over the fold models at latent size `l` (none for one fold).
+fn fold_bar(l: usize, per_fold: &[f64]) -> Option<(f64, f64, f64)> {
+    let (mean, std) = mean_std(per_fold);
+    (per_fold.len() > 1).then_some((l as f64, mean - std, mean + std))
 }
 
 fn family_title(family: &str) -> &'static str {
@@ -61,7 +71,12 @@ pub fn write_all(out: &Path, outcome: &Outcome) -> Result<(), ReproduceError> {
                     .iter()
                     .map(|&d| Series {
                         name: d.name().into(),
-                        points: best_by_latent(outcome, family, d).iter().filter_map(|(&l, m)| m.classification.get(&task).map(|s| (l as f64, headline(task, &s.test)))).collect(),
+                        points: best_by_latent(outcome, family, d).iter().filter_map(|(&l, m)| m.classification.get(&task).map(|s| (l as f64, s.mean_test(task)))).collect(),
+                        errors: best_by_latent(outcome, family, d)
+                            .iter()
+                            .filter_map(|(&l, m)| m.classification.get(&task).map(|s| fold_bar(l, &s.folds.iter().map(|f| headline(task, &f.test)).collect::<Vec<_>>())))
+                            .flatten()
+                            .collect(),
                     })
                     .filter(|s| !s.points.is_empty())
                     .collect(),
@@ -81,7 +96,12 @@ pub fn write_all(out: &Path, outcome: &Outcome) -> Result<(), ReproduceError> {
                 .iter()
                 .map(|&d| Series {
                     name: d.name().into(),
-                    points: best_by_latent(outcome, family, d).iter().filter_map(|(&l, m)| m.prediction.as_ref().map(|p| (l as f64, p.test.rmse_normalised))).collect(),
+                    points: best_by_latent(outcome, family, d).iter().filter_map(|(&l, m)| m.prediction.as_ref().map(|p| (l as f64, p.mean_test()))).collect(),
+                    errors: best_by_latent(outcome, family, d)
+                        .iter()
+                        .filter_map(|(&l, m)| m.prediction.as_ref().map(|p| fold_bar(l, &p.folds.iter().map(|f| f.test.rmse_normalised).collect::<Vec<_>>())))
+                        .flatten()
+                        .collect(),
                 })
                 .filter(|s| !s.points.is_empty())
                 .collect(),

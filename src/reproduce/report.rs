@@ -1,14 +1,19 @@
 //! Formats an [`Outcome`] as `results.json` (stable keys for scripts) and `results.md`
 //! (the paper's Tables II and III with the paper's numbers beside ours).
 //!
-//! Selection, per task and family: the model with the best *validation* score (headline F1 of
-//! the SVM on validation latents for classification; normalised validation RMSE for
-//! prediction). Validation loss decides early stopping inside each run. Reported numbers are
-//! always on the test split.
+//! Selection, per task and family: the model with the best mean *validation* score over the
+//! folds (headline F1 of the SVM on validation latents for classification; normalised
+//! validation RMSE for prediction). Validation loss decides early stopping inside each run.
+//! Reported numbers are on the test split: the mean over the fold models, their std, and a 95 %
+//! bootstrap interval over whole test cuts; latent models carry their paired difference to the
+//! raw-window SVM, predictors theirs to persistence.
 
-use super::{ensure_dir, ModelResult, Outcome, PredictionScores, ReproduceArgs, ReproduceError};
-use crate::dataset::Task;
-use crate::eval::classify::{headline, headline_averaging, TaskScores};
+use super::{ensure_dir, ModelResult, Outcome, PredictionFolds, ReproduceArgs, ReproduceError, SquaredErrors, TaskFolds};
+use crate::dataset::{Task, TARGET_DIM};
+use crate::eval::classify::{headline, headline_averaging};
+use crate::eval::metrics::f1_scores;
+use crate::eval::uncertainty::{estimate, mean_std, Estimate, Run};
+use crate::seed::derive_seed;
 use serde_json::{json, Map, Value};
 use std::fmt::Write as _;
 use std::path::Path;
@@ -36,47 +41,170 @@ pub fn paper_rmse(model: &str) -> Option<f64> {
     }
 }
 
-/// The latent model of `family` chosen for `task` (best validation headline F1; ties by
-/// lower validation loss, then sweep order).
+/// The latent model of `family` chosen for `task` (best mean validation headline F1 over the
+/// folds; ties by lower mean validation loss, then sweep order).
 pub fn select_classifier<'a>(outcome: &'a Outcome, family: &str, task: Task) -> Option<&'a ModelResult> {
     outcome.models.iter().filter(|m| m.family == family && m.classification.contains_key(&task)).min_by(|a, b| {
-        let fa = headline(task, &a.classification[&task].val);
-        let fb = headline(task, &b.classification[&task].val);
-        fb.total_cmp(&fa).then(a.train.best_val_loss.total_cmp(&b.train.best_val_loss))
+        let fa = a.classification[&task].mean_val(task);
+        let fb = b.classification[&task].mean_val(task);
+        fb.total_cmp(&fa).then(a.mean_val_loss().total_cmp(&b.mean_val_loss()))
     })
 }
 
-/// The model of `family` chosen for prediction (lowest normalised validation RMSE).
+/// The model of `family` chosen for prediction (lowest mean normalised validation RMSE).
 pub fn select_predictor<'a>(outcome: &'a Outcome, family: &str) -> Option<&'a ModelResult> {
     outcome.models.iter().filter(|m| m.family == family && m.prediction.is_some()).min_by(|a, b| {
-        let ra = a.prediction.as_ref().map(|p| p.val.rmse_normalised).unwrap_or(f64::INFINITY);
-        let rb = b.prediction.as_ref().map(|p| p.val.rmse_normalised).unwrap_or(f64::INFINITY);
+        let ra = a.prediction.as_ref().map(|p| p.mean_val()).unwrap_or(f64::INFINITY);
+        let rb = b.prediction.as_ref().map(|p| p.mean_val()).unwrap_or(f64::INFINITY);
         ra.total_cmp(&rb)
     })
 }
 
-fn class_entry(task: Task, s: &TaskScores, extra: Map<String, Value>) -> Value {
+/// Intervals of one classifier (a chosen model's SVM, or the baseline).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ClassEstimates {
+    /// Headline F1 on the test cuts: mean over the fold models, interval over test cuts.
+    pub test: Estimate,
+    /// Headline F1 on the validation cuts (each fold's own), the selection's estimate.
+    pub val: Estimate,
+    /// Paired difference to the raw-window SVM of the same folds on the same test cuts.
+    pub minus_baseline: Option<Estimate>,
+    /// Test binary, macro and weighted F1 and accuracy, each with its interval.
+    pub averages: [Estimate; 4],
+}
+
+/// The keys of [`ClassEstimates::averages`] in `results.json`.
+const AVERAGES: [&str; 4] = ["binary_f1", "macro_f1", "weighted_f1", "accuracy"];
+
+fn average_of(which: usize, n_classes: usize) -> impl Fn(&[(usize, usize)]) -> f64 {
+    move |rows| {
+        let (t, p): (Vec<usize>, Vec<usize>) = rows.iter().copied().unzip();
+        let s = f1_scores(&t, &p, n_classes);
+        [s.binary, s.macro_avg, s.weighted, s.accuracy][which]
+    }
+}
+
+fn f1_of(task: Task) -> impl Fn(&[(usize, usize)]) -> f64 {
+    move |rows| {
+        let (t, p): (Vec<usize>, Vec<usize>) = rows.iter().copied().unzip();
+        headline(task, &f1_scores(&t, &p, task.n_classes()))
+    }
+}
+
+fn bootstrap_seed(outcome_seed: u64, what: &str) -> u64 {
+    derive_seed(outcome_seed, &format!("bootstrap/{what}"))
+}
+
+/// The intervals of `tf` for `task` (`baseline` given: with the paired difference to it).
+pub fn class_estimates(outcome: &Outcome, seed: u64, task: Task, tf: &TaskFolds, baseline: Option<&TaskFolds>) -> ClassEstimates {
+    let sc = &outcome.scored;
+    let truth = &sc.test_truth[&task];
+    let test_runs: Vec<Run<(usize, usize)>> = tf.test_pred.iter().map(|p| Run { cut: sc.test_cut.clone(), rows: truth.iter().copied().zip(p.iter().copied()).collect() }).collect();
+    let val_runs: Vec<Run<(usize, usize)>> =
+        tf.val_pred.iter().enumerate().map(|(f, p)| Run { cut: sc.val_cut[f].clone(), rows: sc.val_truth[&task][f].iter().copied().zip(p.iter().copied()).collect() }).collect();
+    let s = bootstrap_seed(seed, task.name());
+    let minus_baseline = baseline.map(|b| {
+        let runs: Vec<Run<(usize, usize, usize)>> =
+            tf.test_pred.iter().zip(&b.test_pred).map(|(p, q)| Run { cut: sc.test_cut.clone(), rows: (0..truth.len()).map(|i| (truth[i], p[i], q[i])).collect() }).collect();
+        let f1 = f1_of(task);
+        estimate(&runs, s, |rows: &[(usize, usize, usize)]| {
+            let a: Vec<(usize, usize)> = rows.iter().map(|r| (r.0, r.1)).collect();
+            let b: Vec<(usize, usize)> = rows.iter().map(|r| (r.0, r.2)).collect();
+            f1(&a) - f1(&b)
+        })
+    });
+    let averages = [0, 1, 2, 3].map(|j| estimate(&test_runs, s, average_of(j, task.n_classes())));
+    ClassEstimates { test: estimate(&test_runs, s, f1_of(task)), val: estimate(&val_runs, s, f1_of(task)), minus_baseline, averages }
+}
+
+/// Intervals of one predictor: RMSE normalised / position (rad) / velocity (rad/s) on the test
+/// cuts, the normalised validation RMSE, and the paired difference of the normalised test RMSE
+/// to persistence.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PredEstimates {
+    /// Test RMSE, normalised, position, velocity.
+    pub test: [Estimate; 3],
+    /// Normalised validation RMSE.
+    pub val: Estimate,
+    /// Normalised test RMSE minus persistence's (negative = better than no change).
+    pub minus_persistence: Option<Estimate>,
+}
+
+const SQ_WIDTH: [usize; 3] = [TARGET_DIM, TARGET_DIM / 2, TARGET_DIM / 2];
+
+fn rmse_of(j: usize) -> impl Fn(&[SquaredErrors]) -> f64 {
+    move |rows| (rows.iter().map(|r| r[j]).sum::<f64>() / (rows.len() * SQ_WIDTH[j]).max(1) as f64).sqrt()
+}
+
+/// The intervals of `pf` (`persistence` given: with the paired difference to it).
+pub fn pred_estimates(outcome: &Outcome, seed: u64, pf: &PredictionFolds, persistence: Option<&PredictionFolds>) -> PredEstimates {
+    let sc = &outcome.scored;
+    let s = bootstrap_seed(seed, "prediction");
+    let test_runs: Vec<Run<SquaredErrors>> = pf.test_sq.iter().map(|r| Run { cut: sc.test_cut.clone(), rows: r.clone() }).collect();
+    let val_runs: Vec<Run<SquaredErrors>> = pf.val_sq.iter().enumerate().map(|(f, r)| Run { cut: sc.val_cut[f].clone(), rows: r.clone() }).collect();
+    let minus_persistence = persistence.map(|q| {
+        let runs: Vec<Run<(SquaredErrors, SquaredErrors)>> =
+            pf.test_sq.iter().zip(&q.test_sq).map(|(a, b)| Run { cut: sc.test_cut.clone(), rows: a.iter().copied().zip(b.iter().copied()).collect() }).collect();
+        let r = rmse_of(0);
+        estimate(&runs, s, |rows: &[(SquaredErrors, SquaredErrors)]| {
+            let (a, b): (Vec<SquaredErrors>, Vec<SquaredErrors>) = rows.iter().copied().unzip();
+            r(&a) - r(&b)
+        })
+    });
+    PredEstimates { test: [0, 1, 2].map(|j| estimate(&test_runs, s, rmse_of(j))), val: estimate(&val_runs, s, rmse_of(0)), minus_persistence }
+}
+
+fn mean_of(v: impl Iterator<Item = f64>) -> f64 {
+    mean_std(&v.collect::<Vec<_>>()).0
+}
+
+/// `key`, `key_std`, `key_ci95` of an estimate.
+fn put(m: &mut Map<String, Value>, key: &str, e: &Estimate) {
+    m.insert(key.into(), json!(e.mean));
+    m.insert(format!("{key}_std"), json!(e.std));
+    m.insert(format!("{key}_ci95"), json!(e.ci95));
+}
+
+fn difference(e: &Estimate) -> Value {
+    json!({ "mean": e.mean, "std": e.std, "ci95": e.ci95, "significant": e.ci95.excludes_zero() })
+}
+
+fn class_entry(task: Task, tf: &TaskFolds, est: &ClassEstimates, extra: Map<String, Value>) -> Value {
+    debug_assert_eq!(tf.folds.len(), est.test.runs);
     let mut m = Map::new();
-    m.insert("f1".into(), json!(headline(task, &s.test)));
+    put(&mut m, "f1", &est.test);
     m.insert("averaging".into(), json!(headline_averaging(task)));
-    m.insert("binary_f1".into(), json!(s.test.binary));
-    m.insert("macro_f1".into(), json!(s.test.macro_avg));
-    m.insert("weighted_f1".into(), json!(s.test.weighted));
-    m.insert("accuracy".into(), json!(s.test.accuracy));
-    m.insert("val_f1".into(), json!(headline(task, &s.val)));
-    m.insert("n_support".into(), json!(s.n_support));
+    m.insert("folds".into(), json!(est.test.runs));
+    m.insert("test_cuts".into(), json!(est.test.cuts));
+    for (key, e) in AVERAGES.iter().zip(&est.averages) {
+        put(&mut m, key, e);
+    }
+    put(&mut m, "val_f1", &est.val);
+    m.insert("test_within_val_ci95".into(), json!(est.val.ci95.contains(est.test.mean)));
+    m.insert("n_support".into(), json!(tf.folds.iter().map(|s| s.n_support).collect::<Vec<_>>()));
+    if let Some(d) = &est.minus_baseline {
+        m.insert("minus_baseline".into(), difference(d));
+    }
     m.extend(extra);
     Value::Object(m)
 }
 
-fn pred_entry(p: &PredictionScores, extra: Map<String, Value>) -> Value {
+fn pred_entry(pf: &PredictionFolds, est: &PredEstimates, extra: Map<String, Value>) -> Value {
     let mut m = Map::new();
-    m.insert("rmse".into(), json!(p.rmse_normalised));
-    m.insert("units".into(), json!("rmse: normalised units (z-scored next-step change of the 6 positions and 6 velocities), over all 12 outputs and all test windows"));
-    m.insert("rmse_position_rad".into(), json!(p.rmse_position_rad));
-    m.insert("rmse_velocity_rad_per_s".into(), json!(p.rmse_velocity_rad_per_s));
-    m.insert("mse_position_rad2".into(), json!(p.mse_position_rad2));
-    m.insert("mse_physical".into(), json!(p.mse_physical));
+    put(&mut m, "rmse", &est.test[0]);
+    m.insert(
+        "units".into(),
+        json!("rmse: normalised units (z-scored next-step change of the 6 positions and 6 velocities), over all 12 outputs and all test windows; mean over folds, ci95 over test cuts"),
+    );
+    m.insert("folds".into(), json!(est.test[0].runs));
+    put(&mut m, "rmse_position_rad", &est.test[1]);
+    put(&mut m, "rmse_velocity_rad_per_s", &est.test[2]);
+    m.insert("mse_position_rad2".into(), json!(mean_of(pf.folds.iter().map(|p| p.test.mse_position_rad2))));
+    m.insert("mse_physical".into(), json!(mean_of(pf.folds.iter().map(|p| p.test.mse_physical))));
+    put(&mut m, "val_rmse", &est.val);
+    if let Some(d) = &est.minus_persistence {
+        m.insert("minus_persistence".into(), difference(d));
+    }
     m.extend(extra);
     Value::Object(m)
 }
@@ -89,33 +217,89 @@ fn model_extra(m: &ModelResult) -> Map<String, Value> {
     e
 }
 
-/// The `results.json` document.
-pub fn results_json(args: &ReproduceArgs, outcome: &Outcome) -> Value {
-    let mut classification = Map::new();
+/// One row of Table II: a task's baseline or chosen latent model with its intervals.
+struct ClassRow<'a> {
+    task: Task,
+    key: &'static str,
+    model: Option<&'a ModelResult>,
+    folds: &'a TaskFolds,
+    est: ClassEstimates,
+}
+
+/// One row of Table III.
+struct PredRow<'a> {
+    key: &'static str,
+    model: Option<&'a ModelResult>,
+    folds: &'a PredictionFolds,
+    est: PredEstimates,
+}
+
+/// The chosen models and their intervals, computed once for both documents.
+struct Selected<'a> {
+    class: Vec<ClassRow<'a>>,
+    pred: Vec<PredRow<'a>>,
+}
+
+fn selected<'a>(args: &ReproduceArgs, outcome: &'a Outcome) -> Selected<'a> {
+    let seed = args.config.seed;
+    let mut class = Vec::new();
     for task in Task::ALL {
-        let mut t = Map::new();
+        let base = outcome.baseline.get(&task);
+        if let Some(b) = base {
+            class.push(ClassRow { task, key: "baseline", model: None, folds: b, est: class_estimates(outcome, seed, task, b, None) });
+        }
         for family in ["vae", "vqvae"] {
             if let Some(m) = select_classifier(outcome, family, task) {
-                t.insert(family.into(), class_entry(task, &m.classification[&task], model_extra(m)));
+                let tf = &m.classification[&task];
+                class.push(ClassRow { task, key: family, model: Some(m), folds: tf, est: class_estimates(outcome, seed, task, tf, base) });
             }
         }
-        if let Some(s) = outcome.baseline.get(&task) {
-            let mut e = Map::new();
-            e.insert("latent".into(), json!(null));
-            e.insert("model".into(), json!("SVM on normalised raw windows"));
-            t.insert("baseline".into(), class_entry(task, s, e));
-        }
-        classification.insert(task.name().into(), Value::Object(t));
     }
-    let mut prediction = Map::new();
+    let persistence = &outcome.persistence;
+    let mut pred = Vec::new();
     for family in ["vae", "vqvae", "lstm"] {
         if let Some(m) = select_predictor(outcome, family) {
-            prediction.insert(family.into(), pred_entry(&m.prediction.as_ref().expect("filtered").test, model_extra(m)));
+            let pf = m.prediction.as_ref().expect("filtered");
+            pred.push(PredRow { key: family, model: Some(m), folds: pf, est: pred_estimates(outcome, seed, pf, Some(persistence)) });
         }
     }
-    let mut e = Map::new();
-    e.insert("model".into(), json!("persistence: next = last row"));
-    prediction.insert("persistence".into(), pred_entry(&outcome.persistence.test, e));
+    pred.push(PredRow { key: "persistence", model: None, folds: persistence, est: pred_estimates(outcome, seed, persistence, None) });
+    Selected { class, pred }
+}
+
+/// The `results.json` document.
+pub fn results_json(args: &ReproduceArgs, outcome: &Outcome) -> Value {
+    json_of(args, outcome, &selected(args, outcome))
+}
+
+fn json_of(args: &ReproduceArgs, outcome: &Outcome, sel: &Selected) -> Value {
+    let mut classification = Map::new();
+    for row in &sel.class {
+        let extra = match row.model {
+            Some(m) => model_extra(m),
+            None => {
+                let mut e = Map::new();
+                e.insert("latent".into(), json!(null));
+                e.insert("model".into(), json!("SVM on normalised raw windows"));
+                e
+            }
+        };
+        let t = classification.entry(row.task.name()).or_insert_with(|| Value::Object(Map::new()));
+        t.as_object_mut().expect("object").insert(row.key.into(), class_entry(row.task, row.folds, &row.est, extra));
+    }
+    let mut prediction = Map::new();
+    for row in &sel.pred {
+        let extra = match row.model {
+            Some(m) => model_extra(m),
+            None => {
+                let mut e = Map::new();
+                e.insert("model".into(), json!("persistence: next = last row"));
+                e
+            }
+        };
+        prediction.insert(row.key.into(), pred_entry(row.folds, &row.est, extra));
+    }
+    let folds = args.config.selection.folds;
     json!({
         "scenario": args.config.name,
         "protocol": args.protocol.name(),
@@ -126,7 +310,12 @@ pub fn results_json(args: &ReproduceArgs, outcome: &Outcome) -> Value {
         },
         "window": args.config.window,
         "seed": args.config.seed,
-        "selection": "per task and family, best validation score: headline F1 of the SVM on validation windows (classification), normalised validation RMSE (prediction); early stopping on validation loss",
+        "selection": if folds > 1 {
+            format!("grouped {folds}-fold over the non-test cuts (stratified by specimen; over windows under the random protocol): every model trained once per fold; per task and family the model with the best mean validation score (headline F1 of the SVM on the fold's validation windows; normalised validation RMSE for prediction); early stopping on each fold's validation loss; test scores are the mean over the fold models")
+        } else {
+            "single train/validation split: per task and family, best validation score: headline F1 of the SVM on validation windows (classification), normalised validation RMSE (prediction); early stopping on validation loss".to_string()
+        },
+        "uncertainty": "<metric>_std: sample std over the fold models (0 with one fold); <metric>_ci95: 95 % percentile bootstrap over whole test cuts (1000 replicates), each replicate averaging the fold models' scores on the resampled cuts; val_f1_ci95 resamples the validation cuts; minus_*: paired differences on the same resampled cuts, significant when the interval excludes 0",
         "data": outcome.data,
         "classification": classification,
         "prediction": prediction,
@@ -141,8 +330,20 @@ fn fmt(v: Option<f64>) -> String {
     }
 }
 
+fn with_ci(e: &Estimate, digits: usize) -> String {
+    format!("{:.d$} [{:.d$}, {:.d$}]", e.mean, e.ci95.lo, e.ci95.hi, d = digits)
+}
+
+fn signed_ci(e: &Estimate, digits: usize) -> String {
+    format!("{:+.d$} [{:+.d$}, {:+.d$}]{}", e.mean, e.ci95.lo, e.ci95.hi, if e.ci95.excludes_zero() { " *" } else { "" }, d = digits)
+}
+
 /// The `results.md` document.
 pub fn results_markdown(args: &ReproduceArgs, outcome: &Outcome) -> String {
+    markdown_of(args, outcome, &selected(args, outcome))
+}
+
+fn markdown_of(args: &ReproduceArgs, outcome: &Outcome, sel: &Selected) -> String {
     let mut s = String::new();
     let d = &outcome.data;
     let _ = writeln!(s, "# cutbench reproduce — scenario `{}`, protocol `{}`, seed {}\n", args.config.name, args.protocol.name(), args.config.seed);
@@ -151,7 +352,7 @@ pub fn results_markdown(args: &ReproduceArgs, outcome: &Outcome) -> String {
     }
     let _ = writeln!(
         s,
-        "Data: `{}`{}; {} cuts; windows train/val/test {}/{}/{} (cuts {}/{}/{}); H = {}; {:.1} % of windows span an export gap (gap policy `{:?}`); {:.1} % of test windows flagged cutting.\n",
+        "Data: `{}`{}; {} cuts; windows train/val/test {}/{}/{} (cuts {}/{}/{}{}); H = {}; {:.1} % of windows span an export gap (gap policy `{:?}`); {:.1} % of test windows flagged cutting.\n",
         d.real,
         d.test_root.as_ref().map(|t| format!(", test root `{t}`")).unwrap_or_default(),
         d.n_cuts,
@@ -161,82 +362,88 @@ pub fn results_markdown(args: &ReproduceArgs, outcome: &Outcome) -> String {
         d.n_cuts_per_split["train"],
         d.n_cuts_per_split["val"],
         d.n_cuts_per_split["test"],
+        if d.folds > 1 { format!("; train/val of fold 1 of {}", d.folds) } else { String::new() },
         args.config.window.history_steps,
         100.0 * d.gap_fraction,
         args.config.window.gap_policy,
         100.0 * d.test_cutting_fraction,
     );
+    if d.folds > 1 {
+        let _ = writeln!(s, "Selection: grouped {}-fold over the {} non-test cuts (validation cuts per fold {:?}); every model is trained once per fold and chosen by its mean validation score; test figures are the mean over the {} fold models.\n", d.folds, d.val_cuts_per_fold.iter().sum::<usize>(), d.val_cuts_per_fold, d.folds);
+    }
+    let _ = writeln!(s, "Intervals: `[lo, hi]` is the 95 % bootstrap interval over whole test cuts ({} cuts; 1000 replicates); ± is the std over the fold models. Δ columns are paired differences on the same resampled cuts; `*` = the interval excludes 0 (significant at 95 %).\n", d.n_cuts_per_split["test"]);
     if args.protocol.leaks() && args.test.is_none() {
-        let _ = writeln!(s, "**Leakage warning:** the random split puts neighbouring windows of one cut (sharing all but one row) into different splits; {} of the test split's cuts also have windows in training. Scores are inflated; see `--protocol by-cut`.\n", d.cuts_shared_train_test);
+        let _ = writeln!(s, "**Leakage warning:** the random split puts neighbouring windows of one cut (sharing all but one row) into different splits; {} of the test split's cuts also have windows in training. Scores are inflated, and the intervals over cuts do not correct for it; see `--protocol by-cut`.\n", d.cuts_shared_train_test);
     }
     let _ = writeln!(s, "## Table II — classification F1 on the test split\n");
-    let _ = writeln!(s, "Headline F1: **binary** F1 of the cutting class for cutting, **macro** F1 for material and thickness. Weighted F1 and accuracy beside it. Paper figures are as published (their averaging is not stated).\n");
-    let _ = writeln!(s, "| task | model | F1 (averaging) | weighted F1 | accuracy | latent | chosen model | paper F1 |");
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
-    for task in Task::ALL {
-        let mut rows: Vec<(&str, Option<&TaskScores>, Option<&ModelResult>)> = Vec::new();
-        rows.push(("baseline (SVM on raw)", outcome.baseline.get(&task), None));
-        for family in ["vae", "vqvae"] {
-            let m = select_classifier(outcome, family, task);
-            rows.push((family, m.map(|m| &m.classification[&task]), m));
-        }
-        for (name, scores, m) in rows {
-            let key = if name.starts_with("baseline") { "baseline" } else { name };
-            if let Some(sc) = scores {
-                let _ = writeln!(
-                    s,
-                    "| {} | {} | {:.4} ({}) | {:.4} | {:.4} | {} | {} | {} |",
-                    task.name(),
-                    name,
-                    headline(task, &sc.test),
-                    headline_averaging(task),
-                    sc.test.weighted,
-                    sc.test.accuracy,
-                    m.and_then(|m| m.latent).map(|l| l.to_string()).unwrap_or_else(|| "—".into()),
-                    m.map(|m| format!("`{}`", m.label)).unwrap_or_else(|| "—".into()),
-                    fmt(paper_f1(task, key)),
-                );
-            }
-        }
+    let _ = writeln!(s, "Headline F1: **binary** F1 of the cutting class for cutting, **macro** F1 for material and thickness. Paper figures are as published (their averaging is not stated).\n");
+    let _ = writeln!(s, "| task | model | F1 (averaging) [95 % CI] | ± folds | Δ vs raw SVM [95 % CI] | weighted F1 | accuracy | latent | chosen model | paper F1 |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|");
+    for row in &sel.class {
+        let task = row.task;
+        let name = if row.key == "baseline" { "baseline (SVM on raw)" } else { row.key };
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} ({}) | {:.4} | {} | {:.4} | {:.4} | {} | {} | {} |",
+            task.name(),
+            name,
+            with_ci(&row.est.test, 4),
+            headline_averaging(task),
+            row.est.test.std,
+            row.est.minus_baseline.as_ref().map(|e| signed_ci(e, 3)).unwrap_or_else(|| "—".into()),
+            row.est.averages[2].mean,
+            row.est.averages[3].mean,
+            row.model.and_then(|m| m.latent).map(|l| l.to_string()).unwrap_or_else(|| "—".into()),
+            row.model.map(|m| format!("`{}`", m.label)).unwrap_or_else(|| "—".into()),
+            fmt(paper_f1(task, row.key)),
+        );
+    }
+    let _ =
+        writeln!(s, "\n**Selection check** — the validation estimate each choice rests on (its own validation cuts, 95 % interval over them) against the test F1 on cuts never used for selection:\n");
+    let _ = writeln!(s, "| task | model | validation F1 [95 % CI] | test F1 | test inside the validation interval |");
+    let _ = writeln!(s, "|---|---|---|---|---|");
+    for row in sel.class.iter().filter(|r| r.model.is_some()) {
+        let inside = row.est.val.ci95.contains(row.est.test.mean);
+        let _ = writeln!(s, "| {} | {} | {} | {:.4} | {} |", row.task.name(), row.key, with_ci(&row.est.val, 4), row.est.test.mean, if inside { "yes" } else { "**no**" });
     }
     let _ = writeln!(s, "\n## Table III — prediction of the next positions and velocities, test split\n");
     let _ = writeln!(s, "`RMSE (norm.)` is over the 12 z-scored next-step changes; position RMSE in rad, velocity RMSE in rad/s; `MSE pos` in rad² is the quantity the paper's \"RMSE\" most likely reports (see docs/results.md). Persistence = predict no change.\n");
-    let _ = writeln!(s, "| model | RMSE (norm.) | RMSE position (rad) | RMSE velocity (rad/s) | MSE pos (rad²) | chosen model | paper \"RMSE\" |");
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
-    for family in ["vae", "vqvae", "lstm"] {
-        if let Some(m) = select_predictor(outcome, family) {
-            let p = &m.prediction.as_ref().expect("filtered").test;
-            let _ = writeln!(
-                s,
-                "| {family} | {:.4} | {:.5} | {:.5} | {:.3e} | `{}` | {} |",
-                p.rmse_normalised,
-                p.rmse_position_rad,
-                p.rmse_velocity_rad_per_s,
-                p.mse_position_rad2,
-                m.label,
-                paper_rmse(family).map(|v| format!("{v:.2e}")).unwrap_or_else(|| "—".into())
-            );
-        }
+    let _ = writeln!(
+        s,
+        "| model | RMSE (norm.) [95 % CI] | RMSE position (rad) [95 % CI] | RMSE velocity (rad/s) [95 % CI] | MSE pos (rad²) | Δ RMSE vs persistence [95 % CI] | chosen model | paper \"RMSE\" |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+    for row in &sel.pred {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {:.3e} | {} | {} | {} |",
+            row.key,
+            with_ci(&row.est.test[0], 4),
+            with_ci(&row.est.test[1], 5),
+            with_ci(&row.est.test[2], 5),
+            mean_of(row.folds.folds.iter().map(|p| p.test.mse_position_rad2)),
+            row.est.minus_persistence.as_ref().map(|e| signed_ci(e, 3)).unwrap_or_else(|| "—".into()),
+            row.model.map(|m| format!("`{}`", m.label)).unwrap_or_else(|| "next = last".into()),
+            paper_rmse(row.key).map(|v| format!("{v:.2e}")).unwrap_or_else(|| "—".into())
+        );
     }
-    let p = &outcome.persistence.test;
-    let _ = writeln!(s, "| persistence | {:.4} | {:.5} | {:.5} | {:.3e} | next = last | — |", p.rmse_normalised, p.rmse_position_rad, p.rmse_velocity_rad_per_s, p.mse_position_rad2);
-    let _ = writeln!(s, "\n## Every model of the sweep (test scores; selection used validation)\n");
-    let _ = writeln!(s, "| model | latent | best epoch / run | val loss | cutting F1 (bin.) | material F1 (macro) | thickness F1 (macro) | RMSE (norm.) | codes used |");
+    let _ = writeln!(s, "\n## Every model of the sweep (test scores, mean over folds; selection used validation)\n");
+    let _ = writeln!(s, "| model | latent | best epoch / run (fold 1) | val loss | cutting F1 (bin.) | material F1 (macro) | thickness F1 (macro) | RMSE (norm.) | codes used |");
     let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
     for m in &outcome.models {
-        let c = |t: Task| m.classification.get(&t).map(|sc| format!("{:.4}", headline(t, &sc.test))).unwrap_or_else(|| "—".into());
+        let c = |t: Task| m.classification.get(&t).map(|tf| format!("{:.4}", tf.mean_test(t))).unwrap_or_else(|| "—".into());
         let _ = writeln!(
             s,
             "| `{}` | {} | {} / {} | {:.4} | {} | {} | {} | {} | {} |",
             m.label,
             m.latent.map(|l| l.to_string()).unwrap_or_else(|| "—".into()),
-            m.train.best_epoch,
-            m.train.epochs_run,
-            m.train.best_val_loss,
+            m.train[0].best_epoch,
+            m.train[0].epochs_run,
+            m.mean_val_loss(),
             c(Task::Cutting),
             c(Task::Material),
             c(Task::Thickness),
-            m.prediction.as_ref().map(|p| format!("{:.4}", p.test.rmse_normalised)).unwrap_or_else(|| "—".into()),
+            m.prediction.as_ref().map(|p| format!("{:.4}", p.mean_test())).unwrap_or_else(|| "—".into()),
             m.codebook_usage.map(|(u, p)| format!("{u} (perplexity {p:.1})")).unwrap_or_else(|| "—".into()),
         );
     }
@@ -246,8 +453,9 @@ pub fn results_markdown(args: &ReproduceArgs, outcome: &Outcome) -> String {
 /// Writes `results.json` and `results.md` into `out`.
 pub fn write_all(out: &Path, args: &ReproduceArgs, outcome: &Outcome) -> Result<(), ReproduceError> {
     ensure_dir(out)?;
-    let json = serde_json::to_string_pretty(&results_json(args, outcome)).expect("results are serialisable");
-    for (name, bytes) in [("results.json", json.into_bytes()), ("results.md", results_markdown(args, outcome).into_bytes())] {
+    let sel = selected(args, outcome);
+    let json = serde_json::to_string_pretty(&json_of(args, outcome, &sel)).expect("results are serialisable");
+    for (name, bytes) in [("results.json", json.into_bytes()), ("results.md", markdown_of(args, outcome, &sel).into_bytes())] {
         let path = out.join(name);
         crate::io::write_file(&path, &bytes)?;
     }

@@ -18,9 +18,11 @@
 //! The datasets go to `OUT/data/<label>` (re-running resumes them); results to
 //! `OUT/results.json`, `OUT/results.md`, `OUT/r2.png` and `OUT/delta_f1.png`.
 
-use super::curves::{fine_tune, pretrain, score, train_from_scratch, trainings_bar, vae_spec, MeanStd, RealBench, Scores, SyntheticBench};
+use super::curves::{fine_tune, pretrain, score, train_from_scratch, trainings_bar, vae_spec, MeanStd, RealBench, Scores, SyntheticBench, METRICS};
+use super::intervals::{cell, delta_cell, metric_estimate, paired_estimate, TestSet};
 use crate::data_file::{self, DataFileError};
 use crate::dataset::{self, Normalizer, WindowConfig, Windows};
+use crate::eval::uncertainty::Estimate;
 use crate::models::map_rows;
 use crate::models::train::TrainConfig;
 use crate::seed::derive_seed;
@@ -162,12 +164,15 @@ pub struct AblateResults {
     pub datasets: Vec<DatasetInfo>,
     /// One entry per (family, parameter); parameters that did not vary are left out.
     pub probes: Vec<Probe>,
-    /// `metric → per-seed values` of the base scenario's pretrained, fine-tuned VAE.
-    pub base: BTreeMap<String, Vec<f64>>,
+    /// Scores of the base scenario's pretrained, fine-tuned VAE, one per seed.
+    pub base: Vec<Scores>,
     /// The same for a VAE trained on the real fraction only (reference).
-    pub real_only: BTreeMap<String, Vec<f64>>,
-    /// `family → metric → per-seed values` without that family's randomisation.
-    pub without: BTreeMap<String, BTreeMap<String, Vec<f64>>>,
+    pub real_only: Vec<Scores>,
+    /// `family → scores per seed` without that family's randomisation.
+    pub without: BTreeMap<String, Vec<Scores>>,
+    /// The real test cuts and labels the scores were measured on.
+    #[serde(skip)]
+    pub test: TestSet,
 }
 
 /// Ridge penalties tried (relative to the number of fitting rows; features standardised).
@@ -323,15 +328,6 @@ fn load_probed(g: &Generated, window: &WindowConfig) -> Result<Probed, Sim2RealE
     Ok(Probed { windows, params })
 }
 
-fn put(map: &mut BTreeMap<String, Vec<f64>>, s: &Scores) {
-    for (task, v) in &s.f1 {
-        map.entry(task.clone()).or_default().push(*v);
-    }
-    if let Some(r) = s.rmse {
-        map.entry("prediction".into()).or_default().push(r);
-    }
-}
-
 /// Runs the experiment.
 pub fn run(args: &AblateArgs) -> Result<AblateResults, Sim2RealError> {
     let cfg = &args.config;
@@ -368,7 +364,7 @@ pub fn run(args: &AblateArgs) -> Result<AblateResults, Sim2RealError> {
     // The real data is checked before anything is generated.
     let bench = RealBench::load(&args.real, args.test.as_deref(), &cfg.window)?;
     let base = generate(&base_derived, "base", args)?;
-    let mut results = AblateResults { datasets: vec![base.info.clone()], ..AblateResults::default() };
+    let mut results = AblateResults { datasets: vec![base.info.clone()], test: TestSet::of(&bench.test), ..AblateResults::default() };
     let mut generated = Vec::new();
     for (label, fams, alone, without) in &families {
         let a = generate(alone, &format!("alone-{label}"), args)?;
@@ -399,13 +395,13 @@ pub fn run(args: &AblateArgs) -> Result<AblateResults, Sim2RealError> {
         pb.set_message(format!("seed {seed_value}: real only"));
         let norm_f = Normalizer::fit(&rf).ok_or_else(|| Sim2RealError::data(&args.real, "the real training fraction holds no windows"))?;
         let (m_r, _) = train_from_scratch(&spec, &norm_f, &rf, &bench.val, &cfg.train, model_seed)?;
-        put(&mut results.real_only, &score(&m_r, &norm_f, &rf, &bench)?);
+        results.real_only.push(score(&m_r, &norm_f, &rf, &bench)?);
         pb.inc(1);
         pb.set_message(format!("seed {seed_value}: base"));
         let (_, vm) = pretrain(&spec, &base_bench, &cfg.train, model_seed)?;
         pb.inc(1);
         let m = fine_tune(&spec, &vm, &base_bench.norm, &rf, &bench.val, &cfg.fine_tune, model_seed)?;
-        put(&mut results.base, &score(&m, &base_bench.norm, &rf, &bench)?);
+        results.base.push(score(&m, &base_bench.norm, &rf, &bench)?);
         pb.inc(1);
         for (k, (label, fams, probed, probe_bench, without_bench)) in prepared.iter().enumerate() {
             pb.set_message(format!("seed {seed_value}: {label} alone (probe)"));
@@ -416,7 +412,7 @@ pub fn run(args: &AblateArgs) -> Result<AblateResults, Sim2RealError> {
             let (_, vm_w) = pretrain(&spec, without_bench, &cfg.train, model_seed)?;
             pb.inc(1);
             let m_w = fine_tune(&spec, &vm_w, &without_bench.norm, &rf, &bench.val, &cfg.fine_tune, model_seed)?;
-            put(results.without.entry(label.clone()).or_default(), &score(&m_w, &without_bench.norm, &rf, &bench)?);
+            results.without.entry(label.clone()).or_default().push(score(&m_w, &without_bench.norm, &rf, &bench)?);
             pb.inc(1);
         }
     }
@@ -501,25 +497,22 @@ fn probe_family(k: usize, fams: &[String], label: &str, probed: &Probed, model: 
     Ok(())
 }
 
-/// `family → metric → {mean, std}` of F1(without) − F1(base) (RMSE difference for
-/// `prediction`), paired by seed.
-pub fn deltas(r: &AblateResults) -> BTreeMap<String, BTreeMap<String, MeanStd>> {
-    r.without
-        .iter()
-        .map(|(fam, metrics)| {
-            let d = metrics.iter().filter_map(|(m, v)| r.base.get(m).map(|b| (m.clone(), MeanStd::of(&v.iter().zip(b).map(|(w, b)| w - b).collect::<Vec<_>>())))).collect();
-            (fam.clone(), d)
-        })
-        .collect()
+/// `family → metric → estimate` of F1(without) − F1(base) (RMSE difference for `prediction`),
+/// paired by seed and by resampled test cut.
+pub fn deltas(r: &AblateResults) -> BTreeMap<String, BTreeMap<String, Estimate>> {
+    r.without.iter().map(|(fam, runs)| (fam.clone(), METRICS.iter().filter_map(|m| paired_estimate(&r.test, m, runs, &r.base).map(|e| (m.to_string(), e))).collect())).collect()
 }
 
-const METRICS: [&str; 4] = ["cutting", "material", "thickness", "prediction"];
+/// `metric → estimate` (mean and std over seeds, interval over test cuts) of one regime's runs.
+pub fn summary(r: &AblateResults, runs: &[Scores]) -> BTreeMap<String, Estimate> {
+    METRICS.iter().filter_map(|m| metric_estimate(&r.test, m, runs).map(|e| (m.to_string(), e))).collect()
+}
 
 /// Writes `results.json`, `results.md`, `r2.png` and `delta_f1.png` into `out`.
 pub fn write(out: &Path, args: &AblateArgs, r: &AblateResults) -> Result<(), Sim2RealError> {
     use crate::plot::{bar_chart, BarGroup};
     crate::io::create_dir_all(out)?;
-    let summary = |m: &BTreeMap<String, Vec<f64>>| m.iter().map(|(k, v)| (k.clone(), MeanStd::of(v))).collect::<BTreeMap<_, _>>();
+    let summary = |runs: &[Scores]| summary(r, runs);
     let probes: Vec<serde_json::Value> = r
         .probes
         .iter()
@@ -538,6 +531,7 @@ pub fn write(out: &Path, args: &AblateArgs, r: &AblateResults) -> Result<(), Sim
         "metrics": "cutting: binary F1; material, thickness: macro F1 (SVM on the VAE latent, real test cuts); prediction: RMSE of next positions and velocities in real target-std units. r2: out-of-sample R² of a ridge probe, 2-fold over whole cuts (shuffled per specimen)",
         "datasets": r.datasets,
         "r2": probes,
+        "uncertainty": "mean and sample std over the seeds; ci95: 95 % percentile bootstrap over whole real test cuts (1000 replicates); delta: paired by seed and resampled cut, significant when ci95 excludes 0",
         "f1": { "base": summary(&r.base), "real_only": summary(&r.real_only), "without": r.without.iter().map(|(k, m)| (k.clone(), summary(m))).collect::<BTreeMap<_, _>>() },
         "delta": deltas(r),
     });
@@ -575,21 +569,12 @@ fn markdown(args: &AblateArgs, r: &AblateResults) -> String {
         let name = if p.log10 { format!("log10 {}", p.parameter) } else { p.parameter.clone() };
         md.push_str(&format!("| {} | {} | {} | {:.3} ± {:.3} | {} | {} |\n", p.family, name, p.windows, m.mean, m.std, f(p.raw_window), f(p.specimen_only)));
     }
-    md.push_str("\n## (ii) Real-data scores after pretraining\n\nΔ = without − base, paired by seed (negative F1 Δ: the family's randomisation helps; for prediction RMSE, positive Δ: it helps).\n\n| pretraining data | ");
+    md.push_str("\n## (ii) Real-data scores after pretraining\n\nMean ± std over seeds [95 % bootstrap interval over the real test cuts]. Δ = without − base, paired by seed and resampled cut; `*` = the interval excludes 0 (negative F1 Δ: the family's randomisation helps; for prediction RMSE, positive Δ: it helps).\n\n| pretraining data | ");
     md.push_str(&METRICS.join(" | "));
     md.push_str(" |\n|---|---|---|---|---|\n");
-    let row = |name: &str, m: &BTreeMap<String, Vec<f64>>| {
-        let cells: Vec<String> = METRICS
-            .iter()
-            .map(|k| {
-                m.get(*k)
-                    .map(|v| {
-                        let s = MeanStd::of(v);
-                        format!("{:.3} ± {:.3}", s.mean, s.std)
-                    })
-                    .unwrap_or_else(|| "—".into())
-            })
-            .collect();
+    let row = |name: &str, runs: &[Scores]| {
+        let s = summary(r, runs);
+        let cells: Vec<String> = METRICS.iter().map(|k| s.get(*k).map(cell).unwrap_or_else(|| "—".into())).collect();
         format!("| {name} | {} |\n", cells.join(" | "))
     };
     md.push_str(&row("real only (no pretraining)", &r.real_only));
@@ -597,7 +582,7 @@ fn markdown(args: &AblateArgs, r: &AblateResults) -> String {
     let d = deltas(r);
     for (fam, m) in &r.without {
         md.push_str(&row(&format!("without {fam}"), m));
-        let cells: Vec<String> = METRICS.iter().map(|k| d.get(fam).and_then(|x| x.get(*k)).map(|s| format!("{:+.3} ± {:.3}", s.mean, s.std)).unwrap_or_else(|| "—".into())).collect();
+        let cells: Vec<String> = METRICS.iter().map(|k| d.get(fam).and_then(|x| x.get(*k)).map(delta_cell).unwrap_or_else(|| "—".into())).collect();
         md.push_str(&format!("| Δ without {fam} | {} |\n", cells.join(" | ")));
     }
     md

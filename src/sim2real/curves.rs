@@ -20,13 +20,16 @@ use crate::dataset::{self, Dataset, Fractions, Normalizer, Protocol, Task, Windo
 use crate::eval::classify::headline;
 use crate::eval::metrics::f1_scores;
 use crate::eval::svm::{fit, SvmParams};
+use crate::eval::uncertainty::Estimate;
 use crate::models::train::{train, Data, TrainConfig};
 use crate::models::{build, map_rows, Decoder, LstmConfig, Model, ModelSpec, VaeConfig, VqVaeConfig};
 use crate::seed::{self, derive_seed};
 use crate::sim2real::error::Sim2RealError;
+use crate::sim2real::intervals::{cell, delta_cell, metric_estimate, paired_estimate, TestSet};
 use candle_nn::VarMap;
 use indicatif::{ProgressBar, ProgressStyle};
 use rand::seq::SliceRandom;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -120,6 +123,13 @@ pub struct Scores {
     pub f1: BTreeMap<String, f64>,
     /// Prediction RMSE in units of the real training target std.
     pub rmse: Option<f64>,
+    /// Predicted class of every test window, per task (for intervals over cuts).
+    #[serde(skip)]
+    pub test_pred: BTreeMap<String, Vec<usize>>,
+    /// Squared prediction error of every test window, summed over the 12 outputs (real
+    /// target-std units).
+    #[serde(skip)]
+    pub test_sq: Vec<f64>,
 }
 
 /// The real side of a sim-to-real experiment: windows of the real root, its by-cut split (or
@@ -207,24 +217,23 @@ pub fn score(model: &Model, norm: &Normalizer, svm_train: &Windows, bench: &Real
         let (ltr, lte): (Vec<f64>, Vec<f64>) = (ltr.into_iter().map(f64::from).collect(), lte.into_iter().map(f64::from).collect());
         for task in Task::ALL {
             let y = svm_train.labels(task);
-            let model = fit(&ltr, ld, &y, &SvmParams::default());
-            let f1 = match model {
-                Ok(m) => headline(task, &f1_scores(&test.labels(task), &m.predict(&lte), task.n_classes())),
+            let pred = match fit(&ltr, ld, &y, &SvmParams::default()) {
+                Ok(m) => m.predict(&lte),
                 // One class only in the SVM's training labels (e.g. a tiny fraction): predict it.
-                Err(_) => headline(task, &f1_scores(&test.labels(task), &vec![y.first().copied().unwrap_or(0); test.len()], task.n_classes())),
+                Err(_) => vec![y.first().copied().unwrap_or(0); test.len()],
             };
-            s.f1.insert(task.name().into(), f1);
+            s.f1.insert(task.name().into(), headline(task, &f1_scores(&test.labels(task), &pred, task.n_classes())));
+            s.test_pred.insert(task.name().into(), pred);
         }
     }
     if let Some((pred, _)) = map_rows(&xte, dim, |t| model.predict(t))? {
         let phys = norm.predictions_to_physical(test, &pred);
-        let mut sq = 0.0;
-        for (p, row) in phys.chunks_exact(TARGET_DIM).zip(test.next.chunks_exact(TARGET_DIM)) {
-            for k in 0..TARGET_DIM {
-                sq += ((p[k] - row[k]) / bench.eval_norm.target_std[k]).powi(2);
-            }
-        }
-        s.rmse = Some((sq / (test.len() * TARGET_DIM).max(1) as f64).sqrt());
+        s.test_sq = phys
+            .chunks_exact(TARGET_DIM)
+            .zip(test.next.chunks_exact(TARGET_DIM))
+            .map(|(p, row)| (0..TARGET_DIM).map(|k| ((p[k] - row[k]) / bench.eval_norm.target_std[k]).powi(2)).sum::<f64>())
+            .collect();
+        s.rmse = Some((s.test_sq.iter().sum::<f64>() / (test.len() * TARGET_DIM).max(1) as f64).sqrt());
     }
     Ok(s)
 }
@@ -292,14 +301,64 @@ pub struct Sim2RealArgs {
     pub progress: bool,
 }
 
-/// `results[model][task][regime][fraction]` = one value per seed.
-pub type Raw = BTreeMap<String, BTreeMap<String, BTreeMap<String, BTreeMap<String, Vec<f64>>>>>;
+/// Every model's scores, `runs[model][regime][fraction]` = one [`Scores`] per seed, and the
+/// real test windows they were scored on.
+#[derive(Clone, Debug, Default)]
+pub struct Raw {
+    /// Scores per model, regime and fraction, one per seed (in seed order).
+    pub runs: BTreeMap<String, BTreeMap<String, BTreeMap<String, Vec<Scores>>>>,
+    /// The real test cuts and labels.
+    pub test: TestSet,
+}
+
+/// The metrics of a run: the three tasks' F1 and the prediction RMSE.
+pub const METRICS: [&str; 4] = ["cutting", "material", "thickness", "prediction"];
 
 /// A progress bar counting trainings (hidden unless `show`).
 pub fn trainings_bar(what: &str, total: u64, show: bool) -> ProgressBar {
     let pb = ProgressBar::with_draw_target(Some(total), crate::progress::target(show));
     pb.set_style(ProgressStyle::with_template(&format!("{what} [{{bar:30}}] {{pos}}/{{len}} trainings ({{elapsed}}, eta {{eta}}) {{msg}}")).unwrap_or_else(|_| ProgressStyle::default_bar()));
     pb
+}
+
+/// One model and seed: pretrained on the synthetic root, then per fraction the real-only and
+/// the fine-tuned model; returns `(regime, fraction, scores)` in that order.
+fn run_job(
+    cfg: &Sim2RealConfig,
+    bench: &RealBench,
+    syn: &SyntheticBench,
+    name: &str,
+    spec: &ModelSpec,
+    seed_value: u64,
+    pb: &ProgressBar,
+) -> Result<Vec<(&'static str, String, Scores)>, Sim2RealError> {
+    let mut out = Vec::new();
+    let model_seed = derive_seed(seed_value, &format!("sim2real/{name}"));
+    pb.set_message(format!("{name} seed {seed_value}: synthetic"));
+    let (m_syn, vm_syn) = pretrain(spec, syn, &cfg.train, model_seed)?;
+    pb.inc(1);
+    for &f in &cfg.fractions {
+        let key = format!("{f}");
+        let rf = bench.fraction(f, seed_value);
+        let zero_shot = score(&m_syn, &syn.norm, if f > 0.0 { &rf } else { &syn.train }, bench)?;
+        out.push(("synthetic_only", key.clone(), zero_shot.clone()));
+        if f <= 0.0 {
+            out.push(("pretrained", key, zero_shot));
+            continue;
+        }
+        // Real only, normalised with the fraction's own statistics.
+        pb.set_message(format!("{name} seed {seed_value}: real only {f}"));
+        let norm_f = Normalizer::fit(&rf).expect("non-empty");
+        let (m_r, _) = train_from_scratch(spec, &norm_f, &rf, &bench.val, &cfg.train, model_seed)?;
+        pb.inc(1);
+        out.push(("real_only", key.clone(), score(&m_r, &norm_f, &rf, bench)?));
+        // Pretrained on synthetic, fine-tuned on the fraction with the synthetic statistics.
+        pb.set_message(format!("{name} seed {seed_value}: fine-tune {f}"));
+        let m_p = fine_tune(spec, &vm_syn, &syn.norm, &rf, &bench.val, &cfg.fine_tune, model_seed)?;
+        pb.inc(1);
+        out.push(("pretrained", key, score(&m_p, &syn.norm, &rf, bench)?));
+    }
+    Ok(out)
 }
 
 /// Runs the experiment; returns the raw per-seed values.
@@ -328,43 +387,14 @@ pub fn run(args: &Sim2RealArgs) -> Result<Raw, Sim2RealError> {
     }
     let nonzero = cfg.fractions.iter().filter(|&&f| f > 0.0).count();
     let pb = trainings_bar("sim2real", (specs.len() * cfg.seeds.len() * (1 + 2 * nonzero)) as u64, args.progress);
-    let mut raw: Raw = BTreeMap::new();
-    for (name, spec) in &specs {
-        for &seed_value in &cfg.seeds {
-            let model_seed = derive_seed(seed_value, &format!("sim2real/{name}"));
-            pb.set_message(format!("{name} seed {seed_value}: synthetic"));
-            let (m_syn, vm_syn) = pretrain(spec, &syn, &cfg.train, model_seed)?;
-            pb.inc(1);
-            for &f in &cfg.fractions {
-                let key = format!("{f}");
-                let rf = bench.fraction(f, seed_value);
-                let mut put = |regime: &str, s: &Scores| {
-                    let m = raw.entry(name.to_string()).or_default();
-                    for (task, v) in &s.f1 {
-                        m.entry(task.clone()).or_default().entry(regime.into()).or_default().entry(key.clone()).or_default().push(*v);
-                    }
-                    if let Some(r) = s.rmse {
-                        m.entry("prediction".into()).or_default().entry(regime.into()).or_default().entry(key.clone()).or_default().push(r);
-                    }
-                };
-                let zero_shot = score(&m_syn, &syn.norm, if f > 0.0 { &rf } else { &syn.train }, &bench)?;
-                put("synthetic_only", &zero_shot);
-                if f <= 0.0 {
-                    put("pretrained", &zero_shot);
-                    continue;
-                }
-                // Real only, normalised with the fraction's own statistics.
-                pb.set_message(format!("{name} seed {seed_value}: real only {f}"));
-                let norm_f = Normalizer::fit(&rf).expect("non-empty");
-                let (m_r, _) = train_from_scratch(spec, &norm_f, &rf, &bench.val, &cfg.train, model_seed)?;
-                pb.inc(1);
-                put("real_only", &score(&m_r, &norm_f, &rf, &bench)?);
-                // Pretrained on synthetic, fine-tuned on the fraction with the synthetic statistics.
-                pb.set_message(format!("{name} seed {seed_value}: fine-tune {f}"));
-                let m_p = fine_tune(spec, &vm_syn, &syn.norm, &rf, &bench.val, &cfg.fine_tune, model_seed)?;
-                pb.inc(1);
-                put("pretrained", &score(&m_p, &syn.norm, &rf, &bench)?);
-            }
+    // Every (model, seed) runs as its own job, in parallel; a job depends only on its own seeds,
+    // so the results are the same for any thread count.
+    let jobs: Vec<(&str, &ModelSpec, u64)> = specs.iter().flat_map(|(name, spec)| cfg.seeds.iter().map(move |&s| (*name, spec, s))).collect();
+    let done: Vec<Vec<(&'static str, String, Scores)>> = jobs.par_iter().map(|&(name, spec, seed_value)| run_job(cfg, &bench, &syn, name, spec, seed_value, &pb)).collect::<Result<_, _>>()?;
+    let mut raw = Raw { test: TestSet::of(&bench.test), ..Raw::default() };
+    for ((name, _, _), scores) in jobs.iter().zip(done) {
+        for (regime, key, s) in scores {
+            raw.runs.entry(name.to_string()).or_default().entry(regime.into()).or_default().entry(key).or_default().push(s);
         }
     }
     pb.finish_and_clear();
@@ -389,13 +419,47 @@ impl MeanStd {
     }
 }
 
-/// `model → task → regime → fraction → {mean, std}`.
-pub fn summarise(raw: &Raw) -> BTreeMap<String, BTreeMap<String, BTreeMap<String, BTreeMap<String, MeanStd>>>> {
-    raw.iter()
-        .map(|(m, tasks)| {
-            (m.clone(), tasks.iter().map(|(t, regimes)| (t.clone(), regimes.iter().map(|(r, fr)| (r.clone(), fr.iter().map(|(f, v)| (f.clone(), MeanStd::of(v))).collect())).collect())).collect())
-        })
-        .collect()
+/// `model → metric → regime → fraction → estimate` (mean and std over seeds, 95 % interval
+/// over the real test cuts); metrics a model does not have are left out.
+pub type Summary = BTreeMap<String, BTreeMap<String, BTreeMap<String, BTreeMap<String, Estimate>>>>;
+
+/// The [`Summary`] of `raw`.
+pub fn summarise(raw: &Raw) -> Summary {
+    let mut out: Summary = BTreeMap::new();
+    for (model, regimes) in &raw.runs {
+        for metric in METRICS {
+            for (regime, fractions) in regimes {
+                for (f, scores) in fractions {
+                    if let Some(e) = metric_estimate(&raw.test, metric, scores) {
+                        out.entry(model.clone()).or_default().entry(metric.into()).or_default().entry(regime.clone()).or_default().insert(f.clone(), e);
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The paired differences reported: `(name, regime a, regime b)` for a − b.
+pub const DIFFERENCES: [(&str, &str, &str); 2] = [("pretrained_minus_real_only", "pretrained", "real_only"), ("synthetic_only_minus_real_only", "synthetic_only", "real_only")];
+
+/// `model → metric → difference → fraction → estimate` of the [`DIFFERENCES`], paired by seed
+/// and resampled cut.
+pub fn differences(raw: &Raw) -> Summary {
+    let mut out: Summary = BTreeMap::new();
+    for (model, regimes) in &raw.runs {
+        for metric in METRICS {
+            for (name, a, b) in DIFFERENCES {
+                let (Some(ra), Some(rb)) = (regimes.get(a), regimes.get(b)) else { continue };
+                for (f, sa) in ra {
+                    if let Some(e) = rb.get(f).and_then(|sb| paired_estimate(&raw.test, metric, sa, sb)) {
+                        out.entry(model.clone()).or_default().entry(metric.into()).or_default().entry(name.into()).or_default().insert(f.clone(), e);
+                    }
+                }
+            }
+        }
+    }
+    out
 }
 
 /// Writes `results.json` (`curves.<task>.<regime>[<fraction>]`: the VAE for the
@@ -405,6 +469,7 @@ pub fn write(out: &Path, args: &Sim2RealArgs, raw: &Raw) -> Result<(), Sim2RealE
     use crate::plot::{line_chart_grid, LineChart, Series};
     crate::io::create_dir_all(out)?;
     let by_model = summarise(raw);
+    let diffs = differences(raw);
     let mut curves = serde_json::Map::new();
     for task in ["cutting", "material", "thickness"] {
         if let Some(t) = by_model.get("vae").and_then(|m| m.get(task)) {
@@ -415,19 +480,28 @@ pub fn write(out: &Path, args: &Sim2RealArgs, raw: &Raw) -> Result<(), Sim2RealE
     if let Some(t) = by_model.get(pred_model).and_then(|m| m.get("prediction")) {
         curves.insert("prediction".into(), serde_json::to_value(t).expect("serialisable"));
     }
+    let test_cuts = {
+        let mut c = raw.test.cut.clone();
+        c.sort_unstable();
+        c.dedup();
+        c.len()
+    };
     let json = serde_json::json!({
         "experiment": args.config,
         "synthetic": args.synthetic.display().to_string(),
         "real": args.real.display().to_string(),
         "test_root": args.test.as_ref().map(|p| p.display().to_string()),
         "metrics": "cutting: binary F1; material, thickness: macro F1 (SVM on the latent, real test cuts); prediction: RMSE of next positions and velocities in units of the real training split's target std",
+        "uncertainty": "mean and sample std over the seeds; ci95: 95 % percentile bootstrap over whole real test cuts (1000 replicates), each replicate averaging the seeds' scores on the resampled cuts; differences are paired by seed and resampled cut, significant when ci95 excludes 0",
+        "test_cuts": test_cuts,
         "prediction_model": pred_model,
         "curves": curves,
         "by_model": by_model,
+        "differences": diffs,
     });
     let write = |name: &str, bytes: &[u8]| crate::io::write_file(&out.join(name), bytes);
     write("results.json", serde_json::to_string_pretty(&json).expect("serialisable").as_bytes())?;
-    let mut md = format!("# sim2real — `{}`\n\nMean ± std over seeds {:?}; fractions of the real training cuts (whole cuts, stratified by specimen). Cutting: binary F1; material, thickness: macro F1; prediction: RMSE in real target-std units (lower is better).\n", args.config.name, args.config.seeds);
+    let mut md = format!("# sim2real — `{}`\n\nMean ± std over seeds {:?} [95 % bootstrap interval over the real test cuts]; fractions of the real training cuts (whole cuts, stratified by specimen). Cutting: binary F1; material, thickness: macro F1; prediction: RMSE in real target-std units (lower is better). Δ rows: paired differences, `*` = the interval excludes 0.\n", args.config.name, args.config.seeds);
     let regimes = ["real_only", "synthetic_only", "pretrained"];
     for (model, tasks) in &by_model {
         md.push_str(&format!(
@@ -437,9 +511,13 @@ pub fn write(out: &Path, args: &Sim2RealArgs, raw: &Raw) -> Result<(), Sim2RealE
         ));
         for (task, r) in tasks {
             for regime in regimes {
-                let cells: Vec<String> =
-                    args.config.fractions.iter().map(|f| r.get(regime).and_then(|x| x.get(&format!("{f}"))).map(|m| format!("{:.3} ± {:.3}", m.mean, m.std)).unwrap_or_else(|| "—".into())).collect();
+                let cells: Vec<String> = args.config.fractions.iter().map(|f| r.get(regime).and_then(|x| x.get(&format!("{f}"))).map(cell).unwrap_or_else(|| "—".into())).collect();
                 md.push_str(&format!("| {task} | {regime} | {} |\n", cells.join(" | ")));
+            }
+            for (name, _, _) in DIFFERENCES {
+                let d = diffs.get(model).and_then(|m| m.get(task)).and_then(|m| m.get(name));
+                let cells: Vec<String> = args.config.fractions.iter().map(|f| d.and_then(|x| x.get(&format!("{f}"))).map(delta_cell).unwrap_or_else(|| "—".into())).collect();
+                md.push_str(&format!("| {task} | Δ {} | {} |\n", name.replace("_minus_", " − ").replace('_', " "), cells.join(" | ")));
             }
         }
         let charts: Vec<LineChart> = tasks
@@ -450,7 +528,13 @@ pub fn write(out: &Path, args: &Sim2RealArgs, raw: &Raw) -> Result<(), Sim2RealE
                 y_label: if task == "prediction" { "RMSE (real std units)".into() } else { "test F1".into() },
                 series: regimes
                     .iter()
-                    .filter_map(|reg| r.get(*reg).map(|x| Series { name: reg.to_string(), points: x.iter().filter_map(|(f, m)| f.parse::<f64>().ok().map(|f| (f, m.mean))).collect() }))
+                    .filter_map(|reg| {
+                        r.get(*reg).map(|x| Series {
+                            name: reg.to_string(),
+                            points: x.iter().filter_map(|(f, m)| f.parse::<f64>().ok().map(|f| (f, m.mean))).collect(),
+                            errors: x.iter().filter_map(|(f, m)| f.parse::<f64>().ok().map(|f| (f, m.ci95.lo, m.ci95.hi))).collect(),
+                        })
+                    })
                     .collect(),
                 log_y: false,
                 y_range: None,

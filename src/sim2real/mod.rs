@@ -11,5 +11,6 @@ pub mod detect;
 pub mod error;
 pub mod gap;
 pub mod identify;
+pub mod intervals;
 pub mod labels;
 pub mod replay;
