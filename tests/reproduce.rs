@@ -116,6 +116,19 @@ fn random_protocol_warns_about_leakage_and_separate_test_root_works() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
     assert_eq!(json["data"]["n_cuts_per_split"]["test"], 2);
+    // Folds work with a separate test root (every cut of --real in some fold) and under the
+    // random protocol (folds over windows).
+    for (name, extra) in [("held_folds", vec!["--test", test_root.to_str().unwrap(), "--folds", "2"]), ("random_folds", vec!["--protocol", "random", "--folds", "2"])] {
+        let out = d.path().join(name);
+        let o = run(&root, &out, &scenario, &extra, "2");
+        assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
+        let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+        assert_eq!(json["data"]["folds"], 2, "{name}");
+        assert_eq!(json["classification"]["material"]["vae"]["folds"], 2, "{name}");
+    }
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.path().join("held_folds/results.json")).unwrap()).unwrap();
+    let per_fold: Vec<u64> = json["data"]["val_cuts_per_fold"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).collect();
+    assert_eq!(per_fold.iter().sum::<u64>(), 8, "all 8 cuts of --real are validated once: {per_fold:?}");
 }
 
 #[test]
