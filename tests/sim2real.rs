@@ -105,20 +105,23 @@ fn sim2real_runs_end_to_end_with_stable_keys() {
         "name = \"tiny\"\nseeds = [0, 1]\nfractions = [0.0, 0.5, 1.0]\nvae_latent_dim = 3\nvae_beta = 0.01\nvqvae_code = [2, 4, 1]\nlstm = true\n[train]\nmax_epochs = 2\npatience = 2\n[fine_tune]\nmax_epochs = 2\npatience = 2\n",
     )
     .unwrap();
+    let run = |out: &std::path::Path, threads: &str| {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_cutbench"))
+            .args(["sim2real", "--no-progress", "--synthetic"])
+            .arg(&syn)
+            .arg("--real")
+            .arg(&real)
+            .arg("--scenario")
+            .arg(&scenario)
+            .arg("--out")
+            .arg(out)
+            .env("RAYON_NUM_THREADS", threads)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
     let out = d.path().join("out");
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_cutbench"))
-        .args(["sim2real", "--no-progress", "--synthetic"])
-        .arg(&syn)
-        .arg("--real")
-        .arg(&real)
-        .arg("--scenario")
-        .arg(&scenario)
-        .arg("--out")
-        .arg(&out)
-        .env("RAYON_NUM_THREADS", "2")
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    run(&out, "2");
     let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
     for task in ["cutting", "material", "thickness", "prediction"] {
         for regime in ["synthetic_only", "pretrained"] {
@@ -144,19 +147,7 @@ fn sim2real_runs_end_to_end_with_stable_keys() {
     assert!(std::fs::read_to_string(out.join("results.md")).unwrap().contains("Δ pretrained − real only"));
     // Models and seeds train in parallel; one thread gives the same bytes.
     let out1 = d.path().join("out1");
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_cutbench"))
-        .args(["sim2real", "--no-progress", "--synthetic"])
-        .arg(&syn)
-        .arg("--real")
-        .arg(&real)
-        .arg("--scenario")
-        .arg(&scenario)
-        .arg("--out")
-        .arg(&out1)
-        .env("RAYON_NUM_THREADS", "1")
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    run(&out1, "1");
     assert_eq!(std::fs::read(out.join("results.json")).unwrap(), std::fs::read(out1.join("results.json")).unwrap(), "1 and 2 threads differ");
 }
 
