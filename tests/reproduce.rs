@@ -261,6 +261,11 @@ fn k_fold_selection_keeps_each_cut_in_one_role_and_reports_intervals_over_cuts()
             let headline = if task == "cutting" { "binary_f1" } else { "macro_f1" };
             assert_eq!(e["f1"], e[headline], "{task}/{model}: the headline is the {headline}");
             assert_eq!(e.get("minus_baseline").is_some(), model != "baseline", "{task}/{model}");
+            if let Some(d) = e.get("minus_baseline") {
+                let base = json["classification"][task]["baseline"]["f1"].as_f64().unwrap();
+                assert!((d["mean"].as_f64().unwrap() - (f1 - base)).abs() < 1e-12, "{task}/{model}: minus_baseline is model − baseline");
+                assert_eq!(d["significant"], d["ci95"]["lo"].as_f64().unwrap() > 0.0 || d["ci95"]["hi"].as_f64().unwrap() < 0.0);
+            }
             // A chosen model's F1 is the mean of its fold models' test F1 (sweep entry).
             if model != "baseline" {
                 let m = json["sweep"].as_array().unwrap().iter().find(|m| m["label"] == e["model"]).unwrap();
@@ -268,6 +273,10 @@ fn k_fold_selection_keeps_each_cut_in_one_role_and_reports_intervals_over_cuts()
                 let folds: Vec<f64> = m["classification"][task]["folds"].as_array().unwrap().iter().map(|f| f["test"][key].as_f64().unwrap()).collect();
                 assert_eq!(folds.len(), 3);
                 assert!((f1 - folds.iter().sum::<f64>() / 3.0).abs() < 1e-12, "{task}/{model}: {f1} vs {folds:?}");
+                // It is the family's model with the best mean validation F1 over the folds.
+                let mean_val = |m: &serde_json::Value| m["classification"][task]["folds"].as_array().unwrap().iter().map(|f| f["val"][key].as_f64().unwrap()).sum::<f64>() / 3.0;
+                let best = json["sweep"].as_array().unwrap().iter().filter(|o| o["family"] == model && o["classification"].get(task).is_some()).map(mean_val).fold(f64::NEG_INFINITY, f64::max);
+                assert_eq!(mean_val(m), best, "{task}/{model}: not the best mean validation F1");
             }
         }
     }
@@ -276,6 +285,11 @@ fn k_fold_selection_keeps_each_cut_in_one_role_and_reports_intervals_over_cuts()
         for key in ["rmse", "rmse_position_rad", "rmse_velocity_rad_per_s"] {
             let ci = &p[format!("{key}_ci95")];
             assert!(ci["lo"].as_f64().unwrap() <= ci["hi"].as_f64().unwrap() && p[format!("{key}_std")].as_f64().unwrap() >= 0.0, "{model}.{key}_ci95");
+        }
+        if model != "persistence" {
+            let d = p["minus_persistence"]["mean"].as_f64().unwrap();
+            let base = json["prediction"]["persistence"]["rmse"].as_f64().unwrap();
+            assert!((d - (p["rmse"].as_f64().unwrap() - base)).abs() < 1e-12, "{model}: minus_persistence is model − persistence");
         }
     }
     // One training per fold, each checkpointed.
