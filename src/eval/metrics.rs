@@ -68,6 +68,17 @@ pub fn f1_scores(truth: &[usize], pred: &[usize], n_classes: usize) -> F1Scores 
     F1Scores { binary: if k > 1 { f1(1) } else { 0.0 }, macro_avg, weighted, accuracy: if n == 0 { 0.0 } else { correct as f64 / n as f64 }, per_class }
 }
 
+/// [`f1_scores`] of `(truth, prediction)` pairs.
+pub fn f1_of_pairs(rows: &[(usize, usize)], n_classes: usize) -> F1Scores {
+    let (t, p): (Vec<usize>, Vec<usize>) = rows.iter().copied().unzip();
+    f1_scores(&t, &p, n_classes)
+}
+
+/// RMSE from per-row sums of squared errors, each over `width` outputs.
+pub fn rmse_of_row_sums(sums: impl Iterator<Item = f64>, rows: usize, width: usize) -> f64 {
+    (sums.sum::<f64>() / (rows * width).max(1) as f64).sqrt()
+}
+
 /// Root mean squared error over all entries.
 ///
 /// ```

@@ -187,3 +187,20 @@ pub fn estimate<T: Clone>(runs: &[Run<T>], seed: u64, metric: impl Fn(&[T]) -> f
     });
     Estimate { mean, std, ci95: percentile_interval(&replicates, 0.95), runs: runs.len(), cuts: cuts.len() }
 }
+
+/// [`Estimate`] of `metric(a) − metric(b)`: run `i` of `a` paired with run `i` of `b` (the same
+/// cuts, row by row), both scored on the same resampled cuts.
+pub fn paired_estimate<T: Clone>(a: &[Run<T>], b: &[Run<T>], seed: u64, metric: impl Fn(&[T]) -> f64) -> Estimate {
+    let runs: Vec<Run<(T, T)>> = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| {
+            debug_assert_eq!(x.cut, y.cut, "paired runs score the same rows");
+            Run { cut: x.cut.clone(), rows: x.rows.iter().cloned().zip(y.rows.iter().cloned()).collect() }
+        })
+        .collect();
+    estimate(&runs, seed, |rows| {
+        let (p, q): (Vec<T>, Vec<T>) = rows.iter().cloned().unzip();
+        metric(&p) - metric(&q)
+    })
+}

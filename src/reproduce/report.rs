@@ -11,8 +11,8 @@
 use super::{ensure_dir, ModelResult, Outcome, PredictionFolds, ReproduceArgs, ReproduceError, SquaredErrors, TaskFolds};
 use crate::dataset::{Task, TARGET_DIM};
 use crate::eval::classify::{headline, headline_averaging};
-use crate::eval::metrics::f1_scores;
-use crate::eval::uncertainty::{estimate, mean_std, Estimate, Run};
+use crate::eval::metrics::{f1_of_pairs, rmse_of_row_sums};
+use crate::eval::uncertainty::{estimate, mean_std, paired_estimate, Estimate, Run};
 use crate::seed::derive_seed;
 use serde_json::{json, Map, Value};
 use std::fmt::Write as _;
@@ -78,16 +78,20 @@ const AVERAGES: [&str; 4] = ["binary_f1", "macro_f1", "weighted_f1", "accuracy"]
 
 fn average_of(which: usize, n_classes: usize) -> impl Fn(&[(usize, usize)]) -> f64 {
     move |rows| {
-        let (t, p): (Vec<usize>, Vec<usize>) = rows.iter().copied().unzip();
-        let s = f1_scores(&t, &p, n_classes);
+        let s = f1_of_pairs(rows, n_classes);
         [s.binary, s.macro_avg, s.weighted, s.accuracy][which]
     }
 }
 
 fn f1_of(task: Task) -> impl Fn(&[(usize, usize)]) -> f64 {
-    move |rows| {
-        let (t, p): (Vec<usize>, Vec<usize>) = rows.iter().copied().unzip();
-        headline(task, &f1_scores(&t, &p, task.n_classes()))
+    move |rows| headline(task, &f1_of_pairs(rows, task.n_classes()))
+}
+
+/// The index of `task`'s headline F1 in [`AVERAGES`].
+fn headline_index(task: Task) -> usize {
+    match task {
+        Task::Cutting => 0,
+        Task::Material | Task::Thickness => 1,
     }
 }
 
@@ -99,22 +103,16 @@ fn bootstrap_seed(outcome_seed: u64, what: &str) -> u64 {
 pub fn class_estimates(outcome: &Outcome, seed: u64, task: Task, tf: &TaskFolds, baseline: Option<&TaskFolds>) -> ClassEstimates {
     let sc = &outcome.scored;
     let truth = &sc.test_truth[&task];
-    let test_runs: Vec<Run<(usize, usize)>> = tf.test_pred.iter().map(|p| Run { cut: sc.test_cut.clone(), rows: truth.iter().copied().zip(p.iter().copied()).collect() }).collect();
+    let test_runs_of =
+        |preds: &[Vec<usize>]| -> Vec<Run<(usize, usize)>> { preds.iter().map(|p| Run { cut: sc.test_cut.clone(), rows: truth.iter().copied().zip(p.iter().copied()).collect() }).collect() };
+    let test_runs = test_runs_of(&tf.test_pred);
     let val_runs: Vec<Run<(usize, usize)>> =
         tf.val_pred.iter().enumerate().map(|(f, p)| Run { cut: sc.val_cut[f].clone(), rows: sc.val_truth[&task][f].iter().copied().zip(p.iter().copied()).collect() }).collect();
     let s = bootstrap_seed(seed, task.name());
-    let minus_baseline = baseline.map(|b| {
-        let runs: Vec<Run<(usize, usize, usize)>> =
-            tf.test_pred.iter().zip(&b.test_pred).map(|(p, q)| Run { cut: sc.test_cut.clone(), rows: (0..truth.len()).map(|i| (truth[i], p[i], q[i])).collect() }).collect();
-        let f1 = f1_of(task);
-        estimate(&runs, s, |rows: &[(usize, usize, usize)]| {
-            let a: Vec<(usize, usize)> = rows.iter().map(|r| (r.0, r.1)).collect();
-            let b: Vec<(usize, usize)> = rows.iter().map(|r| (r.0, r.2)).collect();
-            f1(&a) - f1(&b)
-        })
-    });
+    let minus_baseline = baseline.map(|b| paired_estimate(&test_runs, &test_runs_of(&b.test_pred), s, f1_of(task)));
     let averages = [0, 1, 2, 3].map(|j| estimate(&test_runs, s, average_of(j, task.n_classes())));
-    ClassEstimates { test: estimate(&test_runs, s, f1_of(task)), val: estimate(&val_runs, s, f1_of(task)), minus_baseline, averages }
+    // The headline is one of the averages (same runs, seed and value): not bootstrapped twice.
+    ClassEstimates { test: averages[headline_index(task)], val: estimate(&val_runs, s, f1_of(task)), minus_baseline, averages }
 }
 
 /// Intervals of one predictor: RMSE normalised / position (rad) / velocity (rad/s) on the test
@@ -133,7 +131,7 @@ pub struct PredEstimates {
 const SQ_WIDTH: [usize; 3] = [TARGET_DIM, TARGET_DIM / 2, TARGET_DIM / 2];
 
 fn rmse_of(j: usize) -> impl Fn(&[SquaredErrors]) -> f64 {
-    move |rows| (rows.iter().map(|r| r[j]).sum::<f64>() / (rows.len() * SQ_WIDTH[j]).max(1) as f64).sqrt()
+    move |rows| rmse_of_row_sums(rows.iter().map(|r| r[j]), rows.len(), SQ_WIDTH[j])
 }
 
 /// The intervals of `pf` (`persistence` given: with the paired difference to it).
@@ -143,13 +141,8 @@ pub fn pred_estimates(outcome: &Outcome, seed: u64, pf: &PredictionFolds, persis
     let test_runs: Vec<Run<SquaredErrors>> = pf.test_sq.iter().map(|r| Run { cut: sc.test_cut.clone(), rows: r.clone() }).collect();
     let val_runs: Vec<Run<SquaredErrors>> = pf.val_sq.iter().enumerate().map(|(f, r)| Run { cut: sc.val_cut[f].clone(), rows: r.clone() }).collect();
     let minus_persistence = persistence.map(|q| {
-        let runs: Vec<Run<(SquaredErrors, SquaredErrors)>> =
-            pf.test_sq.iter().zip(&q.test_sq).map(|(a, b)| Run { cut: sc.test_cut.clone(), rows: a.iter().copied().zip(b.iter().copied()).collect() }).collect();
-        let r = rmse_of(0);
-        estimate(&runs, s, |rows: &[(SquaredErrors, SquaredErrors)]| {
-            let (a, b): (Vec<SquaredErrors>, Vec<SquaredErrors>) = rows.iter().copied().unzip();
-            r(&a) - r(&b)
-        })
+        let base: Vec<Run<SquaredErrors>> = q.test_sq.iter().map(|r| Run { cut: sc.test_cut.clone(), rows: r.clone() }).collect();
+        paired_estimate(&test_runs, &base, s, rmse_of(0))
     });
     PredEstimates { test: [0, 1, 2].map(|j| estimate(&test_runs, s, rmse_of(j))), val: estimate(&val_runs, s, rmse_of(0)), minus_persistence }
 }

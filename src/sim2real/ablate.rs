@@ -19,7 +19,7 @@
 //! `OUT/results.json`, `OUT/results.md`, `OUT/r2.png` and `OUT/delta_f1.png`.
 
 use super::curves::{fine_tune, pretrain, score, train_from_scratch, trainings_bar, vae_spec, MeanStd, RealBench, Scores, SyntheticBench, METRICS};
-use super::intervals::{cell, delta_cell, metric_estimate, paired_estimate, TestSet};
+use super::intervals::{cell, delta_cell, metric_estimate, paired_metric_estimate, TestSet};
 use crate::data_file::{self, DataFileError};
 use crate::dataset::{self, Normalizer, WindowConfig, Windows};
 use crate::eval::uncertainty::Estimate;
@@ -500,7 +500,7 @@ fn probe_family(k: usize, fams: &[String], label: &str, probed: &Probed, model: 
 /// `family → metric → estimate` of F1(without) − F1(base) (RMSE difference for `prediction`),
 /// paired by seed and by resampled test cut.
 pub fn deltas(r: &AblateResults) -> BTreeMap<String, BTreeMap<String, Estimate>> {
-    r.without.iter().map(|(fam, runs)| (fam.clone(), METRICS.iter().filter_map(|m| paired_estimate(&r.test, m, runs, &r.base).map(|e| (m.to_string(), e))).collect())).collect()
+    r.without.iter().map(|(fam, runs)| (fam.clone(), METRICS.iter().filter_map(|m| paired_metric_estimate(&r.test, m, runs, &r.base).map(|e| (m.to_string(), e))).collect())).collect()
 }
 
 /// `metric → estimate` (mean and std over seeds, interval over test cuts) of one regime's runs.

@@ -25,7 +25,7 @@ use crate::models::train::{train, Data, TrainConfig};
 use crate::models::{build, map_rows, Decoder, LstmConfig, Model, ModelSpec, VaeConfig, VqVaeConfig};
 use crate::seed::{self, derive_seed};
 use crate::sim2real::error::Sim2RealError;
-use crate::sim2real::intervals::{cell, delta_cell, metric_estimate, paired_estimate, TestSet};
+use crate::sim2real::intervals::{cell, delta_cell, metric_estimate, paired_metric_estimate, TestSet};
 use candle_nn::VarMap;
 use indicatif::{ProgressBar, ProgressStyle};
 use rand::seq::SliceRandom;
@@ -452,7 +452,7 @@ pub fn differences(raw: &Raw) -> Summary {
             for (name, a, b) in DIFFERENCES {
                 let (Some(ra), Some(rb)) = (regimes.get(a), regimes.get(b)) else { continue };
                 for (f, sa) in ra {
-                    if let Some(e) = rb.get(f).and_then(|sb| paired_estimate(&raw.test, metric, sa, sb)) {
+                    if let Some(e) = rb.get(f).and_then(|sb| paired_metric_estimate(&raw.test, metric, sa, sb)) {
                         out.entry(model.clone()).or_default().entry(metric.into()).or_default().entry(name.into()).or_default().insert(f.clone(), e);
                     }
                 }
