@@ -2,14 +2,17 @@
 //! exact and do not drift), loaded from the URDF with rapier3d-urdf, gravity along −z.
 //!
 //! Joint torques are applied as pure couples on each joint's parent and child bodies; the
-//! multibody maps them to its generalised forces. The torque a joint "reports" is therefore
-//! exactly the torque its actuator applied (rapier does not write multibody motor impulses
-//! back, so the simulator computes the actuator torque itself and applies it explicitly).
+//! multibody maps them to its generalised forces (rapier does not write multibody motor impulses
+//! back, so the simulator computes the actuator torque itself and applies it explicitly). The
+//! servo damping is integrated implicitly, and the plant bounds what each motor delivers: its
+//! peak torque (the URDF's effort limit) when it drives the joint, `[robot]
+//! backdrive_torque_ratio` times that when the load drives it backwards ([`super::saturation`]).
 //!
 //! Angles: the rapier joint coordinate equals the URDF joint angle, which for the Jaco 2
 //! model equals the angle the Kinova driver publishes (checked against `k` in the tests).
 
 use super::model::RobotModel;
+use super::saturation::{self, StepResponse};
 use rapier3d::prelude::*;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
 
@@ -30,6 +33,17 @@ pub struct Arm {
     dt_s: f64,
     armature_kg_m2: [f64; 6],
     damping_nm_s_per_rad: [f64; 6],
+    peak_torque_nm: [f64; 6],
+    backdrive_torque_ratio: f64,
+    /// Joint velocities before the last step, rad/s.
+    qd_before: [f64; 6],
+    /// Where the mean of a step's substep velocities lies between its start and end velocity.
+    mean_fraction: [f64; 6],
+    /// Torque each motor delivered in the last step, N·m.
+    motor_nm: [f64; 6],
+    /// What bounding the motors changed in the blade centre's velocity (rapier's body velocities
+    /// are refreshed only at the next step), m/s.
+    blade_dv_m_per_s: [f64; 3],
 }
 
 impl std::fmt::Debug for Arm {
@@ -87,10 +101,29 @@ impl Arm {
             .collect();
         let blade = body_of(&model.spec.blade_link).expect("the blade link has an inertial, so it is a body");
         let armature_kg_m2 = model.spec.armature_kg_m2;
-        let mut arm = Arm { world, dofs, blade, dt_s, armature_kg_m2, damping_nm_s_per_rad: [0.0; 6] };
+        let mut arm = Arm {
+            world,
+            dofs,
+            blade,
+            dt_s,
+            armature_kg_m2,
+            damping_nm_s_per_rad: [0.0; 6],
+            peak_torque_nm: model.effort_limit_nm,
+            backdrive_torque_ratio: model.spec.backdrive_torque_ratio,
+            qd_before: [0.0; 6],
+            mean_fraction: [0.0; 6],
+            motor_nm: [0.0; 6],
+            blade_dv_m_per_s: [0.0; 3],
+        };
         arm.set_per_dof(&armature_kg_m2, Multibody::armature_mut);
+        arm.mean_fraction = [arm.substep_mean_fraction(0.0, 1.0); 6];
         arm.set_q(q);
         arm
+    }
+
+    /// Each arm joint's index in the multibody's generalised coordinates.
+    fn dof_ids(mb: &Multibody, dofs: &[Dof]) -> Vec<usize> {
+        dofs.iter().map(|d| mb.link(d.link_id).expect("arm link").assembly_id()).collect()
     }
 
     fn mb(&self) -> &Multibody {
@@ -109,6 +142,7 @@ impl Arm {
         mb.generalized_velocity_mut().fill(0.0);
         mb.forward_kinematics(&self.world.bodies, false);
         mb.update_rigid_bodies(&mut self.world.bodies, true);
+        self.blade_dv_m_per_s = [0.0; 3];
     }
 
     /// Joint positions, rad.
@@ -193,36 +227,57 @@ impl Arm {
     pub fn set_joint_damping(&mut self, damping: &[f64; 6]) {
         self.damping_nm_s_per_rad = *damping;
         self.set_per_dof(damping, Multibody::damping_mut);
+        let inertia = self.joint_inertia();
+        self.mean_fraction = std::array::from_fn(|i| self.substep_mean_fraction(damping[i], inertia[i]));
+    }
+
+    /// Where the mean of a step's substep end velocities lies between the step's start and end
+    /// velocity for a joint of `inertia_kg_m2` with implicit damping `damping` under a constant
+    /// load: each substep `h` closes a fraction `β = h d / (I + h d)` of the gap to the damped
+    /// equilibrium, so after `k` substeps the joint has covered `1 − (1 − β)^k` of its change
+    /// over that many, and the mean is `Σ_k (1 − a^k) / (n (1 − a^n))`, `a = 1 − β` (from
+    /// `(n + 1) / 2n` undamped to 1 when the damping dominates).
+    fn substep_mean_fraction(&self, damping: f64, inertia_kg_m2: f64) -> f64 {
+        let n = self.world.integration_parameters.num_solver_iterations.max(1);
+        let h = self.dt_s / n as f64;
+        let beta = h * damping / (inertia_kg_m2 + h * damping);
+        if beta < 1e-9 {
+            return (n + 1) as f64 / (2 * n) as f64;
+        }
+        let a = 1.0 - beta;
+        let sum: f64 = (1..=n).map(|k| 1.0 - a.powi(k as i32)).sum();
+        sum / (n as f64 * (1.0 - a.powi(n as i32)))
     }
 
     /// Writes one value per arm joint into a per-DoF vector of the multibody (`field`).
     fn set_per_dof(&mut self, values: &[f64; 6], field: fn(&mut Multibody) -> &mut DVector) {
         let dofs = self.dofs.clone();
         let (mb, _) = self.world.multibody_joints.get_mut(dofs[0].handle).expect("arm multibody");
-        let ids: Vec<usize> = dofs.iter().map(|d| mb.link(d.link_id).expect("arm link").assembly_id()).collect();
+        let ids = Self::dof_ids(mb, &dofs);
         for (id, &v) in ids.iter().zip(values) {
             field(mb)[*id] = v as f32;
         }
     }
 
     /// The torque that accelerated each actuator's rotor (armature × q̈, N·m) in the step just
-    /// taken, from the joint velocities `qd_before` before it.
-    pub fn rotor_torque(&self, qd_before: &[f64; 6]) -> [f64; 6] {
-        self.rotor_torque_to(qd_before, &self.qd())
+    /// taken.
+    pub fn rotor_torque(&self) -> [f64; 6] {
+        let qd = self.qd();
+        std::array::from_fn(|i| self.armature_kg_m2[i] * (qd[i] - self.qd_before[i]) / self.dt_s)
     }
 
-    fn rotor_torque_to(&self, qd_before: &[f64; 6], qd_after: &[f64; 6]) -> [f64; 6] {
-        std::array::from_fn(|i| self.armature_kg_m2[i] * (qd_after[i] - qd_before[i]) / self.dt_s)
+    /// The torque each motor delivered in the step just taken, N·m: the torque applied
+    /// explicitly less the implicit servo damping on the step's mean velocity (that of its
+    /// substeps, on which rapier's implicit damping acts), within the motor's peak.
+    pub fn motor_torque(&self) -> [f64; 6] {
+        self.motor_nm
     }
 
     /// The torque each actuator delivered at its output in the step just taken (what a joint
-    /// torque sensor reads), N·m: the `explicit` torque applied plus the implicit damping on the
-    /// new velocity, less the torque that accelerated its rotor; `qd_before` are the joint
-    /// velocities before the step.
-    pub fn output_torque(&self, explicit: &[f64; 6], qd_before: &[f64; 6]) -> [f64; 6] {
-        let qd = self.qd();
-        let rotor = self.rotor_torque_to(qd_before, &qd);
-        std::array::from_fn(|i| explicit[i] - self.damping_nm_s_per_rad[i] * qd[i] - rotor[i])
+    /// torque sensor reads), N·m: the motor's torque less the share that accelerated its rotor.
+    pub fn output_torque(&self) -> [f64; 6] {
+        let rotor = self.rotor_torque();
+        std::array::from_fn(|i| self.motor_nm[i] - rotor[i])
     }
 
     /// Blade centre (m) and axis (unit) in the world.
@@ -234,12 +289,82 @@ impl Arm {
     /// Velocity of the blade centre, m/s.
     pub fn blade_velocity(&self) -> [f64; 3] {
         let rb = &self.world.bodies[self.blade];
-        v3(rb.velocity_at_point(rb.translation()))
+        let v = v3(rb.velocity_at_point(rb.translation()));
+        std::array::from_fn(|k| v[k] + self.blade_dv_m_per_s[k])
     }
 
     /// Steps the world by one `dt` with joint torques `tau_nm` and a force and torque on the
-    /// blade (applied at its centre), all held constant over the step.
+    /// blade (applied at its centre), all held constant over the step, then bounds each motor's
+    /// torque (explicit less implicit damping) by what it can deliver ([`super::saturation`]).
     pub fn step(&mut self, tau_nm: &[f64; 6], blade_force_n: [f64; 3], blade_torque_nm: [f64; 3]) {
+        self.qd_before = self.qd();
+        self.blade_dv_m_per_s = [0.0; 3];
+        self.apply_and_step(tau_nm, blade_force_n, blade_torque_nm);
+        // The implicit damping acts on each substep's end velocity; their mean (per joint, the
+        // joints' coupling neglected here, not in the correction below).
+        let qd = self.qd();
+        let mean: [f64; 6] = std::array::from_fn(|i| self.qd_before[i] + self.mean_fraction[i] * (qd[i] - self.qd_before[i]));
+        let trial: [f64; 6] = std::array::from_fn(|i| tau_nm[i] - self.damping_nm_s_per_rad[i] * mean[i]);
+        self.motor_nm = trial;
+        // A motor driving its joint delivers at most its peak; one the load drives backwards
+        // (or that holds still) resists up to `backdrive_torque_ratio` times it.
+        let peak: [f64; 6] = std::array::from_fn(|i| if trial[i] * mean[i] > 0.0 { self.peak_torque_nm[i] } else { self.backdrive_torque_ratio * self.peak_torque_nm[i] });
+        if (0..6).all(|i| trial[i].abs() <= peak[i]) {
+            return;
+        }
+        let response = self.step_response();
+        if let Some(b) = saturation::bound(&trial, &peak, &self.damping_nm_s_per_rad, &response) {
+            self.motor_nm = b.motor_nm;
+            self.displace(&b.dqd_rad_per_s, &b.dq_rad);
+        }
+    }
+
+    /// How the arm's joint velocities and positions at the end of the step just taken respond to
+    /// a joint torque held over it, from the augmented mass rapier factored for its last substep.
+    fn step_response(&self) -> StepResponse {
+        let mb = self.mb();
+        let substeps = self.world.integration_parameters.num_solver_iterations.max(1);
+        let h_s = self.dt_s / substeps as f64;
+        let ids = Self::dof_ids(mb, &self.dofs);
+        let mut b = nalgebra::Matrix6::zeros();
+        for (j, &idj) in ids.iter().enumerate() {
+            let mut x = DVector::zeros(mb.ndofs());
+            x[idj] = 1.0;
+            mb.inv_augmented_mass().solve_mut(&mut x);
+            for (i, &idi) in ids.iter().enumerate() {
+                b[(i, j)] = h_s * x[idi] as f64;
+            }
+        }
+        StepResponse::of_substeps(&b, &self.damping_nm_s_per_rad, substeps, h_s)
+    }
+
+    /// Adds `dqd` to the joint velocities and `dq` to the positions, moving every body.
+    fn displace(&mut self, dqd: &[f64; 6], dq: &[f64; 6]) {
+        let mut dv_blade = [0.0; 3];
+        let c = self.world.bodies[self.blade].translation();
+        for (i, &w) in dqd.iter().enumerate() {
+            let (a, p) = self.joint_axis_point(i);
+            let v = v3(a.cross(c - p));
+            (0..3).for_each(|k| dv_blade[k] += w * v[k]);
+        }
+        let dofs = self.dofs.clone();
+        let (mb, _) = self.world.multibody_joints.get_mut(dofs[0].handle).expect("arm multibody");
+        let ids = Self::dof_ids(mb, &dofs);
+        let mut disp = vec![0.0; mb.ndofs()];
+        {
+            let mut v = mb.generalized_velocity_mut();
+            for (i, &id) in ids.iter().enumerate() {
+                v[id] += dqd[i] as f32;
+                disp[id] = dq[i] as f32;
+            }
+        }
+        mb.apply_displacements(&disp);
+        mb.forward_kinematics(&self.world.bodies, false);
+        mb.update_rigid_bodies(&mut self.world.bodies, true);
+        self.blade_dv_m_per_s = dv_blade;
+    }
+
+    fn apply_and_step(&mut self, tau_nm: &[f64; 6], blade_force_n: [f64; 3], blade_torque_nm: [f64; 3]) {
         for (_, rb) in self.world.bodies.iter_mut() {
             rb.reset_forces(false);
             rb.reset_torques(false);

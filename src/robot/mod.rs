@@ -5,6 +5,7 @@ pub mod arm;
 pub mod dynamics;
 pub mod kinematics;
 pub mod model;
+pub mod saturation;
 
 pub use arm::Arm;
 pub use dynamics::Dynamics;

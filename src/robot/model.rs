@@ -28,6 +28,14 @@ pub struct RobotSpec {
     /// rules out dm_control's 2 kg·m²; from 0.3 on the servo overshoots the joint speed limits.
     /// (default: 0.2 each, chosen within those bounds, not identified)
     pub armature_kg_m2: [f64; 6],
+    /// How many times its rated peak torque (the URDF's effort limit) an actuator resists when
+    /// the load drives it backwards or it holds still (the gearbox's friction carries the
+    /// difference); when it drives the load it delivers at most its peak. From the real arm's
+    /// torque sensors: of the rows reading above the wrist's 6.8 N·m peak, 79 % (j4) and 93 %
+    /// (j5) are backdriven; driving, the wrist reads at most 7.7–8.1 N·m, resisting up to
+    /// 16.0 N·m (2.35×; 1.87× on the even repetitions alone, so this is a lower bound on the
+    /// real capacity). (default: 2.35)
+    pub backdrive_torque_ratio: f64,
 }
 
 impl Default for RobotSpec {
@@ -38,6 +46,7 @@ impl Default for RobotSpec {
             tool_link: "j2n6s300_end_effector".into(),
             blade_link: "saw_blade".into(),
             armature_kg_m2: [0.2; 6],
+            backdrive_torque_ratio: 2.35,
         }
     }
 }
@@ -76,7 +85,7 @@ pub enum RobotError {
     Invalid {
         /// The file.
         path: PathBuf,
-        /// "joint" or "link".
+        /// "joint", "link" or "table".
         element: &'static str,
         /// Its name.
         name: String,
@@ -140,6 +149,15 @@ impl RobotModel {
             if !(a >= 0.0 && a.is_finite()) {
                 return Err(RobotError::Invalid { path: path.to_path_buf(), element: "joint", name: name.clone(), problem: format!("[robot] armature_kg_m2 {a} must be >= 0 kg·m²") });
             }
+        }
+        let r = spec.backdrive_torque_ratio;
+        if !(r >= 1.0 && r.is_finite()) {
+            return Err(RobotError::Invalid {
+                path: path.to_path_buf(),
+                element: "table",
+                name: "[robot]".into(),
+                problem: format!("backdrive_torque_ratio {r} must be >= 1 (a gearbox resists at least what its motor drives)"),
+            });
         }
         for link in [&spec.tool_link, &spec.blade_link] {
             if !urdf.links.iter().any(|l| &l.name == link) {

@@ -16,7 +16,8 @@
 //! reference and applies `τ = g(q) + K_p (q_ref − q) + K_d (q̇_ref − q̇)`, with the gravity
 //! feed-forward from the model, clamped to the actuator's peak torque. The `−K_d q̇` part is
 //! integrated implicitly by the physics engine (joint damping), the rest is applied
-//! explicitly, so stiff servos stay stable at a 1 ms step; the reported torque is the sum.
+//! explicitly, so stiff servos stay stable at a 1 ms step; the plant bounds the sum by what the
+//! motor can deliver and reports it (`crate::robot::Arm::motor_torque`).
 
 use super::firmware::{Firmware, FirmwareParams, ServoFilter, ServoParams};
 use super::identified::TorqueModel;

@@ -216,8 +216,9 @@ pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut p
         };
         arm.step(&explicit, last.force_n, last.torque_nm);
         // What each torque sensor reads: the torque the actuator delivered at its output in this
-        // step (the servo damping rapier integrated implicitly included, the rotor's share not).
-        let output = arm.output_torque(&explicit, &qd);
+        // step (the servo damping rapier integrated implicitly included, bounded by what the
+        // motor can deliver; the rotor's share not).
+        let output = arm.output_torque();
         let tau: [f64; 6] = std::array::from_fn(|i| output[i] + friction[i]);
         sensors.update(&tau, dt, &mut rng);
         step += 1;

@@ -1,0 +1,155 @@
+//! Actuator saturation inside the physics step.
+//!
+//! Each joint servo's damping `d` is integrated implicitly by rapier (for stability at the 1 kHz
+//! step), so what a motor delivers over a step, `τ − d q̄̇` (`q̄̇ = Δq / dt`, the mean of the
+//! substeps' end velocities on which rapier's implicit damping acts), depends on how the joint
+//! moves within the step. When the blade knocks the arm within a step, that damping answers with more than the
+//! motor's peak torque `E` — a real motor cannot. After the trial step the plant therefore makes
+//! every joint whose motor torque is beyond its peak a torque source at the peak: the extra
+//! torque `c` (held over the step, on the saturated set `S` only) solves
+//!
+//! `c_S − D_S (P c)_S / dt = ±E_S − τ⁰_S`,
+//!
+//! where `τ⁰` is the trial step's motor torque and `P` maps a torque held over the step to the
+//! change of joint position over it (the plant is linear in the applied torque within one
+//! step, so this is exact up to the step's own linearisation). A joint the correction pushes over
+//! its peak joins `S`, until none is.
+
+use nalgebra::{DMatrix, DVector, Matrix6, Vector6};
+
+/// How the joint velocities and positions at the end of a step respond to a torque held over it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepResponse {
+    /// Velocity change per unit torque, rad/s per N·m.
+    pub velocity: Matrix6<f64>,
+    /// Position change per unit torque, rad per N·m.
+    pub position: Matrix6<f64>,
+    /// The step, s.
+    pub dt_s: f64,
+}
+
+impl StepResponse {
+    /// The response of `substeps` semi-implicit substeps of `h_s` each, as rapier integrates a
+    /// multibody: with `B = h A⁻¹` (`A` the mass matrix augmented with armature and `h D`, as
+    /// rapier factors it; `b` is `B`), `Δv_{k+1} = Δv_k + B (c − D Δv_k)` and `Δq_{k+1} = Δq_k +
+    /// h Δv_{k+1}`.
+    pub fn of_substeps(b: &Matrix6<f64>, damping_nm_s_per_rad: &[f64; 6], substeps: usize, h_s: f64) -> StepResponse {
+        let d = Matrix6::from_diagonal(&Vector6::from_column_slice(damping_nm_s_per_rad));
+        let decay = Matrix6::identity() - b * d;
+        let (mut velocity, mut position) = (Matrix6::zeros(), Matrix6::zeros());
+        for _ in 0..substeps {
+            velocity = decay * velocity + b;
+            position += velocity * h_s;
+        }
+        StepResponse { velocity, position, dt_s: h_s * substeps as f64 }
+    }
+}
+
+/// What bounding the motors changed in a step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Bounded {
+    /// Torque each motor delivered, N·m (within its peak).
+    pub motor_nm: [f64; 6],
+    /// Change of joint velocities at the step's end, rad/s.
+    pub dqd_rad_per_s: [f64; 6],
+    /// Change of joint positions, rad.
+    pub dq_rad: [f64; 6],
+}
+
+/// Bounds the trial step's motor torques `motor_nm` (`τ − d Δq / dt`) by `peak_nm`; `None` when none
+/// is beyond its peak (or the correction's system is singular, which a plant with positive
+/// inertia never gives).
+pub fn bound(motor_nm: &[f64; 6], peak_nm: &[f64; 6], damping_nm_s_per_rad: &[f64; 6], response: &StepResponse) -> Option<Bounded> {
+    let over = |m: &[f64; 6], i: usize| m[i].abs() > peak_nm[i] * (1.0 + 1e-9);
+    let mut saturated: Vec<usize> = (0..6).filter(|&i| over(motor_nm, i)).collect();
+    if saturated.is_empty() {
+        return None;
+    }
+    let mut sign: [f64; 6] = std::array::from_fn(|i| motor_nm[i].signum());
+    let r = response.position / response.dt_s;
+    loop {
+        let n = saturated.len();
+        let k = DMatrix::from_fn(n, n, |a, b| {
+            let (i, j) = (saturated[a], saturated[b]);
+            f64::from(u8::from(a == b)) - damping_nm_s_per_rad[i] * r[(i, j)]
+        });
+        let rhs = DVector::from_fn(n, |a, _| {
+            let i = saturated[a];
+            sign[i] * peak_nm[i] - motor_nm[i]
+        });
+        let c_s = k.lu().solve(&rhs)?;
+        let mut c = Vector6::zeros();
+        for (a, &i) in saturated.iter().enumerate() {
+            c[i] = c_s[a];
+        }
+        let mean_dv = r * c;
+        let motor: [f64; 6] = std::array::from_fn(|i| motor_nm[i] + c[i] - damping_nm_s_per_rad[i] * mean_dv[i]);
+        let more: Vec<usize> = (0..6).filter(|&i| !saturated.contains(&i) && over(&motor, i)).collect();
+        if more.is_empty() {
+            let (dv, dq) = (response.velocity * c, response.position * c);
+            return Some(Bounded { motor_nm: motor, dqd_rad_per_s: std::array::from_fn(|i| dv[i]), dq_rad: std::array::from_fn(|i| dq[i]) });
+        }
+        for i in more {
+            // A joint pushed over its peak by the others' correction saturates in that direction.
+            sign[i] = motor[i].signum();
+            saturated.push(i);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two uncoupled joints of inertia 0.5 and 0.2 kg·m², one 1 ms substep.
+    fn response(coupling: f64, damping: &[f64; 6]) -> StepResponse {
+        let h = 0.001;
+        let mut m = Matrix6::from_diagonal(&Vector6::new(0.5, 0.2, 1.0, 1.0, 1.0, 1.0));
+        m[(0, 1)] = coupling;
+        m[(1, 0)] = coupling;
+        let a = m + Matrix6::from_diagonal(&Vector6::from_column_slice(damping)) * h;
+        StepResponse::of_substeps(&(a.try_inverse().unwrap() * h), damping, 1, h)
+    }
+
+    #[test]
+    fn within_the_peak_nothing_changes() {
+        let r = response(0.0, &[10.0; 6]);
+        assert_eq!(bound(&[1.0, -2.0, 0.0, 0.0, 0.0, 0.0], &[3.0; 6], &[10.0; 6], &r), None);
+    }
+
+    #[test]
+    fn a_motor_over_its_peak_is_brought_to_it_with_the_damping_accounted() {
+        // One joint, I = 0.5, d = 10, one implicit step: v⁺ = v + h (τ − d v⁺) / I. The trial
+        // motor torque 5 N·m is over the 3 N·m peak; the bounded one is exactly 3, and the
+        // velocity change is that of the extra torque through the damped response.
+        let damping = [10.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let r = response(0.0, &damping);
+        let b = bound(&[5.0, 0.0, 0.0, 0.0, 0.0, 0.0], &[3.0; 6], &damping, &r).unwrap();
+        assert!((b.motor_nm[0] - 3.0).abs() < 1e-12, "{:?}", b.motor_nm);
+        let per_nm = 0.001 / (0.5 + 10.0 * 0.001);
+        let c = -2.0 / (1.0 - 10.0 * per_nm);
+        assert!((b.dqd_rad_per_s[0] - c * per_nm).abs() < 1e-12, "{} vs {}", b.dqd_rad_per_s[0], c * per_nm);
+        assert!((b.dq_rad[0] - 0.001 * c * per_nm).abs() < 1e-15);
+        assert_eq!(b.motor_nm[1..], [0.0; 5]);
+    }
+
+    #[test]
+    fn a_joint_the_correction_pushes_over_its_peak_saturates_too() {
+        // Coupled joints: bounding joint 1 (its motor −8 → −3 N·m) moves joint 2, whose damping
+        // then answers with more than its peak; both end at their peaks.
+        let damping = [20.0, 400.0, 0.0, 0.0, 0.0, 0.0];
+        let r = response(0.25, &damping);
+        let trial = [-8.0, 2.9, 0.0, 0.0, 0.0, 0.0];
+        let b = bound(&trial, &[3.0; 6], &damping, &r).unwrap();
+        assert!((b.motor_nm[0] + 3.0).abs() < 1e-9 && (b.motor_nm[1] - 3.0).abs() < 1e-9, "{:?}", b.motor_nm);
+    }
+
+    #[test]
+    fn substeps_integrate_the_response() {
+        // No damping: n substeps of h give Δv = n h / I per N·m and Δq = h² n (n + 1) / 2 / I.
+        let b = Matrix6::identity() * (0.00025 / 0.5);
+        let r = StepResponse::of_substeps(&b, &[0.0; 6], 4, 0.00025);
+        assert!((r.velocity[(0, 0)] - 0.001 / 0.5).abs() < 1e-15);
+        assert!((r.position[(0, 0)] - 0.00025 * 0.00025 * 10.0 / 0.5).abs() < 1e-15);
+    }
+}
