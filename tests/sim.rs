@@ -908,8 +908,9 @@ fn held_arm(damping: f64, backdrive_torque_ratio: f64) -> Arm {
 
 /// Holds the arm against gravity under a 300 N blow on the blade for 60 steps; returns the
 /// largest |motor torque| / peak of each joint and the first step at which a motor was at
-/// `ratio` × its peak, with those joints, the motor torques and the velocities after it.
-fn blow(arm: &mut Arm, ratio: f64) -> ([f64; 6], Option<(usize, Vec<usize>, [f64; 6], [f64; 6])>) {
+/// `ratio` × its peak, with those joints, the motor torques, the velocities and the positions after it.
+type Saturated = (usize, Vec<usize>, [f64; 6], [f64; 6], [f64; 6]);
+fn blow(arm: &mut Arm, ratio: f64) -> ([f64; 6], Option<Saturated>) {
     let peak = model().effort_limit_nm;
     let (mut worst, mut first) = ([0.0f64; 6], None);
     for step in 0..60 {
@@ -919,7 +920,7 @@ fn blow(arm: &mut Arm, ratio: f64) -> ([f64; 6], Option<(usize, Vec<usize>, [f64
         (0..6).for_each(|j| worst[j] = worst[j].max(m[j].abs() / peak[j]));
         let at: Vec<usize> = (0..6).filter(|&j| (m[j].abs() - ratio * peak[j]).abs() < 1e-6 * peak[j]).collect();
         if first.is_none() && !at.is_empty() {
-            first = Some((step, at, m, arm.qd()));
+            first = Some((step, at, m, arm.qd(), arm.q()));
         }
     }
     (worst, first)
@@ -935,7 +936,7 @@ fn the_implicit_servo_damping_never_drives_a_motor_past_its_peak_torque() {
     let mut arm = held_arm(40.0, 1.0);
     let (worst, first) = blow(&mut arm, 1.0);
     assert!(worst.iter().all(|&w| w <= 1.0 + 1e-6), "largest motor torque / peak {worst:?}");
-    let (k, saturated, motor, qd_bounded) = first.expect("the blow saturates a motor");
+    let (k, saturated, motor, qd_bounded, q_bounded) = first.expect("the blow saturates a motor");
     let mut source = held_arm(40.0, 1.0);
     for _ in 0..k {
         let tau = source.gravity_torque();
@@ -949,10 +950,29 @@ fn the_implicit_servo_damping_never_drives_a_motor_past_its_peak_torque() {
     }
     source.set_joint_damping(&damping);
     source.step(&tau, [0.0, 300.0, 0.0], [0.0; 3]);
-    let qd_source = source.qd();
+    let (qd_source, q_source) = (source.qd(), source.q());
     let scale = qd_source.iter().fold(1e-3, |m: f64, v| m.max(v.abs()));
     for j in 0..6 {
         assert!((qd_bounded[j] - qd_source[j]).abs() < 2e-3 * scale, "step {k}, joint {}: {:.6} (bounded) vs {:.6} rad/s (torque source)", j + 1, qd_bounded[j], qd_source[j]);
+        // Positions too, to a few f32 steps at ~5 rad (4.8e-7): the correction moves the wrist
+        // by ~6e-6 rad in this step, so a missing position correction fails here.
+        assert!((q_bounded[j] - q_source[j]).abs() < 3e-6, "step {k}, joint {}: {:.7} (bounded) vs {:.7} rad (torque source)", j + 1, q_bounded[j], q_source[j]);
+    }
+}
+
+#[test]
+fn a_motor_driving_its_joint_delivers_no_more_than_its_peak() {
+    // With the default backdrive margin, a torque beyond the peak in the direction the joint
+    // moves is cut to the peak itself, not to the backdrive capacity.
+    let peak = model().effort_limit_nm;
+    let mut arm = held_arm(0.0, RobotSpec::default().backdrive_torque_ratio);
+    for step in 0..5 {
+        let mut tau = arm.gravity_torque();
+        tau[3] += 20.0;
+        arm.step(&tau, [0.0; 3], [0.0; 3]);
+        let m = arm.motor_torque();
+        assert!((m[3] - peak[3]).abs() < 1e-6 * peak[3], "step {step}: joint 4 drives with {:.3} N·m, peak {:.1}", m[3], peak[3]);
+        assert!(arm.qd()[3] > 0.0, "joint 4 is driven forwards");
     }
 }
 
@@ -965,7 +985,7 @@ fn a_backdriven_motor_resists_up_to_its_backdrive_ratio_times_its_peak() {
     let mut arm = held_arm(40.0, ratio);
     let (worst, first) = blow(&mut arm, ratio);
     assert!(worst.iter().all(|&w| w <= ratio * (1.0 + 1e-6)), "largest motor torque / peak {worst:?}");
-    let (_, saturated, _, _) = first.expect("the blow saturates a motor at its backdrive capacity");
+    let (_, saturated, ..) = first.expect("the blow saturates a motor at its backdrive capacity");
     assert!(saturated.iter().all(|&j| j >= 3), "the wrist saturates first: joints {saturated:?}");
     let mut weak = held_arm(40.0, 1.0);
     blow(&mut weak, 1.0);
