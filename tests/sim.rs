@@ -77,14 +77,25 @@ fn tool_jacobian_matches_finite_differences() {
 
 /// The plant at the real start pose (masses settled by one step) and the controller of an
 /// episode with the given command gains, at dt = 1 ms.
+/// The arm of `m` at the start pose, at rest, stepped once (so its inertias are valid).
+fn settled_arm(m: &RobotModel) -> Arm {
+    let mut arm = Arm::new(m, &Q_START, 0.001);
+    arm.step(&[0.0; 6], [0.0; 3], [0.0; 3]);
+    arm.set_q(&Q_START);
+    arm
+}
+
+/// The shipped robot model with `spec`'s changes.
+fn model_with(spec: RobotSpec) -> RobotModel {
+    RobotModel::load(&spec, &root().join("scenarios")).unwrap()
+}
+
 fn arm_and_controller(gain: [f64; 6]) -> (Kinematics, Arm, cutbench::sim::controller::Controller, f64) {
     use cutbench::sim::controller::{Controller, ControllerSample};
     let m = model();
     let kin = Kinematics::new(&m).unwrap();
     let dt = 0.001;
-    let mut arm = Arm::new(&m, &Q_START, dt);
-    arm.step(&[0.0; 6], [0.0; 3], [0.0; 3]);
-    arm.set_q(&Q_START);
+    let mut arm = settled_arm(&m);
     let params = ControllerSample { gain, dead_time_s: 0.08, lag_s: 0.12, dls_damping: 0.02, servo_bandwidth_hz: 15.0, servo_damping_ratio: 1.0, pose_feedback_per_s: 2.0, identified: None };
     let ctrl = Controller::new(params, Q_START, arm.joint_inertia(), m.velocity_limit_rad_per_s, m.effort_limit_nm, dt);
     arm.set_joint_damping(&ctrl.damping());
@@ -820,8 +831,7 @@ fn a_twist_beyond_the_joint_speed_limits_is_scaled_down_to_them() {
 }
 
 fn model_with_armature(a: f64) -> RobotModel {
-    let spec = RobotSpec { armature_kg_m2: [a; 6], ..RobotSpec::default() };
-    RobotModel::load(&spec, &root().join("scenarios")).unwrap()
+    model_with(RobotSpec { armature_kg_m2: [a; 6], ..RobotSpec::default() })
 }
 
 #[test]
@@ -829,13 +839,7 @@ fn the_armature_adds_to_the_joint_inertia_and_the_torque_sensor_does_not_feel_it
     // The armature adds to each joint's inertia and slows the response to a torque; the torque
     // at the actuator's output (what its sensor reads: applied − armature × q̈) is what the links
     // alone needed — applied to the same arm without armature, it gives the same motion.
-    let start = |a: f64| {
-        let m = model_with_armature(a);
-        let mut arm = Arm::new(&m, &Q_START, 0.001);
-        arm.step(&[0.0; 6], [0.0; 3], [0.0; 3]);
-        arm.set_q(&Q_START);
-        arm
-    };
+    let start = |a: f64| settled_arm(&model_with_armature(a));
     let (mut bare, mut geared) = (start(0.0), start(0.4));
     let (i0, i) = (bare.joint_inertia(), geared.joint_inertia());
     for j in 0..6 {
@@ -873,9 +877,7 @@ fn the_armature_keeps_the_wrist_from_being_knocked_by_a_blade_impulse() {
     let peak_wrist_speed = |a: f64| {
         let m = model_with_armature(a);
         let kin = Kinematics::new(&m).unwrap();
-        let mut arm = Arm::new(&m, &Q_START, 0.001);
-        arm.step(&[0.0; 6], [0.0; 3], [0.0; 3]);
-        arm.set_q(&Q_START);
+        let mut arm = settled_arm(&m);
         let params =
             ControllerSample { gain: [1.0; 6], dead_time_s: 0.0, lag_s: 0.05, dls_damping: 0.02, servo_bandwidth_hz: 30.0, servo_damping_ratio: 4.0, pose_feedback_per_s: 0.0, identified: None };
         let mut ctrl = Controller::new(params, Q_START, arm.joint_inertia(), m.velocity_limit_rad_per_s, m.effort_limit_nm, 0.001);
@@ -897,11 +899,7 @@ fn the_armature_keeps_the_wrist_from_being_knocked_by_a_blade_impulse() {
 }
 
 fn held_arm(damping: f64, backdrive_torque_ratio: f64) -> Arm {
-    let spec = RobotSpec { backdrive_torque_ratio, ..RobotSpec::default() };
-    let m = RobotModel::load(&spec, &root().join("scenarios")).unwrap();
-    let mut arm = Arm::new(&m, &Q_START, 0.001);
-    arm.step(&[0.0; 6], [0.0; 3], [0.0; 3]);
-    arm.set_q(&Q_START);
+    let mut arm = settled_arm(&model_with(RobotSpec { backdrive_torque_ratio, ..RobotSpec::default() }));
     arm.set_joint_damping(&[damping; 6]);
     arm
 }

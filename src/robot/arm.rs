@@ -35,8 +35,9 @@ pub struct Arm {
     damping_nm_s_per_rad: [f64; 6],
     peak_torque_nm: [f64; 6],
     backdrive_torque_ratio: f64,
-    /// Joint velocities before the last step, rad/s.
+    /// Joint velocities before and after the last step, rad/s.
     qd_before: [f64; 6],
+    qd_after: [f64; 6],
     /// Where the mean of a step's substep velocities lies between its start and end velocity.
     mean_fraction: [f64; 6],
     /// Torque each motor delivered in the last step, N·m.
@@ -111,6 +112,7 @@ impl Arm {
             peak_torque_nm: model.effort_limit_nm,
             backdrive_torque_ratio: model.spec.backdrive_torque_ratio,
             qd_before: [0.0; 6],
+            qd_after: [0.0; 6],
             mean_fraction: [0.0; 6],
             motor_nm: [0.0; 6],
             blade_dv_m_per_s: [0.0; 3],
@@ -142,7 +144,8 @@ impl Arm {
         mb.generalized_velocity_mut().fill(0.0);
         mb.forward_kinematics(&self.world.bodies, false);
         mb.update_rigid_bodies(&mut self.world.bodies, true);
-        self.blade_dv_m_per_s = [0.0; 3];
+        // At rest: nothing was delivered or accelerated since.
+        (self.qd_before, self.qd_after, self.motor_nm, self.blade_dv_m_per_s) = ([0.0; 6], [0.0; 6], [0.0; 6], [0.0; 3]);
     }
 
     /// Joint positions, rad.
@@ -238,7 +241,7 @@ impl Arm {
     /// over that many, and the mean is `Σ_k (1 − a^k) / (n (1 − a^n))`, `a = 1 − β` (from
     /// `(n + 1) / 2n` undamped to 1 when the damping dominates).
     fn substep_mean_fraction(&self, damping: f64, inertia_kg_m2: f64) -> f64 {
-        let n = self.world.integration_parameters.num_solver_iterations.max(1);
+        let n = self.substeps();
         let h = self.dt_s / n as f64;
         let beta = h * damping / (inertia_kg_m2 + h * damping);
         if beta < 1e-9 {
@@ -262,8 +265,7 @@ impl Arm {
     /// The torque that accelerated each actuator's rotor (armature × q̈, N·m) in the step just
     /// taken.
     pub fn rotor_torque(&self) -> [f64; 6] {
-        let qd = self.qd();
-        std::array::from_fn(|i| self.armature_kg_m2[i] * (qd[i] - self.qd_before[i]) / self.dt_s)
+        std::array::from_fn(|i| self.armature_kg_m2[i] * (self.qd_after[i] - self.qd_before[i]) / self.dt_s)
     }
 
     /// The torque each motor delivered in the step just taken, N·m: the torque applied
@@ -303,6 +305,7 @@ impl Arm {
         // The implicit damping acts on each substep's end velocity; their mean (per joint, the
         // joints' coupling neglected here, not in the correction below).
         let qd = self.qd();
+        self.qd_after = qd;
         let mean: [f64; 6] = std::array::from_fn(|i| self.qd_before[i] + self.mean_fraction[i] * (qd[i] - self.qd_before[i]));
         let trial: [f64; 6] = std::array::from_fn(|i| tau_nm[i] - self.damping_nm_s_per_rad[i] * mean[i]);
         self.motor_nm = trial;
@@ -316,14 +319,20 @@ impl Arm {
         if let Some(b) = saturation::bound(&trial, &peak, &self.damping_nm_s_per_rad, &response) {
             self.motor_nm = b.motor_nm;
             self.displace(&b.dqd_rad_per_s, &b.dq_rad);
+            self.qd_after = self.qd();
         }
+    }
+
+    /// Substeps rapier takes per step (its solver iterations).
+    fn substeps(&self) -> usize {
+        self.world.integration_parameters.num_solver_iterations.max(1)
     }
 
     /// How the arm's joint velocities and positions at the end of the step just taken respond to
     /// a joint torque held over it, from the augmented mass rapier factored for its last substep.
     fn step_response(&self) -> StepResponse {
         let mb = self.mb();
-        let substeps = self.world.integration_parameters.num_solver_iterations.max(1);
+        let substeps = self.substeps();
         let h_s = self.dt_s / substeps as f64;
         let ids = Self::dof_ids(mb, &self.dofs);
         let mut b = nalgebra::Matrix6::zeros();
