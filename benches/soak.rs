@@ -6,7 +6,9 @@
 //! the rotor's inertia torque, joint friction and sensor noise, which the reading includes).
 //! Prints the findings and writes `target/bench/soak.json`; exits 1 on any violation.
 //!
-//! Run: `cargo bench --bench soak` (about 7 minutes on 2 cores).
+//! Run: `cargo bench --bench soak` (about 7 minutes on 2 cores); `cargo bench --bench soak --
+//! cut_10_20 cut_5_64` re-runs only the named episodes (as the findings name them) and writes
+//! `target/bench/soak_named.json` instead.
 
 use cutbench::sim::generate::Plan;
 use rayon::prelude::*;
@@ -21,12 +23,20 @@ fn main() {
     let mut scenario = base.scenario.clone();
     scenario.repetitions = REPETITIONS;
     let plan = base.derive(scenario).unwrap_or_else(|e| panic!("{e}"));
-    let episodes = plan.episodes();
+    let only: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with('-')).collect();
+    let mut episodes = plan.episodes();
+    if !only.is_empty() {
+        episodes.retain(|(s, r)| only.contains(&format!("cut_{}_{r}", s.number)));
+        if episodes.len() != only.len() {
+            eprintln!("soak: {} of the {} named episodes exist (names are cut_<specimen>_<repetition>, repetitions 1…{REPETITIONS})", episodes.len(), only.len());
+            std::process::exit(2);
+        }
+    }
     let m = &plan.robot;
     let limits: Vec<Option<(f64, f64)>> =
         m.spec.joints.iter().map(|name| m.urdf.joints.iter().find(|j| &j.name == name).and_then(|j| (j.limit.upper > j.limit.lower).then_some((j.limit.lower, j.limit.upper)))).collect();
     let vmax = m.velocity_limit_rad_per_s;
-    let capacity = m.effort_limit_nm.map(|e| e * m.spec.backdrive_torque_ratio);
+    let capacity = m.torque_limits().hold_nm;
     println!("soak: {} episodes ({} specimens × {REPETITIONS}), randomised families {:?}", episodes.len(), plan.specimens.len(), plan.scenario.randomize);
     let t0 = Instant::now();
     let results: Vec<(String, Vec<String>, bool, bool, usize, [f64; 6])> = episodes
@@ -87,7 +97,8 @@ fn main() {
     });
     let dir = root.join("target/bench");
     std::fs::create_dir_all(&dir).unwrap();
-    std::fs::write(dir.join("soak.json"), serde_json::to_string_pretty(&json).unwrap()).unwrap();
+    let file = if only.is_empty() { "soak.json" } else { "soak_named.json" };
+    std::fs::write(dir.join(file), serde_json::to_string_pretty(&json).unwrap()).unwrap();
     if !failed.is_empty() {
         std::process::exit(1);
     }

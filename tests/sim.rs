@@ -898,6 +898,73 @@ fn the_armature_keeps_the_wrist_from_being_knocked_by_a_blade_impulse() {
     assert!(geared < 1.5 * 0.8378, "the geared wrist stays below 1.5× its rated speed (0.84 rad/s): {geared:.3} rad/s");
 }
 
+#[test]
+fn a_knocked_joint_is_brought_back_at_no_more_than_its_rated_speed() {
+    // The shipped servo (30 Hz, damping ratio 4) holds the start pose; the wrist's j4 starts
+    // 0.3 rad off it. As a plain PD it would come back at K_p / K_d × the error (7 rad/s asked,
+    // ~2.4 reached within the 6.8 N·m peak); the cascade's speed command is bounded by the
+    // joint's rated speed (0.84 rad/s), so it returns at that speed, and it does return.
+    use cutbench::sim::controller::{Controller, ControllerSample};
+    let m = model();
+    let kin = Kinematics::new(&m).unwrap();
+    let mut arm = settled_arm(&m);
+    let params = ControllerSample { gain: [1.0; 6], dead_time_s: 0.0, lag_s: 0.05, dls_damping: 0.02, servo_bandwidth_hz: 30.0, servo_damping_ratio: 4.0, pose_feedback_per_s: 0.0, identified: None };
+    let mut ctrl = Controller::new(params, Q_START, arm.joint_inertia(), m.velocity_limit_rad_per_s, m.effort_limit_nm, 0.001);
+    arm.set_joint_damping(&ctrl.damping());
+    let mut knocked = Q_START;
+    knocked[3] += 0.3;
+    arm.set_q(&knocked);
+    let rated = m.velocity_limit_rad_per_s[3];
+    let (mut peak, mut back_at) = (0.0f64, None);
+    for step in 0..1000 {
+        let (explicit, _) = ctrl.step(&kin, arm.gravity_torque(), [0.0; 6], arm.q(), arm.qd(), 0.001);
+        arm.step(&explicit, [0.0; 3], [0.0; 3]);
+        peak = peak.max(arm.qd()[3].abs());
+        if back_at.is_none() && (arm.q()[3] - Q_START[3]).abs() < 0.01 {
+            back_at = Some(step);
+        }
+    }
+    assert!(peak <= 1.02 * rated, "j4 came back at up to {peak:.3} rad/s, rated {rated:.3}");
+    assert!(peak >= 0.95 * rated, "j4 came back at {peak:.3} rad/s: the bound, not the servo, should set the speed");
+    let back_s = back_at.expect("j4 returns to its reference") as f64 * 0.001;
+    assert!(back_s < 0.3 / rated + 0.15, "back after {back_s:.3} s");
+    assert!((arm.q()[3] - Q_START[3]).abs() < 2e-3 && arm.qd()[3].abs() < 0.02, "j4 settles at its reference: {:.4} rad, {:.4} rad/s", arm.q()[3] - Q_START[3], arm.qd()[3]);
+}
+
+#[test]
+fn the_blade_velocity_is_the_rate_of_the_blade_position() {
+    // A 300 N blow on the blade and 20 N·m beyond j4's peak (which the plant cuts to a bound,
+    // correcting velocities and positions after rapier's step), no damping: every torque is
+    // constant over the step, so each of rapier's 4 substeps adds the same velocity and moves
+    // the positions with its end velocity — the blade's displacement over a step is its start
+    // velocity plus 5/8 of the step's change. The velocity reported after each step must give it.
+    let mut arm = held_arm(0.0, RobotSpec::default().backdrive_torque_ratio);
+    let dt = arm.dt_s();
+    let mut checked = 0;
+    for step in 0..30 {
+        let (c0, _) = arm.blade_frame();
+        let v0 = arm.blade_velocity();
+        let mut tau = arm.gravity_torque();
+        tau[3] += 20.0;
+        arm.step(&tau, [0.0, 300.0, 0.0], [0.0; 3]);
+        let m4 = arm.motor_torque()[3];
+        assert!([6.8, 6.8 * RobotSpec::default().backdrive_torque_ratio].iter().any(|b| (m4 - b).abs() < 1e-6), "step {step}: j4 motor {m4}, not at a bound");
+        let (c1, _) = arm.blade_frame();
+        let v1 = arm.blade_velocity();
+        for k in 0..3 {
+            let rate = (c1[k] - c0[k]) / dt;
+            let expected = v0[k] + 0.625 * (v1[k] - v0[k]);
+            // Blade positions are f32 (~6e-8 m at 0.5 m): the rate is good to ~1e-4 m/s; and the
+            // path curves within a step (its direction turns by |v| dt / r), 1e-3 |v| here.
+            let speed = v1.iter().map(|v| v * v).sum::<f64>().sqrt();
+            let tol = 2e-4 + 0.02 * (v1[k] - v0[k]).abs() + 1e-3 * speed;
+            assert!((rate - expected).abs() < tol, "step {step}, axis {k}: displacement rate {rate:.5} m/s, velocities {:.5} → {:.5}", v0[k], v1[k]);
+            checked += usize::from((v1[k] - v0[k]).abs() > 0.02);
+        }
+    }
+    assert!(checked >= 60, "the blow accelerates the blade ({checked} checks with a velocity change)");
+}
+
 fn held_arm(damping: f64, backdrive_torque_ratio: f64) -> Arm {
     let mut arm = settled_arm(&model_with(RobotSpec { backdrive_torque_ratio, ..RobotSpec::default() }));
     arm.set_joint_damping(&[damping; 6]);

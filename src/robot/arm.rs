@@ -12,7 +12,7 @@
 //! model equals the angle the Kinova driver publishes (checked against `k` in the tests).
 
 use super::model::RobotModel;
-use super::saturation::{self, StepResponse};
+use super::saturation::{self, Limits, StepResponse};
 use rapier3d::prelude::*;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
 
@@ -33,8 +33,7 @@ pub struct Arm {
     dt_s: f64,
     armature_kg_m2: [f64; 6],
     damping_nm_s_per_rad: [f64; 6],
-    peak_torque_nm: [f64; 6],
-    backdrive_torque_ratio: f64,
+    limits: Limits,
     /// Joint velocities before and after the last step, rad/s.
     qd_before: [f64; 6],
     qd_after: [f64; 6],
@@ -42,9 +41,6 @@ pub struct Arm {
     mean_fraction: [f64; 6],
     /// Torque each motor delivered in the last step, N·m.
     motor_nm: [f64; 6],
-    /// What bounding the motors changed in the blade centre's velocity (rapier's body velocities
-    /// are refreshed only at the next step), m/s.
-    blade_dv_m_per_s: [f64; 3],
 }
 
 impl std::fmt::Debug for Arm {
@@ -109,13 +105,11 @@ impl Arm {
             dt_s,
             armature_kg_m2,
             damping_nm_s_per_rad: [0.0; 6],
-            peak_torque_nm: model.effort_limit_nm,
-            backdrive_torque_ratio: model.spec.backdrive_torque_ratio,
+            limits: model.torque_limits(),
             qd_before: [0.0; 6],
             qd_after: [0.0; 6],
             mean_fraction: [0.0; 6],
             motor_nm: [0.0; 6],
-            blade_dv_m_per_s: [0.0; 3],
         };
         arm.set_per_dof(&armature_kg_m2, Multibody::armature_mut);
         arm.mean_fraction = [arm.substep_mean_fraction(0.0, 1.0); 6];
@@ -145,7 +139,7 @@ impl Arm {
         mb.forward_kinematics(&self.world.bodies, false);
         mb.update_rigid_bodies(&mut self.world.bodies, true);
         // At rest: nothing was delivered or accelerated since.
-        (self.qd_before, self.qd_after, self.motor_nm, self.blade_dv_m_per_s) = ([0.0; 6], [0.0; 6], [0.0; 6], [0.0; 3]);
+        (self.qd_before, self.qd_after, self.motor_nm) = ([0.0; 6], [0.0; 6], [0.0; 6]);
     }
 
     /// Joint positions, rad.
@@ -288,11 +282,19 @@ impl Arm {
         (v3(rb.translation()), v3(*rb.rotation() * Vector::Z))
     }
 
-    /// Velocity of the blade centre, m/s.
+    /// Velocity of the blade centre, m/s: `Σ_i q̇_i a_i × (c − p_i)` over the arm's joints (the
+    /// base is fixed), from the joint velocities and poses the last step ended with. rapier's
+    /// body velocities are not used: they are refreshed only at the next step, so they lag the
+    /// joint velocities by a substep and miss what bounding the motors changed.
     pub fn blade_velocity(&self) -> [f64; 3] {
-        let rb = &self.world.bodies[self.blade];
-        let v = v3(rb.velocity_at_point(rb.translation()));
-        std::array::from_fn(|k| v[k] + self.blade_dv_m_per_s[k])
+        let c = self.world.bodies[self.blade].translation();
+        let qd = self.qd();
+        let mut v = Vector::ZERO;
+        for (i, &w) in qd.iter().enumerate() {
+            let (a, p) = self.joint_axis_point(i);
+            v += a.cross(c - p) * w as f32;
+        }
+        v3(v)
     }
 
     /// Steps the world by one `dt` with joint torques `tau_nm` and a force and torque on the
@@ -300,7 +302,6 @@ impl Arm {
     /// torque (explicit less implicit damping) by what it can deliver ([`super::saturation`]).
     pub fn step(&mut self, tau_nm: &[f64; 6], blade_force_n: [f64; 3], blade_torque_nm: [f64; 3]) {
         self.qd_before = self.qd();
-        self.blade_dv_m_per_s = [0.0; 3];
         self.apply_and_step(tau_nm, blade_force_n, blade_torque_nm);
         // The implicit damping acts on each substep's end velocity; their mean (per joint, the
         // joints' coupling neglected here, not in the correction below).
@@ -311,12 +312,12 @@ impl Arm {
         self.motor_nm = trial;
         // A motor driving its joint delivers at most its peak; one the load drives backwards
         // (or that holds still) resists up to `backdrive_torque_ratio` times it.
-        let peak: [f64; 6] = std::array::from_fn(|i| if trial[i] * mean[i] > 0.0 { self.peak_torque_nm[i] } else { self.backdrive_torque_ratio * self.peak_torque_nm[i] });
-        if (0..6).all(|i| trial[i].abs() <= peak[i]) {
+        let limits = self.limits;
+        if (0..6).all(|i| trial[i].abs() <= limits.of(i, trial[i], mean[i])) {
             return;
         }
         let response = self.step_response();
-        if let Some(b) = saturation::bound(&trial, &peak, &self.damping_nm_s_per_rad, &response) {
+        if let Some(b) = saturation::bound(&trial, &mean, &limits, &self.damping_nm_s_per_rad, &response) {
             self.motor_nm = b.motor_nm;
             self.displace(&b.dqd_rad_per_s, &b.dq_rad);
             self.qd_after = self.qd();
@@ -349,13 +350,6 @@ impl Arm {
 
     /// Adds `dqd` to the joint velocities and `dq` to the positions, moving every body.
     fn displace(&mut self, dqd: &[f64; 6], dq: &[f64; 6]) {
-        let mut dv_blade = [0.0; 3];
-        let c = self.world.bodies[self.blade].translation();
-        for (i, &w) in dqd.iter().enumerate() {
-            let (a, p) = self.joint_axis_point(i);
-            let v = v3(a.cross(c - p));
-            (0..3).for_each(|k| dv_blade[k] += w * v[k]);
-        }
         let dofs = self.dofs.clone();
         let (mb, _) = self.world.multibody_joints.get_mut(dofs[0].handle).expect("arm multibody");
         let ids = Self::dof_ids(mb, &dofs);
@@ -370,7 +364,6 @@ impl Arm {
         mb.apply_displacements(&disp);
         mb.forward_kinematics(&self.world.bodies, false);
         mb.update_rigid_bodies(&mut self.world.bodies, true);
-        self.blade_dv_m_per_s = dv_blade;
     }
 
     fn apply_and_step(&mut self, tau_nm: &[f64; 6], blade_force_n: [f64; 3], blade_torque_nm: [f64; 3]) {

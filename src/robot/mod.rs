@@ -11,3 +11,4 @@ pub use arm::Arm;
 pub use dynamics::Dynamics;
 pub use kinematics::Kinematics;
 pub use model::{RobotError, RobotModel, RobotSpec};
+pub use saturation::Limits;

@@ -1,6 +1,7 @@
 //! Loading and checking a robot description: the URDF file, which of its joints are the six
 //! arm joints, and which links are the tool frame and the saw blade.
 
+use super::saturation::Limits;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -176,6 +177,12 @@ impl RobotModel {
             }
         }
         Ok(RobotModel { path: path.to_path_buf(), urdf, spec: spec.clone(), velocity_limit_rad_per_s: velocity, effort_limit_nm: effort })
+    }
+
+    /// What each arm joint's actuator can deliver: its effort limit while driving, and
+    /// `backdrive_torque_ratio` times that while the load drives it backwards or it holds still.
+    pub fn torque_limits(&self) -> Limits {
+        Limits { drive_nm: self.effort_limit_nm, hold_nm: self.effort_limit_nm.map(|e| e * self.spec.backdrive_torque_ratio) }
     }
 
     /// The model with link `link`'s inertial replaced by a payload of `mass_kg` at `com_m` (in

@@ -56,45 +56,91 @@ pub struct Bounded {
     pub dq_rad: [f64; 6],
 }
 
-/// Bounds the trial step's motor torques `motor_nm` (`τ − d Δq / dt`) by `peak_nm`; `None` when none
-/// is beyond its peak (or the correction's system is singular, which a plant with positive
-/// inertia never gives).
-pub fn bound(motor_nm: &[f64; 6], peak_nm: &[f64; 6], damping_nm_s_per_rad: &[f64; 6], response: &StepResponse) -> Option<Bounded> {
-    let over = |m: &[f64; 6], i: usize| m[i].abs() > peak_nm[i] * (1.0 + 1e-9);
-    let mut saturated: Vec<usize> = (0..6).filter(|&i| over(motor_nm, i)).collect();
-    if saturated.is_empty() {
+/// The bound on each motor's torque: `drive_nm` while it drives its joint (torque and the
+/// step's mean velocity of one sign), `hold_nm` while the load drives it backwards or it holds
+/// still.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Limits {
+    /// Peak torque when driving, N·m.
+    pub drive_nm: [f64; 6],
+    /// Torque the gearbox resists with when backdriven or still, N·m.
+    pub hold_nm: [f64; 6],
+}
+
+impl Limits {
+    /// Joint `i`'s bound for a motor torque `motor_nm` at mean velocity `mean_rad_per_s`.
+    pub fn of(&self, i: usize, motor_nm: f64, mean_rad_per_s: f64) -> f64 {
+        if motor_nm * mean_rad_per_s > 0.0 {
+            self.drive_nm[i]
+        } else {
+            self.hold_nm[i]
+        }
+    }
+}
+
+/// Bounds the trial step's motor torques `motor_nm` (`τ − d q̄̇`, at the substeps' mean velocity
+/// `mean_rad_per_s`) by `limits`; `None` when none is beyond its bound (or the correction's
+/// system is singular, which a plant with positive inertia never gives).
+///
+/// The saturated set is revisited after every solve, as an active set: a joint the others'
+/// correction pushes over its bound joins it, one whose own correction would push it outwards
+/// (it is within its bound without it) leaves it, and a joint whose mean velocity the correction
+/// reverses takes the bound of its new regime — once, so that a joint held near standstill
+/// between the two bounds keeps the larger (holding) one instead of alternating.
+pub fn bound(motor_nm: &[f64; 6], mean_rad_per_s: &[f64; 6], limits: &Limits, damping_nm_s_per_rad: &[f64; 6], response: &StepResponse) -> Option<Bounded> {
+    let over = |m: &[f64; 6], v: &[f64; 6], i: usize| m[i].abs() > limits.of(i, m[i], v[i]) * (1.0 + 1e-9);
+    // Each saturated joint with the torque it is held at.
+    let mut target: Vec<(usize, f64)> = (0..6).filter(|&i| over(motor_nm, mean_rad_per_s, i)).map(|i| (i, motor_nm[i].signum() * limits.of(i, motor_nm[i], mean_rad_per_s[i]))).collect();
+    if target.is_empty() {
         return None;
     }
-    let mut sign: [f64; 6] = std::array::from_fn(|i| motor_nm[i].signum());
+    let mut switched = [false; 6];
     let r = response.position / response.dt_s;
-    loop {
-        let n = saturated.len();
-        let k = DMatrix::from_fn(n, n, |a, b| {
-            let (i, j) = (saturated[a], saturated[b]);
-            f64::from(u8::from(a == b)) - damping_nm_s_per_rad[i] * r[(i, j)]
-        });
-        let rhs = DVector::from_fn(n, |a, _| {
-            let i = saturated[a];
-            sign[i] * peak_nm[i] - motor_nm[i]
-        });
+    let mut solution = None;
+    // Every pass changes the set or a bound; the cap only guards against a cycle of releases
+    // (then the last solve stands).
+    for _ in 0..24 {
+        let n = target.len();
+        let k = DMatrix::from_fn(n, n, |a, b| f64::from(u8::from(a == b)) - damping_nm_s_per_rad[target[a].0] * r[(target[a].0, target[b].0)]);
+        let rhs = DVector::from_fn(n, |a, _| target[a].1 - motor_nm[target[a].0]);
         let c_s = k.lu().solve(&rhs)?;
         let mut c = Vector6::zeros();
-        for (a, &i) in saturated.iter().enumerate() {
+        for (a, &(i, _)) in target.iter().enumerate() {
             c[i] = c_s[a];
         }
-        let mean_dv = r * c;
-        let motor: [f64; 6] = std::array::from_fn(|i| motor_nm[i] + c[i] - damping_nm_s_per_rad[i] * mean_dv[i]);
-        let more: Vec<usize> = (0..6).filter(|&i| !saturated.contains(&i) && over(&motor, i)).collect();
-        if more.is_empty() {
-            let (dv, dq) = (response.velocity * c, response.position * c);
-            return Some(Bounded { motor_nm: motor, dqd_rad_per_s: std::array::from_fn(|i| dv[i]), dq_rad: std::array::from_fn(|i| dq[i]) });
+        let dv_mean = r * c;
+        let motor: [f64; 6] = std::array::from_fn(|i| motor_nm[i] + c[i] - damping_nm_s_per_rad[i] * dv_mean[i]);
+        let mean: [f64; 6] = std::array::from_fn(|i| mean_rad_per_s[i] + dv_mean[i]);
+        let mut changed = false;
+        let mut next = Vec::with_capacity(6);
+        for &(i, t) in &target {
+            if c[i] * t > 0.0 {
+                changed = true;
+                continue;
+            }
+            let regime = t.signum() * limits.of(i, t, mean[i]);
+            if regime != t && !switched[i] {
+                switched[i] = true;
+                changed = true;
+                next.push((i, regime));
+            } else {
+                next.push((i, t));
+            }
         }
-        for i in more {
-            // A joint pushed over its peak by the others' correction saturates in that direction.
-            sign[i] = motor[i].signum();
-            saturated.push(i);
+        for i in (0..6).filter(|i| !target.iter().any(|t| t.0 == *i)) {
+            if over(&motor, &mean, i) {
+                changed = true;
+                next.push((i, motor[i].signum() * limits.of(i, motor[i], mean[i])));
+            }
         }
+        let (dv, dq) = (response.velocity * c, response.position * c);
+        solution = Some(Bounded { motor_nm: motor, dqd_rad_per_s: std::array::from_fn(|i| dv[i]), dq_rad: std::array::from_fn(|i| dq[i]) });
+        if !changed || next.is_empty() {
+            break;
+        }
+        target = next;
     }
+    solution
 }
 
 #[cfg(test)]
@@ -111,10 +157,33 @@ mod tests {
         StepResponse::of_substeps(&(a.try_inverse().unwrap() * h), damping, 1, h)
     }
 
+    fn flat(peak_nm: f64) -> Limits {
+        Limits { drive_nm: [peak_nm; 6], hold_nm: [peak_nm; 6] }
+    }
+
+    #[test]
+    fn a_driving_motor_that_the_correction_reverses_holds_at_the_larger_bound() {
+        // One joint (I = 0.5, d = 10) driving slowly backwards (motor −20 N·m, mean velocity
+        // −0.001 rad/s): over its 6.8 N·m driving peak. Bringing it to −6.8 would let the load
+        // reverse the joint (mean velocity +0.025), which makes it backdriven, so it ends at the
+        // holding bound −16 instead, and stays backdriven there.
+        let damping = [10.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let r = response(0.0, &damping);
+        let limits = Limits { drive_nm: [6.8; 6], hold_nm: [16.0; 6] };
+        let mean = [-0.001, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let b = bound(&[-20.0, 0.0, 0.0, 0.0, 0.0, 0.0], &mean, &limits, &damping, &r).unwrap();
+        assert!((b.motor_nm[0] + 16.0).abs() < 1e-9, "{:?}", b.motor_nm);
+        let mean_after = mean[0] + b.dq_rad[0] / r.dt_s;
+        assert!(mean_after > 0.0, "{mean_after}");
+        // Backdriven from the start: the holding bound at once.
+        let b = bound(&[-20.0, 0.0, 0.0, 0.0, 0.0, 0.0], &[0.001, 0.0, 0.0, 0.0, 0.0, 0.0], &limits, &damping, &r).unwrap();
+        assert!((b.motor_nm[0] + 16.0).abs() < 1e-9, "{:?}", b.motor_nm);
+    }
+
     #[test]
     fn within_the_peak_nothing_changes() {
         let r = response(0.0, &[10.0; 6]);
-        assert_eq!(bound(&[1.0, -2.0, 0.0, 0.0, 0.0, 0.0], &[3.0; 6], &[10.0; 6], &r), None);
+        assert_eq!(bound(&[1.0, -2.0, 0.0, 0.0, 0.0, 0.0], &[0.1; 6], &flat(3.0), &[10.0; 6], &r), None);
     }
 
     #[test]
@@ -124,7 +193,7 @@ mod tests {
         // velocity change is that of the extra torque through the damped response.
         let damping = [10.0, 0.0, 0.0, 0.0, 0.0, 0.0];
         let r = response(0.0, &damping);
-        let b = bound(&[5.0, 0.0, 0.0, 0.0, 0.0, 0.0], &[3.0; 6], &damping, &r).unwrap();
+        let b = bound(&[5.0, 0.0, 0.0, 0.0, 0.0, 0.0], &[0.1; 6], &flat(3.0), &damping, &r).unwrap();
         assert!((b.motor_nm[0] - 3.0).abs() < 1e-12, "{:?}", b.motor_nm);
         let per_nm = 0.001 / (0.5 + 10.0 * 0.001);
         let c = -2.0 / (1.0 - 10.0 * per_nm);
@@ -140,7 +209,7 @@ mod tests {
         let damping = [20.0, 400.0, 0.0, 0.0, 0.0, 0.0];
         let r = response(0.25, &damping);
         let trial = [-8.0, 2.9, 0.0, 0.0, 0.0, 0.0];
-        let b = bound(&trial, &[3.0; 6], &damping, &r).unwrap();
+        let b = bound(&trial, &[0.0; 6], &flat(3.0), &damping, &r).unwrap();
         assert!((b.motor_nm[0] + 3.0).abs() < 1e-9 && (b.motor_nm[1] - 3.0).abs() < 1e-9, "{:?}", b.motor_nm);
     }
 

@@ -14,7 +14,8 @@
 //! twist (the firmware holds the pose a zero command asks for), scaled down
 //! uniformly to respect the joint velocity limits. Each joint servo integrates its velocity
 //! reference and applies `τ = g(q) + K_p (q_ref − q) + K_d (q̇_ref − q̇)`, with the gravity
-//! feed-forward from the model, clamped to the actuator's peak torque. The `−K_d q̇` part is
+//! feed-forward from the model, as a position loop over a velocity loop whose speed command is
+//! bounded by the joint's rated speed, clamped to the actuator's peak torque. The `−K_d q̇` part is
 //! integrated implicitly by the physics engine (joint damping), the rest is applied
 //! explicitly, so stiff servos stay stable at a 1 ms step; the plant bounds the sum by what the
 //! motor can deliver and reports it (`crate::robot::Arm::motor_torque`).
@@ -171,7 +172,8 @@ pub fn dls(j: &[[f64; 6]; 6], v: &[f64; 6], lambda: f64) -> [f64; 6] {
 }
 
 impl Controller {
-    /// A controller holding `q0`, with servo gains sized from the joint inertia `inertia`.
+    /// A controller holding `q0`, with servo gains sized from the joint inertia `inertia`, its
+    /// speed commands within `velocity_limit` and its torque commands within `effort_limit`.
     pub fn new(params: ControllerSample, q0: [f64; 6], inertia: [f64; 6], velocity_limit: [f64; 6], effort_limit: [f64; 6], dt_s: f64) -> Controller {
         let wn = 2.0 * std::f64::consts::PI * params.servo_bandwidth_hz;
         let kp = inertia.map(|i| i * wn * wn);
@@ -280,11 +282,23 @@ impl Controller {
     }
 
     /// The joint servos on `q_ref`, `qd_ref`: `(explicit, total)` torques as in [`Controller::step`].
+    ///
+    /// Each servo is a cascade, as in the actuator: the position loop asks the velocity loop for
+    /// `q̇_ref + (K_p / K_d)(q_ref − q)`, within the joint's rated speed (the URDF velocity
+    /// limit, the datasheet's maximum), and the velocity loop applies `K_d` times the speed
+    /// error. Unsaturated this is the PD `K_p (q_ref − q) + K_d (q̇_ref − q̇)`; a joint knocked
+    /// off its reference is brought back at most at the rated speed, not at `K_p / K_d` times
+    /// the error.
     fn servo(&self, gravity_model: [f64; 6], q: [f64; 6], qd: [f64; 6]) -> ([f64; 6], [f64; 6]) {
         let mut total = [0.0; 6];
         let mut explicit = [0.0; 6];
         for i in 0..6 {
-            total[i] = (gravity_model[i] + self.kp[i] * (self.q_ref[i] - q[i]) + self.kd[i] * (self.qd_ref[i] - qd[i])).clamp(-self.effort_limit[i], self.effort_limit[i]);
+            let speed_cmd = if self.kd[i] > 0.0 { (self.qd_ref[i] + self.kp[i] / self.kd[i] * (self.q_ref[i] - q[i])).clamp(-self.velocity_limit[i], self.velocity_limit[i]) } else { self.qd_ref[i] };
+            let position_term = if self.kd[i] > 0.0 { 0.0 } else { self.kp[i] * (self.q_ref[i] - q[i]) };
+            // The command is bounded by the motor's peak in either direction; what a backdriven
+            // gearbox resists with beyond it is passive, and the plant adds it through the
+            // implicit damping, within its own bound ([`crate::robot::Arm::step`]).
+            total[i] = (gravity_model[i] + position_term + self.kd[i] * (speed_cmd - qd[i])).clamp(-self.effort_limit[i], self.effort_limit[i]);
             explicit[i] = total[i] + self.kd[i] * qd[i];
         }
         (explicit, total)
@@ -293,7 +307,30 @@ impl Controller {
 
 #[cfg(test)]
 mod tests {
-    use super::{matmul, rotation};
+    use super::{matmul, rotation, Controller, ControllerSample};
+
+    #[test]
+    fn the_servo_cascade_is_the_pd_until_its_speed_command_saturates() {
+        let params =
+            ControllerSample { gain: [1.0; 6], dead_time_s: 0.0, lag_s: 0.1, dls_damping: 0.02, servo_bandwidth_hz: 10.0, servo_damping_ratio: 1.0, pose_feedback_per_s: 0.0, identified: None };
+        let mut c = Controller::new(params, [0.0; 6], [0.5; 6], [0.8; 6], [1000.0; 6], 0.001);
+        let (kp, kd) = (c.kp[0], c.kd[0]);
+        c.qd_ref = [0.1; 6];
+        // Errors of 1 mrad: speed command 0.1 + 31.4 × 0.001 ≈ 0.13 rad/s, within 0.8: the PD.
+        let q = [-0.001; 6];
+        let qd = [0.05; 6];
+        let (explicit, total) = c.servo([0.3; 6], q, qd);
+        let pd = 0.3 + kp * 0.001 + kd * (0.1 - 0.05);
+        assert!((total[0] - pd).abs() < 1e-9 && (explicit[0] - (pd + kd * 0.05)).abs() < 1e-9, "{total:?} vs {pd}");
+        // Errors of 0.1 rad: the command saturates at 0.8 rad/s, whatever the error beyond.
+        let (_, far) = c.servo([0.3; 6], [-0.1; 6], qd);
+        let (_, farther) = c.servo([0.3; 6], [-1.0; 6], qd);
+        let sat = 0.3 + kd * (0.8 - 0.05);
+        assert!((far[0] - sat).abs() < 1e-9 && (farther[0] - sat).abs() < 1e-9, "{} {} vs {sat}", far[0], farther[0]);
+        // And the other way.
+        let (_, back) = c.servo([0.3; 6], [1.0; 6], qd);
+        assert!((back[0] - (0.3 + kd * (-0.8 - 0.05))).abs() < 1e-9, "{}", back[0]);
+    }
 
     fn close(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> bool {
         a.iter().flatten().zip(b.iter().flatten()).all(|(x, y)| (x - y).abs() < 1e-12)

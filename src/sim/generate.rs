@@ -275,17 +275,20 @@ pub fn check_output(out: &Path, force: bool) -> Result<(), GenerateError> {
     if !out.is_dir() {
         return refuse("is a file, not a folder: choose another --out".into());
     }
+    // Another shard starting at the same moment may be writing the manifest (its lock
+    // `.manifest.lock` or a `.manifest.json.*` temporary file) or probing that the folder is
+    // writable (`io::check_output_folder`'s probe file): that folder is ours too. The folder is
+    // listed before the manifest is looked for: a shard writes the manifest before any episode,
+    // so an episode seen here means the manifest is there too (looked for first, a manifest
+    // and an episode written between the two looks would make the folder seem foreign).
+    let ours = |name: &str| name.starts_with(".manifest.") || name.starts_with(crate::io::WRITE_CHECK_PREFIX);
+    let non_empty = std::fs::read_dir(out).map_err(|source| GenerateError::Io { path: out.to_path_buf(), source })?.flatten().any(|e| !ours(&e.file_name().to_string_lossy()));
     if out.join("manifest.json").is_file() {
         return Ok(());
     }
     if crate::dataset::layout::holds_recordings(out) {
         return refuse("looks like a real dataset (it has robot_data/ or ft_sensor_data/); writing synthetic cuts into it would overwrite real recordings: choose another --out".into());
     }
-    // Another shard starting at the same moment may be writing the manifest (its lock
-    // `.manifest.lock` or a `.manifest.json.*` temporary file) or probing that the folder is
-    // writable (`io::check_output_folder`'s probe file): that folder is ours too.
-    let ours = |name: &str| name.starts_with(".manifest.") || name.starts_with(crate::io::WRITE_CHECK_PREFIX);
-    let non_empty = std::fs::read_dir(out).map_err(|source| GenerateError::Io { path: out.to_path_buf(), source })?.flatten().any(|e| !ours(&e.file_name().to_string_lossy()));
     if non_empty && !force {
         return refuse("is not empty and holds no cutbench manifest.json: choose an empty or new --out, or pass --force to write into it".into());
     }
