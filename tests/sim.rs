@@ -902,7 +902,7 @@ fn the_armature_keeps_the_wrist_from_being_knocked_by_a_blade_impulse() {
 fn a_knocked_joint_is_brought_back_at_no_more_than_its_rated_speed() {
     // The shipped servo (30 Hz, damping ratio 4) holds the start pose; the wrist's j4 starts
     // 0.3 rad off it. As a plain PD it would come back at K_p / K_d × the error (7 rad/s asked,
-    // ~2.4 reached within the 6.8 N·m peak); the cascade's speed command is bounded by the
+    // 2.3 reached within the 6.8 N·m peak, measured); the cascade's speed command is bounded by the
     // joint's rated speed (0.84 rad/s), so it returns at that speed, and it does return.
     use cutbench::sim::controller::{Controller, ControllerSample};
     let m = model();

@@ -3,17 +3,19 @@
 //! Each joint servo's damping `d` is integrated implicitly by rapier (for stability at the 1 kHz
 //! step), so what a motor delivers over a step, `τ − d q̄̇` (`q̄̇ = Δq / dt`, the mean of the
 //! substeps' end velocities on which rapier's implicit damping acts), depends on how the joint
-//! moves within the step. When the blade knocks the arm within a step, that damping answers with more than the
-//! motor's peak torque `E` — a real motor cannot. After the trial step the plant therefore makes
-//! every joint whose motor torque is beyond its peak a torque source at the peak: the extra
-//! torque `c` (held over the step, on the saturated set `S` only) solves
+//! moves within the step. When the blade knocks the arm within a step, that damping answers with
+//! more than the motor can deliver — a real motor cannot. What it can deliver, `E` ([`Limits`]),
+//! is its peak while it drives its joint and more while the load drives it backwards (the
+//! gearbox's friction helps it hold). After the trial step the plant therefore makes every joint
+//! whose motor torque is beyond its bound a torque source at the bound: the extra torque `c`
+//! (held over the step, on the saturated set `S` only) solves
 //!
 //! `c_S − D_S (P c)_S / dt = ±E_S − τ⁰_S`,
 //!
 //! where `τ⁰` is the trial step's motor torque and `P` maps a torque held over the step to the
 //! change of joint position over it (the plant is linear in the applied torque within one
-//! step, so this is exact up to the step's own linearisation). A joint the correction pushes over
-//! its peak joins `S`, until none is.
+//! step, so this is exact up to the step's own linearisation). `S` and the bounds are then
+//! revisited until they agree with the corrected step ([`bound`]).
 
 use nalgebra::{DMatrix, DVector, Matrix6, Vector6};
 
