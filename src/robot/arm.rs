@@ -288,9 +288,8 @@ impl Arm {
     /// joint velocities by a substep and miss what bounding the motors changed.
     pub fn blade_velocity(&self) -> [f64; 3] {
         let c = self.world.bodies[self.blade].translation();
-        let qd = self.qd();
         let mut v = Vector::ZERO;
-        for (i, &w) in qd.iter().enumerate() {
+        for (i, &w) in self.qd_after.iter().enumerate() {
             let (a, p) = self.joint_axis_point(i);
             v += a.cross(c - p) * w as f32;
         }
@@ -301,7 +300,8 @@ impl Arm {
     /// blade (applied at its centre), all held constant over the step, then bounds each motor's
     /// torque (explicit less implicit damping) by what it can deliver ([`super::saturation`]).
     pub fn step(&mut self, tau_nm: &[f64; 6], blade_force_n: [f64; 3], blade_torque_nm: [f64; 3]) {
-        self.qd_before = self.qd();
+        // What the last step (or `set_q`) left.
+        self.qd_before = self.qd_after;
         self.apply_and_step(tau_nm, blade_force_n, blade_torque_nm);
         // The implicit damping acts on each substep's end velocity; their mean (per joint, the
         // joints' coupling neglected here, not in the correction below).
@@ -312,12 +312,7 @@ impl Arm {
         self.motor_nm = trial;
         // A motor driving its joint delivers at most its peak; one the load drives backwards
         // (or that holds still) resists up to `backdrive_torque_ratio` times it.
-        let limits = self.limits;
-        if (0..6).all(|i| trial[i].abs() <= limits.of(i, trial[i], mean[i])) {
-            return;
-        }
-        let response = self.step_response();
-        if let Some(b) = saturation::bound(&trial, &mean, &limits, &self.damping_nm_s_per_rad, &response) {
+        if let Some(b) = saturation::bound(&trial, &mean, &self.limits, &self.damping_nm_s_per_rad, || self.step_response()) {
             self.motor_nm = b.motor_nm;
             self.displace(&b.dqd_rad_per_s, &b.dq_rad);
             self.qd_after = self.qd();

@@ -82,20 +82,22 @@ impl Limits {
 
 /// Bounds the trial step's motor torques `motor_nm` (`τ − d q̄̇`, at the substeps' mean velocity
 /// `mean_rad_per_s`) by `limits`; `None` when none is beyond its bound (or the correction's
-/// system is singular, which a plant with positive inertia never gives).
+/// system is singular, which a plant with positive inertia never gives). The step's `response`
+/// is asked for only when a motor is beyond its bound (it costs a factorised solve per joint).
 ///
 /// The saturated set is revisited after every solve, as an active set: a joint the others'
 /// correction pushes over its bound joins it, one whose own correction would push it outwards
 /// (it is within its bound without it) leaves it, and a joint whose mean velocity the correction
 /// reverses takes the bound of its new regime — once, so that a joint held near standstill
 /// between the two bounds keeps the larger (holding) one instead of alternating.
-pub fn bound(motor_nm: &[f64; 6], mean_rad_per_s: &[f64; 6], limits: &Limits, damping_nm_s_per_rad: &[f64; 6], response: &StepResponse) -> Option<Bounded> {
+pub fn bound(motor_nm: &[f64; 6], mean_rad_per_s: &[f64; 6], limits: &Limits, damping_nm_s_per_rad: &[f64; 6], response: impl FnOnce() -> StepResponse) -> Option<Bounded> {
     let over = |m: &[f64; 6], v: &[f64; 6], i: usize| m[i].abs() > limits.of(i, m[i], v[i]) * (1.0 + 1e-9);
     // Each saturated joint with the torque it is held at.
     let mut target: Vec<(usize, f64)> = (0..6).filter(|&i| over(motor_nm, mean_rad_per_s, i)).map(|i| (i, motor_nm[i].signum() * limits.of(i, motor_nm[i], mean_rad_per_s[i]))).collect();
     if target.is_empty() {
         return None;
     }
+    let response = response();
     let mut switched = [false; 6];
     let r = response.position / response.dt_s;
     let mut solution = None;
@@ -173,19 +175,19 @@ mod tests {
         let r = response(0.0, &damping);
         let limits = Limits { drive_nm: [6.8; 6], hold_nm: [16.0; 6] };
         let mean = [-0.001, 0.0, 0.0, 0.0, 0.0, 0.0];
-        let b = bound(&[-20.0, 0.0, 0.0, 0.0, 0.0, 0.0], &mean, &limits, &damping, &r).unwrap();
+        let b = bound(&[-20.0, 0.0, 0.0, 0.0, 0.0, 0.0], &mean, &limits, &damping, || r.clone()).unwrap();
         assert!((b.motor_nm[0] + 16.0).abs() < 1e-9, "{:?}", b.motor_nm);
         let mean_after = mean[0] + b.dq_rad[0] / r.dt_s;
         assert!(mean_after > 0.0, "{mean_after}");
         // Backdriven from the start: the holding bound at once.
-        let b = bound(&[-20.0, 0.0, 0.0, 0.0, 0.0, 0.0], &[0.001, 0.0, 0.0, 0.0, 0.0, 0.0], &limits, &damping, &r).unwrap();
+        let b = bound(&[-20.0, 0.0, 0.0, 0.0, 0.0, 0.0], &[0.001, 0.0, 0.0, 0.0, 0.0, 0.0], &limits, &damping, || r.clone()).unwrap();
         assert!((b.motor_nm[0] + 16.0).abs() < 1e-9, "{:?}", b.motor_nm);
     }
 
     #[test]
     fn within_the_peak_nothing_changes() {
         let r = response(0.0, &[10.0; 6]);
-        assert_eq!(bound(&[1.0, -2.0, 0.0, 0.0, 0.0, 0.0], &[0.1; 6], &flat(3.0), &[10.0; 6], &r), None);
+        assert_eq!(bound(&[1.0, -2.0, 0.0, 0.0, 0.0, 0.0], &[0.1; 6], &flat(3.0), &[10.0; 6], || r.clone()), None);
     }
 
     #[test]
@@ -195,7 +197,7 @@ mod tests {
         // velocity change is that of the extra torque through the damped response.
         let damping = [10.0, 0.0, 0.0, 0.0, 0.0, 0.0];
         let r = response(0.0, &damping);
-        let b = bound(&[5.0, 0.0, 0.0, 0.0, 0.0, 0.0], &[0.1; 6], &flat(3.0), &damping, &r).unwrap();
+        let b = bound(&[5.0, 0.0, 0.0, 0.0, 0.0, 0.0], &[0.1; 6], &flat(3.0), &damping, || r.clone()).unwrap();
         assert!((b.motor_nm[0] - 3.0).abs() < 1e-12, "{:?}", b.motor_nm);
         let per_nm = 0.001 / (0.5 + 10.0 * 0.001);
         let c = -2.0 / (1.0 - 10.0 * per_nm);
@@ -211,7 +213,7 @@ mod tests {
         let damping = [20.0, 400.0, 0.0, 0.0, 0.0, 0.0];
         let r = response(0.25, &damping);
         let trial = [-8.0, 2.9, 0.0, 0.0, 0.0, 0.0];
-        let b = bound(&trial, &[0.0; 6], &flat(3.0), &damping, &r).unwrap();
+        let b = bound(&trial, &[0.0; 6], &flat(3.0), &damping, || r.clone()).unwrap();
         assert!((b.motor_nm[0] + 3.0).abs() < 1e-9 && (b.motor_nm[1] - 3.0).abs() < 1e-9, "{:?}", b.motor_nm);
     }
 

@@ -293,8 +293,10 @@ impl Controller {
         let mut total = [0.0; 6];
         let mut explicit = [0.0; 6];
         for i in 0..6 {
-            let speed_cmd = if self.kd[i] > 0.0 { (self.qd_ref[i] + self.kp[i] / self.kd[i] * (self.q_ref[i] - q[i])).clamp(-self.velocity_limit[i], self.velocity_limit[i]) } else { self.qd_ref[i] };
-            let position_term = if self.kd[i] > 0.0 { 0.0 } else { self.kp[i] * (self.q_ref[i] - q[i]) };
+            let error = self.q_ref[i] - q[i];
+            // Without damping there is no velocity loop: the plain PD.
+            let (speed_cmd, position_term) =
+                if self.kd[i] > 0.0 { ((self.qd_ref[i] + self.kp[i] / self.kd[i] * error).clamp(-self.velocity_limit[i], self.velocity_limit[i]), 0.0) } else { (self.qd_ref[i], self.kp[i] * error) };
             // The command is bounded by the motor's peak in either direction; what a backdriven
             // gearbox resists with beyond it is passive, and the plant adds it through the
             // implicit damping, within its own bound ([`crate::robot::Arm::step`]).
