@@ -433,6 +433,11 @@ fn compare_and_show_episode_write_their_outputs() {
     assert_eq!(c.overall.0.rows_mean, c.overall.1.rows_mean);
     // Contact statistics come from episode.json on the synthetic side.
     assert!(c.contact.values().all(|(_, s)| s.as_ref().is_some_and(|s| s.force_mean_n > 0.0)));
+    let lag1: Vec<f64> = c.contact.values().filter_map(|(_, s)| s.as_ref().and_then(|s| s.vibration_lag1)).collect();
+    assert!(!lag1.is_empty());
+    // The shipped specimens' vibration is white at the F/T's 5 ms sampling, as the real F/T
+    // reads it (lag-1 −0.15 on LVL); the 4 ms process of earlier files read +0.2 here.
+    assert!(lag1.iter().all(|&r| (-0.3..0.1).contains(&r)), "synthetic vibration lag-1: {lag1:?}");
     let out = d.path().join("cmp");
     let files = compare::write(&c, &out).unwrap();
     assert!(files.iter().all(|f| f.is_file()), "{files:?}");
@@ -460,6 +465,8 @@ fn compare_reads_the_real_fixture_force_sensor() {
     assert!((e.contact_time_s - 0.6).abs() < 1e-9);
     // Per-axis std over 20 samples of ±4: 4·√(20/19).
     assert!((e.vibration_rms_n - 4.0 * (20.0f64 / 19.0).sqrt()).abs() < 1e-9, "{e:?}");
+    // A vibration that flips sign every sample: 19 of 20 neighbour products are −16, squares 16.
+    assert!((e.vibration_lag1.unwrap() + 19.0 / 20.0).abs() < 1e-9, "{e:?}");
     std::fs::write(dir.join("cut_1_2.csv"), "0.1,0.2\n").unwrap();
     let err = cutbench::dataset::ft::ft_stats(d.path()).unwrap_err().to_string();
     assert!(err.contains("cut_1_2.csv:1"), "{err}");

@@ -3,8 +3,8 @@
 //! the contact statistics the simulator is calibrated against (`real_cuts.md` §3):
 //! bias = median of the first 2 s; in 0.1 s windows (20 samples), contact where the magnitude
 //! of the mean bias-removed force exceeds 3 N **and** the vibration (norm of the per-axis std)
-//! exceeds 1.5 N. Reported per episode: mean |F| and mean vibration over contact windows, and
-//! the contact time. Only LVL (cuts 1–5) holds cutting forces; the solid-wood files do not.
+//! exceeds 1.5 N. Reported per episode: mean |F| and mean vibration over contact windows, the
+//! vibration's lag-1 autocorrelation (how fast it is, [`Lag1`]) and the contact time. Only LVL (cuts 1–5) holds cutting forces; the solid-wood files do not.
 //!
 //! Limitation: the robot's active window is not used (it needs the bags), so handling spikes
 //! while the arm is idle can count as contact.
@@ -24,8 +24,46 @@ pub struct FtEpisode {
     pub force_mean_n: f64,
     /// Mean vibration over contact windows, N.
     pub vibration_rms_n: f64,
+    /// Lag-1 (5 ms) autocorrelation of the force about each contact window's mean, pooled over
+    /// the three axes and the interior contact windows ([`Lag1`]); `None` without one.
+    pub vibration_lag1: Option<f64>,
     /// Contact time, s.
     pub contact_time_s: f64,
+}
+
+/// Lag-1 autocorrelation of a vibration, pooled over windows: `Σ r_t·r_{t+1}` and `Σ r_t²` of
+/// the forces about each window's mean, over the three axes. The window mean removes the slow
+/// force, so white noise gives −1/(n − 1) (−0.053 for the 20 samples of a 0.1 s F/T window) and
+/// an Ornstein–Uhlenbeck vibration of correlation time τ sampled every Δ about e^(−Δ/τ) less that
+/// bias: it tells whether the vibration reaching the fixture is slower than the sampling. The
+/// F/T statistics pool interior contact windows (both neighbours in contact too), so that the
+/// force's rise and fall at the edges of contact do not read as slow vibration.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Lag1 {
+    cross: f64,
+    square: f64,
+}
+
+impl Lag1 {
+    /// Adds one window of forces.
+    pub fn add(&mut self, window: &[[f64; 3]]) {
+        let n = window.len();
+        for k in 0..3 {
+            let mean = window.iter().map(|v| v[k]).sum::<f64>() / n.max(1) as f64;
+            for t in 0..n {
+                let r = window[t][k] - mean;
+                self.square += r * r;
+                if t + 1 < n {
+                    self.cross += r * (window[t + 1][k] - mean);
+                }
+            }
+        }
+    }
+
+    /// The pooled autocorrelation (`None` when no window had any vibration).
+    pub fn value(&self) -> Option<f64> {
+        (self.square > 0.0).then(|| self.cross / self.square)
+    }
 }
 
 /// Reads the forces (N) of one F/T file, bias removed (median of the first 2 s).
@@ -65,22 +103,25 @@ pub fn read_forces(path: &Path) -> Result<Vec<[f64; 3]>, DatasetError> {
     Ok(f)
 }
 
+/// Samples in a 0.1 s F/T window.
+pub const WINDOW: usize = (0.1 * FT_RATE_HZ) as usize;
+
 /// 0.1 s windows of bias-removed forces: `(|mean force|, vibration)` per window, N.
 pub fn windows(forces: &[[f64; 3]]) -> Vec<(f64, f64)> {
-    let w = (0.1 * FT_RATE_HZ) as usize;
-    forces
-        .chunks_exact(w)
-        .map(|chunk| {
-            let mut mean = [0.0; 3];
-            for v in chunk {
-                for k in 0..3 {
-                    mean[k] += v[k] / w as f64;
-                }
-            }
-            let var: f64 = (0..3).map(|k| chunk.iter().map(|v| (v[k] - mean[k]).powi(2)).sum::<f64>() / (w - 1) as f64).sum();
-            ((mean[0] * mean[0] + mean[1] * mean[1] + mean[2] * mean[2]).sqrt(), var.sqrt())
-        })
-        .collect()
+    forces.chunks_exact(WINDOW).map(window_stats).collect()
+}
+
+/// `(|mean force|, vibration)` of one window of forces, N.
+pub fn window_stats(chunk: &[[f64; 3]]) -> (f64, f64) {
+    let w = chunk.len() as f64;
+    let mut mean = [0.0; 3];
+    for v in chunk {
+        for k in 0..3 {
+            mean[k] += v[k] / w;
+        }
+    }
+    let var: f64 = (0..3).map(|k| chunk.iter().map(|v| (v[k] - mean[k]).powi(2)).sum::<f64>() / (w - 1.0)).sum();
+    ((mean[0] * mean[0] + mean[1] * mean[1] + mean[2] * mean[2]).sqrt(), var.sqrt())
 }
 
 /// Whether a 0.1 s window is contact: mean force above 3 N and vibration above 1.5 N.
@@ -90,15 +131,20 @@ pub fn is_contact(mean_n: f64, vibration_n: f64) -> bool {
 
 /// Reads one F/T file and computes its contact statistics (`None`: no contact window).
 pub fn ft_episode(path: &Path) -> Result<Option<FtEpisode>, DatasetError> {
-    let (mut fs, mut vs, mut n) = (0.0, 0.0, 0usize);
-    for (m, vib) in windows(&read_forces(path)?) {
+    let forces = read_forces(path)?;
+    let chunks: Vec<&[[f64; 3]]> = forces.chunks_exact(WINDOW).collect();
+    let contact: Vec<bool> = chunks.iter().map(|c| window_stats(c)).map(|(m, v)| is_contact(m, v)).collect();
+    let (mut fs, mut vs, mut n, mut lag) = (0.0, 0.0, 0usize, Lag1::default());
+    for (i, chunk) in chunks.iter().enumerate() {
+        let (m, vib) = window_stats(chunk);
         if is_contact(m, vib) {
-            fs += m;
-            vs += vib;
-            n += 1;
+            (fs, vs, n) = (fs + m, vs + vib, n + 1);
+        }
+        if i > 0 && i + 1 < chunks.len() && contact[i - 1] && contact[i] && contact[i + 1] {
+            lag.add(chunk);
         }
     }
-    Ok((n > 0).then(|| FtEpisode { force_mean_n: fs / n as f64, vibration_rms_n: vs / n as f64, contact_time_s: n as f64 * 0.1 }))
+    Ok((n > 0).then(|| FtEpisode { force_mean_n: fs / n as f64, vibration_rms_n: vs / n as f64, vibration_lag1: lag.value(), contact_time_s: n as f64 * 0.1 }))
 }
 
 /// Per specimen, the contact statistics of every F/T file with contact under `root`.
@@ -127,4 +173,61 @@ pub fn ft_stats(root: &Path) -> Result<BTreeMap<u32, Vec<FtEpisode>>, DatasetErr
         out.insert(spec, eps);
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::rngs::StdRng;
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, StandardNormal};
+
+    /// Pooled lag-1 autocorrelation over 0.1 s windows of an Ornstein–Uhlenbeck vibration
+    /// (correlation time `tau_s`, sampled at the F/T rate) on a slow ramp.
+    fn ou_lag1(tau_s: f64, seed: u64) -> f64 {
+        let mut rng = StdRng::seed_from_u64(seed);
+        let a = if tau_s > 0.0 { (-1.0 / (FT_RATE_HZ * tau_s)).exp() } else { 0.0 };
+        let mut x = [0.0; 3];
+        let forces: Vec<[f64; 3]> = (0..40_000)
+            .map(|t| {
+                for v in &mut x {
+                    let xi: f64 = StandardNormal.sample(&mut rng);
+                    *v = a * *v + (1.0 - a * a).sqrt() * xi;
+                }
+                let slow = 20.0 + 5.0 * (t as f64 / 400.0).sin();
+                [slow + 10.0 * x[0], 0.5 * slow + 10.0 * x[1], 10.0 * x[2]]
+            })
+            .collect();
+        let mut lag = Lag1::default();
+        for w in forces.chunks_exact(WINDOW) {
+            lag.add(w);
+        }
+        lag.value().unwrap()
+    }
+
+    #[test]
+    fn white_vibration_gives_the_window_mean_bias_whatever_the_slow_force() {
+        let r = ou_lag1(0.0, 1);
+        let bias = -1.0 / (WINDOW as f64 - 1.0);
+        assert!((r - bias).abs() < 0.01, "white: {r}, expected {bias}");
+    }
+
+    #[test]
+    fn slower_vibration_reads_as_larger_lag1() {
+        // 5 ms sampling: a 4 ms process keeps e^(−1.25) = 0.29 of itself from sample to sample,
+        // a 20 ms one e^(−0.25) = 0.78 (both less the window-mean bias).
+        let (fast, mid, slow) = (ou_lag1(0.0005, 2), ou_lag1(0.004, 3), ou_lag1(0.02, 4));
+        assert!(fast < 0.0, "0.5 ms: {fast}");
+        assert!((0.15..0.29).contains(&mid), "4 ms: {mid}");
+        assert!((0.55..0.78).contains(&slow), "20 ms: {slow}");
+        assert!(fast < mid && mid < slow);
+    }
+
+    #[test]
+    fn a_constant_window_has_no_vibration() {
+        let mut lag = Lag1::default();
+        lag.add(&vec![[3.0, -2.0, 1.0]; WINDOW]);
+        assert_eq!(lag, Lag1::default());
+        assert_eq!(lag.value(), None);
+    }
 }

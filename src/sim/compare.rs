@@ -3,6 +3,7 @@
 //! velocity magnitudes and torque levels in free motion and while flagged cutting — as
 //! `compare.json`, `compare.md` and bar-chart overlays.
 
+use crate::dataset::ft::FtEpisode;
 use crate::dataset::{Cut, Dataset, N_JOINTS};
 use crate::eval::metrics::median;
 use crate::plot::{bar_chart, BarGroup, PlotError};
@@ -103,19 +104,29 @@ pub struct ContactStats {
     pub force_per_mm_n: f64,
     /// Blade vibration, RMS about the 0.1 s mean, N.
     pub vibration_rms_n: f64,
+    /// Lag-1 autocorrelation of the force at 200 Hz about the 0.1 s mean (how fast the
+    /// vibration is: white −0.053, slower vibration higher; `crate::dataset::ft::Lag1`).
+    /// Mean over the episodes that had an interior contact window (`None`: none had).
+    #[serde(default)]
+    pub vibration_lag1: Option<f64>,
     /// Contact time per episode, s.
     pub contact_time_s: f64,
 }
 
-fn contact_stats(eps: &[(f64, f64, f64)], thickness_m: f64) -> ContactStats {
+fn contact_stats(eps: &[FtEpisode], thickness_m: f64) -> ContactStats {
     let n = eps.len().max(1) as f64;
-    let f = eps.iter().map(|e| e.0).sum::<f64>() / n;
+    let mean = |f: fn(&FtEpisode) -> f64| eps.iter().map(f).sum::<f64>() / n;
+    let force = mean(|e| e.force_mean_n);
     ContactStats {
         episodes: eps.len(),
-        force_mean_n: f,
-        force_per_mm_n: f / (thickness_m * 1000.0),
-        vibration_rms_n: eps.iter().map(|e| e.1).sum::<f64>() / n,
-        contact_time_s: eps.iter().map(|e| e.2).sum::<f64>() / n,
+        force_mean_n: force,
+        force_per_mm_n: force / (thickness_m * 1000.0),
+        vibration_rms_n: mean(|e| e.vibration_rms_n),
+        vibration_lag1: {
+            let v: Vec<f64> = eps.iter().filter_map(|e| e.vibration_lag1).collect();
+            (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+        },
+        contact_time_s: mean(|e| e.contact_time_s),
     }
 }
 
@@ -126,8 +137,7 @@ pub fn contact_comparison(real: &Dataset, synthetic: &Dataset) -> Result<BTreeMa
     let mut out: BTreeMap<u32, (Option<ContactStats>, Option<ContactStats>)> = BTreeMap::new();
     for (spec, eps) in crate::dataset::ft::ft_stats(&real.root)? {
         if let (false, Some(t)) = (eps.is_empty(), thickness(real, spec)) {
-            let e: Vec<(f64, f64, f64)> = eps.iter().map(|e| (e.force_mean_n, e.vibration_rms_n, e.contact_time_s)).collect();
-            out.entry(spec).or_default().0 = Some(contact_stats(&e, t));
+            out.entry(spec).or_default().0 = Some(contact_stats(&eps, t));
         }
     }
     for spec in synthetic.specimens() {
@@ -136,8 +146,9 @@ pub fn contact_comparison(real: &Dataset, synthetic: &Dataset) -> Result<BTreeMa
             let p = c.path.join("episode.json");
             let Ok(text) = std::fs::read_to_string(&p) else { continue };
             let Ok(rec) = serde_json::from_str::<super::generate::EpisodeRecord>(&text) else { continue };
-            if rec.summary.contact_time_s > 0.0 {
-                e.push((rec.summary.engaged_force_mean_n, rec.summary.engaged_vibration_rms_n, rec.summary.contact_time_s));
+            let m = &rec.summary;
+            if m.contact_time_s > 0.0 {
+                e.push(FtEpisode { force_mean_n: m.engaged_force_mean_n, vibration_rms_n: m.engaged_vibration_rms_n, vibration_lag1: m.engaged_vibration_lag1, contact_time_s: m.contact_time_s });
             }
         }
         if let (false, Some(t)) = (e.is_empty(), thickness(synthetic, spec)) {
@@ -231,12 +242,12 @@ pub fn markdown(c: &Comparison) -> String {
     let ratio = |a: &[f64; N_JOINTS], b: &[f64; N_JOINTS]| -> [f64; N_JOINTS] { std::array::from_fn(|j| b[j] / a[j]) };
     let _ = writeln!(s, "| position std, synthetic / real | | {} |", j6(&ratio(&r.position_std_rad, &y.position_std_rad), 2));
     let _ = writeln!(s, "| mean speed, synthetic / real | | {} |", j6(&ratio(&r.speed_mean_rad_per_s, &y.speed_mean_rad_per_s), 2));
-    let _ = writeln!(s, "\n## Blade contact force per specimen (real: fixture F/T, LVL only; synthetic: force on the blade)\n\n| specimen | episodes real / syn | mean \\|F\\| in contact (N) real / syn | per mm (N/mm) real / syn | vibration RMS (N) real / syn | contact time (s) real / syn |\n|---|---|---|---|---|---|");
+    let _ = writeln!(s, "\n## Blade contact force per specimen (real: fixture F/T, LVL only; synthetic: force on the blade)\n\n| specimen | episodes real / syn | mean \\|F\\| in contact (N) real / syn | per mm (N/mm) real / syn | vibration RMS (N) real / syn | vibration lag-1 at 200 Hz real / syn | contact time (s) real / syn |\n|---|---|---|---|---|---|---|");
     for (k, (r, y)) in &c.contact {
         let f = |g: &Option<ContactStats>, w: &dyn Fn(&ContactStats) -> String| g.as_ref().map(w).unwrap_or_else(|| "—".into());
         let _ = writeln!(
             s,
-            "| {k} | {} / {} | {} / {} | {} / {} | {} / {} | {} / {} |",
+            "| {k} | {} / {} | {} / {} | {} / {} | {} / {} | {} / {} | {} / {} |",
             f(r, &|g| g.episodes.to_string()),
             f(y, &|g| g.episodes.to_string()),
             f(r, &|g| format!("{:.1}", g.force_mean_n)),
@@ -245,6 +256,8 @@ pub fn markdown(c: &Comparison) -> String {
             f(y, &|g| format!("{:.2}", g.force_per_mm_n)),
             f(r, &|g| format!("{:.1}", g.vibration_rms_n)),
             f(y, &|g| format!("{:.1}", g.vibration_rms_n)),
+            f(r, &|g| g.vibration_lag1.map_or("—".into(), |v| format!("{v:.2}"))),
+            f(y, &|g| g.vibration_lag1.map_or("—".into(), |v| format!("{v:.2}"))),
             f(r, &|g| format!("{:.2}", g.contact_time_s)),
             f(y, &|g| format!("{:.2}", g.contact_time_s)),
         );

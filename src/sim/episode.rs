@@ -59,6 +59,10 @@ pub struct EpisodeSummary {
     pub engaged_force_mean_n: f64,
     /// Mean vibration (norm of the per-axis std within 0.1 s) over those windows, N.
     pub engaged_vibration_rms_n: f64,
+    /// Lag-1 autocorrelation of the force sampled at the F/T rate (200 Hz) about each window's
+    /// mean, over the interior contact windows (`crate::dataset::ft::Lag1`, as on the real F/T).
+    #[serde(default)]
+    pub engaged_vibration_lag1: Option<f64>,
     /// Time in contact by that estimator (0.1 s per window), s.
     pub contact_time_s: f64,
     /// Time the blade was in the wood (ground truth), s.
@@ -166,6 +170,11 @@ pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut p
     // fixture's sensor would read), and its spread about each row's (0.1 s) mean.
     let (mut row_f, mut row_f2, mut row_engaged) = ([0.0; 3], [0.0; 3], 0usize);
     let (mut engaged_f_sum, mut engaged_steps, mut var_sum, mut var_rows) = (0.0, 0usize, 0.0, 0usize);
+    // The force as the F/T logger samples it, for the vibration's autocorrelation over interior
+    // contact windows: the previous window's samples wait for the next window's verdict.
+    let ft_every = ((1.0 / (crate::dataset::ft::FT_RATE_HZ * dt)).round() as usize).max(1);
+    let (mut row_ft, mut prev_ft) = (Vec::with_capacity(sample_every / ft_every + 1), Vec::new());
+    let (mut lag, mut contact_before) = (crate::dataset::ft::Lag1::default(), [false; 2]);
     let mut step = 0;
     while step < max_steps && (operator.phase != Phase::Done || !matches!(driver, Driver::Operator)) {
         let t = step as f64 * dt;
@@ -204,6 +213,9 @@ pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut p
             row_f2[k] += last.force_n[k] * last.force_n[k];
         }
         row_engaged += 1;
+        if step % ft_every == 0 {
+            row_ft.push(last.force_n);
+        }
         if last.engaged_width_m > 0.0 {
             engaged_steps += 1;
         }
@@ -229,12 +241,19 @@ pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut p
             let mean: Vec<f64> = row_f.iter().map(|s| s / n).collect();
             let var: f64 = (0..3).map(|k| (row_f2[k] / n - mean[k] * mean[k]).max(0.0)).sum();
             let m = (mean[0] * mean[0] + mean[1] * mean[1] + mean[2] * mean[2]).sqrt();
-            if crate::dataset::ft::is_contact(m, var.sqrt()) {
+            let in_contact = crate::dataset::ft::is_contact(m, var.sqrt());
+            if in_contact {
                 engaged_f_sum += m;
                 var_sum += var.sqrt();
                 var_rows += 1;
             }
+            if contact_before == [true, true] && in_contact {
+                lag.add(&prev_ft);
+            }
+            contact_before = [contact_before[1], in_contact];
+            std::mem::swap(&mut prev_ft, &mut row_ft);
             (row_f, row_f2, row_engaged) = ([0.0; 3], [0.0; 3], 0);
+            row_ft.clear();
             rows.push(Row {
                 time_s: step as f64 * dt,
                 position_rad: arm.q(),
@@ -275,6 +294,7 @@ pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut p
         steps: step,
         engaged_force_mean_n: if var_rows > 0 { engaged_f_sum / var_rows as f64 } else { 0.0 },
         engaged_vibration_rms_n: if var_rows > 0 { var_sum / var_rows as f64 } else { 0.0 },
+        engaged_vibration_lag1: lag.value(),
         contact_time_s: var_rows as f64 * sample_every as f64 * dt,
         engaged_time_s: engaged_steps as f64 * dt,
     };
