@@ -212,4 +212,8 @@ fn an_estimate_over_runs_averages_them_and_its_cut_interval_covers_at_about_its_
     assert!(e.ci95.lo == 0.0 && e.ci95.hi == 0.5, "{:?}", e.ci95);
     assert_eq!(mean_std(&[1.0, 3.0]), (2.0, 2f64.sqrt()));
     assert_eq!(mean_std(&[4.0]), (4.0, 0.0));
+    // The ablation's R² over seeds reports the same sample std as every other ± (it gave the
+    // population std, smaller by √(2/3) with three seeds).
+    let m = cutbench::sim2real::curves::MeanStd::of(&[1.0, 2.0, 3.0]);
+    assert_eq!((m.mean, m.std), (2.0, 1.0));
 }

@@ -657,6 +657,11 @@ fn export_npz_of_a_synthetic_root_carries_the_ground_truth_contact_and_refuses_b
     // An existing --out, a root that is not a dataset, an unknown format: clear errors, nothing written.
     let o = cmd(&["export", "--format", "npz", "--root", syn.to_str().unwrap(), "--out", exp.to_str().unwrap()]);
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("not empty"), "{}", String::from_utf8_lossy(&o.stderr));
+    // The library's own check (not only the CLI's): a file is refused, the path named once.
+    let file = d.path().join("a_file");
+    std::fs::write(&file, "x").unwrap();
+    let e = cutbench::export::check_out(&file).unwrap_err().to_string();
+    assert!(e.contains("is a file") && e.matches("a_file").count() == 1, "{e}");
     let o = cmd(&["export", "--format", "npz", "--root", d.path().join("nothing").to_str().unwrap(), "--out", d.path().join("e2").to_str().unwrap()]);
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("not found"));
     assert!(!d.path().join("e2").exists());

@@ -91,9 +91,9 @@ impl Limits {
 /// reverses takes the bound of its new regime — once, so that a joint held near standstill
 /// between the two bounds keeps the larger (holding) one instead of alternating.
 pub fn bound(motor_nm: &[f64; 6], mean_rad_per_s: &[f64; 6], limits: &Limits, damping_nm_s_per_rad: &[f64; 6], response: impl FnOnce() -> StepResponse) -> Option<Bounded> {
-    let over = |m: &[f64; 6], v: &[f64; 6], i: usize| m[i].abs() > limits.of(i, m[i], v[i]) * (1.0 + 1e-9);
-    // Each saturated joint with the torque it is held at.
-    let mut target: Vec<(usize, f64)> = (0..6).filter(|&i| over(motor_nm, mean_rad_per_s, i)).map(|i| (i, motor_nm[i].signum() * limits.of(i, motor_nm[i], mean_rad_per_s[i]))).collect();
+    // The joints over their bound, each with the torque it is held at.
+    let saturated = |m: &[f64; 6], v: &[f64; 6], i: usize| (m[i].abs() > limits.of(i, m[i], v[i]) * (1.0 + 1e-9)).then(|| (i, m[i].signum() * limits.of(i, m[i], v[i])));
+    let mut target: Vec<(usize, f64)> = (0..6).filter_map(|i| saturated(motor_nm, mean_rad_per_s, i)).collect();
     if target.is_empty() {
         return None;
     }
@@ -132,9 +132,9 @@ pub fn bound(motor_nm: &[f64; 6], mean_rad_per_s: &[f64; 6], limits: &Limits, da
             }
         }
         for i in (0..6).filter(|i| !target.iter().any(|t| t.0 == *i)) {
-            if over(&motor, &mean, i) {
+            if let Some(held) = saturated(&motor, &mean, i) {
                 changed = true;
-                next.push((i, motor[i].signum() * limits.of(i, motor[i], mean[i])));
+                next.push(held);
             }
         }
         let (dv, dq) = (response.velocity * c, response.position * c);

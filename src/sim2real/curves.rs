@@ -406,15 +406,15 @@ pub fn run(args: &Sim2RealArgs) -> Result<Raw, Sim2RealError> {
 pub struct MeanStd {
     /// Mean.
     pub mean: f64,
-    /// Population std.
+    /// Sample std (0 for one seed).
     pub std: f64,
 }
 
 impl MeanStd {
-    /// Mean and population std of `v` (0, 0 when empty).
+    /// Mean and sample std of `v`, as every other ± in the reports
+    /// ([`crate::eval::uncertainty::mean_std`]).
     pub fn of(v: &[f64]) -> MeanStd {
-        let mean = v.iter().sum::<f64>() / v.len().max(1) as f64;
-        let std = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / v.len().max(1) as f64).sqrt();
+        let (mean, std) = crate::eval::uncertainty::mean_std(v);
         MeanStd { mean, std }
     }
 }
