@@ -72,6 +72,10 @@ fn the_simulators_contact_force_is_recovered_from_its_torques() {
         assert!(t.level_error_pct.abs() < 30.0, "cut_{}: level {t:?}", p.specimen);
         assert!(t.correlation > 0.7, "cut_{}: correlation {t:?}", p.specimen);
         assert!(p.free_mean_n < 0.5 * t.truth_mean_n, "the free-motion floor is well below contact: {p:?}");
+        // The simulated contact force is horizontal, and the estimate says so: its mean vector
+        // on flagged rows has next to no vertical component.
+        let [x, y, z] = p.flagged_mean_vector_n;
+        assert!(z.abs() < 0.2 * x.hypot(y), "cut_{}: mean force on the wood {:?}", p.specimen, p.flagged_mean_vector_n);
     }
     // Files: one CSV per cut with a header and one line per row.
     let written = blade_force::write(&dir.path().join("forces"), &r, &forces).unwrap();
@@ -145,6 +149,12 @@ fn on_held_out_real_lvl_cuts_the_estimate_follows_the_fixture_sensor() {
     let flagged = |s: u32| r.specimens.iter().find(|p| p.specimen == s).unwrap().flagged_scaled_mean_n;
     assert!(flagged(4) > 1.5 * flagged(1) && flagged(5) > 1.5 * flagged(1), "{:?}", r.specimens);
     assert!(r.specimens.iter().all(|p| p.flagged_mean_n > 2.0 * p.free_mean_n), "contact stands out of the floor everywhere");
+    // The real blade presses the wood down as well as along the feed: a vertical component of at
+    // least a third of the horizontal one on every specimen (the simulator's has none).
+    for p in &r.specimens {
+        let [x, y, z] = p.flagged_mean_vector_n;
+        assert!(z < -0.33 * x.hypot(y), "cut_{}: mean force on the wood {:?}", p.specimen, p.flagged_mean_vector_n);
+    }
 }
 
 #[test]

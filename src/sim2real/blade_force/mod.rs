@@ -267,6 +267,10 @@ pub struct SpecimenForce {
     pub flagged_rows: usize,
     /// Mean unscaled estimate on flagged rows, N.
     pub flagged_mean_n: f64,
+    /// Mean force vector on the wood over flagged rows, base frame (x, y, z), unscaled, N: its
+    /// direction — the simulated contact force is horizontal, the real one is not.
+    #[serde(default)]
+    pub flagged_mean_vector_n: [f64; 3],
     /// The same on the F/T scale (× the scale; equal to the unscaled one when none was fitted).
     pub flagged_scaled_mean_n: f64,
     /// Scaled, per mm of thickness, N/mm.
@@ -487,6 +491,8 @@ pub fn report(est: &BladeForceEstimator, torque_model: &str, ds: &Dataset) -> Re
         let flagged: Vec<f64> = cuts.iter().flat_map(|(_, f)| f.magnitude_n().into_iter().zip(f.flagged.clone()).filter(|p| p.1).map(|p| p.0)).collect();
         let free = mean(cuts.iter().flat_map(|(_, f)| f.magnitude_n().into_iter().zip(f.free.clone()).filter(|p| p.1).map(|p| p.0)));
         let fm = mean(flagged.iter().copied());
+        let flagged_vectors: Vec<[f64; 3]> = cuts.iter().flat_map(|(_, f)| f.force_n.iter().zip(&f.flagged).filter(|p| *p.1).map(|p| *p.0)).collect();
+        let flagged_mean_vector_n: [f64; 3] = std::array::from_fn(|k| mean(flagged_vectors.iter().map(|v| v[k])));
         let held: Vec<&FtCut> = ft_cuts.iter().filter(|c| !c.fitted && cuts.iter().any(|(_, f)| f.name == c.cut)).collect();
         let ft = (!held.is_empty() && scale.is_some()).then(|| summarise_ft(&held, s));
         let mut truths: Vec<(Vec<(bool, f64)>, Vec<f64>)> = Vec::new();
@@ -509,6 +515,7 @@ pub fn report(est: &BladeForceEstimator, torque_model: &str, ds: &Dataset) -> Re
             cuts: cuts.len(),
             flagged_rows: flagged.len(),
             flagged_mean_n: fm,
+            flagged_mean_vector_n,
             flagged_scaled_mean_n: s * fm,
             flagged_scaled_per_mm_n: s * fm / (THICKNESS_M[first.thickness] * 1000.0),
             free_mean_n: free,
@@ -563,11 +570,12 @@ pub fn markdown(r: &ForceReport) -> String {
             let _ = writeln!(s, "No F/T file with contact in this root: no scale fitted (scaled = unscaled).\n");
         }
     }
-    let _ = writeln!(s, "| specimen | cuts | flagged rows | mean \\|F\\| flagged (N) unscaled / scaled | scaled per mm (N/mm) | free-motion floor (N) |\n|---|---|---|---|---|---|");
+    let _ = writeln!(s, "| specimen | cuts | flagged rows | mean \\|F\\| flagged (N) unscaled / scaled | scaled per mm (N/mm) | mean F flagged, x / y / z base frame (N) unscaled | free-motion floor (N) |\n|---|---|---|---|---|---|---|");
     for p in &r.specimens {
+        let [x, y, z] = p.flagged_mean_vector_n;
         let _ = writeln!(
             s,
-            "| cut_{} {} {} | {} | {} | {} / {} | {:.2} | {} |",
+            "| cut_{} {} {} | {} | {} | {} / {} | {:.2} | {} / {} / {} | {} |",
             p.specimen,
             p.material,
             p.thickness,
@@ -576,6 +584,9 @@ pub fn markdown(r: &ForceReport) -> String {
             f1(p.flagged_mean_n),
             f1(p.flagged_scaled_mean_n),
             p.flagged_scaled_per_mm_n,
+            f1(x),
+            f1(y),
+            f1(z),
             f1(p.free_mean_n)
         );
     }
