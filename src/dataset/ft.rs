@@ -4,7 +4,8 @@
 //! bias = median of the first 2 s; in 0.1 s windows (20 samples), contact where the magnitude
 //! of the mean bias-removed force exceeds 3 N **and** the vibration (norm of the per-axis std)
 //! exceeds 1.5 N. Reported per episode: mean |F| and mean vibration over contact windows, the
-//! vibration's lag-1 autocorrelation (how fast it is, [`Lag1`]) and the contact time. Only LVL (cuts 1–5) holds cutting forces; the solid-wood files do not.
+//! vibration's lag-1 autocorrelation (how fast it is, [`Lag1`]) and the contact time. Only LVL
+//! (cuts 1–5) holds cutting forces; the solid-wood files do not.
 //!
 //! Limitation: the robot's active window is not used (it needs the bags), so handling spikes
 //! while the arm is idle can count as contact.
@@ -133,11 +134,11 @@ pub fn is_contact(mean_n: f64, vibration_n: f64) -> bool {
 pub fn ft_episode(path: &Path) -> Result<Option<FtEpisode>, DatasetError> {
     let forces = read_forces(path)?;
     let chunks: Vec<&[[f64; 3]]> = forces.chunks_exact(WINDOW).collect();
-    let contact: Vec<bool> = chunks.iter().map(|c| window_stats(c)).map(|(m, v)| is_contact(m, v)).collect();
+    let stats: Vec<(f64, f64)> = chunks.iter().map(|c| window_stats(c)).collect();
+    let contact: Vec<bool> = stats.iter().map(|&(m, v)| is_contact(m, v)).collect();
     let (mut fs, mut vs, mut n, mut lag) = (0.0, 0.0, 0usize, Lag1::default());
-    for (i, chunk) in chunks.iter().enumerate() {
-        let (m, vib) = window_stats(chunk);
-        if is_contact(m, vib) {
+    for (i, (chunk, &(m, vib))) in chunks.iter().zip(&stats).enumerate() {
+        if contact[i] {
             (fs, vs, n) = (fs + m, vs + vib, n + 1);
         }
         if i > 0 && i + 1 < chunks.len() && contact[i - 1] && contact[i] && contact[i + 1] {
