@@ -104,6 +104,36 @@ pub fn read_forces(path: &Path) -> Result<Vec<[f64; 3]>, DatasetError> {
     Ok(f)
 }
 
+/// [`Lag1`] over the *interior* contact windows of a stream of windows: a window counts when it
+/// and both its neighbours are contact, so it is added when the next window's verdict arrives.
+/// One rule for the real F/T files ([`ft_episode`]) and the simulated force
+/// (`crate::sim::episode`).
+#[derive(Clone, Debug, Default)]
+pub struct InteriorLag1 {
+    lag: Lag1,
+    /// The previous window's samples, waiting for the next verdict.
+    previous: Vec<[f64; 3]>,
+    /// Contact verdicts of the two windows before the current one.
+    before: [bool; 2],
+}
+
+impl InteriorLag1 {
+    /// The next window of forces and whether it is contact.
+    pub fn push(&mut self, window: &[[f64; 3]], contact: bool) {
+        if self.before == [true, true] && contact {
+            self.lag.add(&self.previous);
+        }
+        self.before = [self.before[1], contact];
+        self.previous.clear();
+        self.previous.extend_from_slice(window);
+    }
+
+    /// The pooled autocorrelation ([`Lag1::value`]).
+    pub fn value(&self) -> Option<f64> {
+        self.lag.value()
+    }
+}
+
 /// Samples in a 0.1 s F/T window.
 pub const WINDOW: usize = (0.1 * FT_RATE_HZ) as usize;
 
@@ -133,17 +163,14 @@ pub fn is_contact(mean_n: f64, vibration_n: f64) -> bool {
 /// Reads one F/T file and computes its contact statistics (`None`: no contact window).
 pub fn ft_episode(path: &Path) -> Result<Option<FtEpisode>, DatasetError> {
     let forces = read_forces(path)?;
-    let chunks: Vec<&[[f64; 3]]> = forces.chunks_exact(WINDOW).collect();
-    let stats: Vec<(f64, f64)> = chunks.iter().map(|c| window_stats(c)).collect();
-    let contact: Vec<bool> = stats.iter().map(|&(m, v)| is_contact(m, v)).collect();
-    let (mut fs, mut vs, mut n, mut lag) = (0.0, 0.0, 0usize, Lag1::default());
-    for (i, (chunk, &(m, vib))) in chunks.iter().zip(&stats).enumerate() {
-        if contact[i] {
+    let (mut fs, mut vs, mut n, mut lag) = (0.0, 0.0, 0usize, InteriorLag1::default());
+    for chunk in forces.chunks_exact(WINDOW) {
+        let (m, vib) = window_stats(chunk);
+        let contact = is_contact(m, vib);
+        if contact {
             (fs, vs, n) = (fs + m, vs + vib, n + 1);
         }
-        if i > 0 && i + 1 < chunks.len() && contact[i - 1] && contact[i] && contact[i + 1] {
-            lag.add(chunk);
-        }
+        lag.push(chunk, contact);
     }
     Ok((n > 0).then(|| FtEpisode { force_mean_n: fs / n as f64, vibration_rms_n: vs / n as f64, vibration_lag1: lag.value(), contact_time_s: n as f64 * 0.1 }))
 }
@@ -222,6 +249,24 @@ mod tests {
         assert!((0.15..0.29).contains(&mid), "4 ms: {mid}");
         assert!((0.55..0.78).contains(&slow), "20 ms: {slow}");
         assert!(fast < mid && mid < slow);
+    }
+
+    #[test]
+    fn only_windows_with_contact_on_both_sides_count() {
+        // Windows of a flip-flop vibration (lag-1 −19/20) and of a ramp (positive lag-1): only the
+        // middle one of three contact windows is interior.
+        let flip: Vec<[f64; 3]> = (0..WINDOW).map(|t| [if t % 2 == 0 { 1.0 } else { -1.0 }, 0.0, 0.0]).collect();
+        let ramp: Vec<[f64; 3]> = (0..WINDOW).map(|t| [t as f64, 0.0, 0.0]).collect();
+        let mut lag = InteriorLag1::default();
+        for (w, contact) in [(&ramp, false), (&ramp, true), (&flip, true), (&ramp, true), (&flip, false)] {
+            lag.push(w, contact);
+        }
+        assert!((lag.value().unwrap() + 19.0 / 20.0).abs() < 1e-12, "{:?}", lag.value());
+        let mut none = InteriorLag1::default();
+        for contact in [true, true, false, true, true] {
+            none.push(&flip, contact);
+        }
+        assert_eq!(none.value(), None, "no window has contact on both sides");
     }
 
     #[test]

@@ -59,13 +59,12 @@ pub struct ExportArgs {
     pub seed: u64,
 }
 
-/// Refuses an `out` that cannot be an output folder ([`crate::io::check_output_folder`]: a
-/// file, or not writable) or that exists and is not empty: an export never writes over anything.
+/// Refuses an `out` that is a file, or exists and is not empty: an export never writes over
+/// anything. (Whether it can be written is checked for every command before any work:
+/// [`crate::io::check_output_folder`].)
 pub fn check_out(out: &Path) -> Result<(), ExportError> {
-    if let Err(message) = crate::io::check_output_folder(out) {
-        // The message names the folder already.
-        let problem = message.strip_prefix(&format!("{}: ", out.display())).unwrap_or(&message).to_string();
-        return Err(ExportError::Refused { path: out.to_path_buf(), problem });
+    if out.is_file() {
+        return Err(ExportError::Refused { path: out.to_path_buf(), problem: "is a file; choose a new folder for --out".into() });
     }
     if out.is_dir() && std::fs::read_dir(out).map_err(crate::io::FileError::at(out))?.next().is_some() {
         return Err(ExportError::Refused { path: out.to_path_buf(), problem: "exists and is not empty; an export never writes over files: choose a new folder for --out".into() });

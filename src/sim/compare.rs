@@ -124,7 +124,7 @@ fn contact_stats(eps: &[FtEpisode], thickness_m: f64) -> ContactStats {
         vibration_rms_n: mean(|e| e.vibration_rms_n),
         vibration_lag1: {
             let v: Vec<f64> = eps.iter().filter_map(|e| e.vibration_lag1).collect();
-            (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+            (!v.is_empty()).then(|| crate::eval::uncertainty::mean_std(&v).0)
         },
         contact_time_s: mean(|e| e.contact_time_s),
     }

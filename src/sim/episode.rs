@@ -60,7 +60,8 @@ pub struct EpisodeSummary {
     /// Mean vibration (norm of the per-axis std within 0.1 s) over those windows, N.
     pub engaged_vibration_rms_n: f64,
     /// Lag-1 autocorrelation of the force sampled at the F/T rate (200 Hz) about each window's
-    /// mean, over the interior contact windows (`crate::dataset::ft::Lag1`, as on the real F/T).
+    /// mean, over the interior contact windows (`crate::dataset::ft::InteriorLag1`, as on the
+    /// real F/T).
     #[serde(default)]
     pub engaged_vibration_lag1: Option<f64>,
     /// Time in contact by that estimator (0.1 s per window), s.
@@ -171,10 +172,9 @@ pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut p
     let (mut row_f, mut row_f2, mut row_engaged) = ([0.0; 3], [0.0; 3], 0usize);
     let (mut engaged_f_sum, mut engaged_steps, mut var_sum, mut var_rows) = (0.0, 0usize, 0.0, 0usize);
     // The force as the F/T logger samples it, for the vibration's autocorrelation over interior
-    // contact windows: the previous window's samples wait for the next window's verdict.
+    // contact windows.
     let ft_every = ((1.0 / (crate::dataset::ft::FT_RATE_HZ * dt)).round() as usize).max(1);
-    let (mut row_ft, mut prev_ft) = (Vec::with_capacity(sample_every / ft_every + 1), Vec::new());
-    let (mut lag, mut contact_before) = (crate::dataset::ft::Lag1::default(), [false; 2]);
+    let (mut row_ft, mut lag) = (Vec::with_capacity(sample_every / ft_every + 1), crate::dataset::ft::InteriorLag1::default());
     let mut step = 0;
     while step < max_steps && (operator.phase != Phase::Done || !matches!(driver, Driver::Operator)) {
         let t = step as f64 * dt;
@@ -247,11 +247,7 @@ pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut p
                 var_sum += var.sqrt();
                 var_rows += 1;
             }
-            if contact_before == [true, true] && in_contact {
-                lag.add(&prev_ft);
-            }
-            contact_before = [contact_before[1], in_contact];
-            std::mem::swap(&mut prev_ft, &mut row_ft);
+            lag.push(&row_ft, in_contact);
             (row_f, row_f2, row_engaged) = ([0.0; 3], [0.0; 3], 0);
             row_ft.clear();
             rows.push(Row {
