@@ -277,3 +277,68 @@ fn fixture_forces_lose_the_median_of_their_first_two_seconds_per_axis() {
     // The contact rule's thresholds: mean force above 3 N and vibration above 1.5 N, both.
     assert!(is_contact(3.01, 1.51) && !is_contact(2.99, 10.0) && !is_contact(10.0, 1.49) && !is_contact(3.0, 1.5));
 }
+
+/// A cut whose joints move at speeds spread over 0…0.08 rad/s (10 Hz), its velocity read with
+/// white noise `sigma` and reported as 0 within `band`.
+fn read_cut(rep: u32, band: f64, sigma: f64, seed: u64) -> cutbench::dataset::Cut {
+    use rand_distr::{Distribution, StandardNormal};
+    let mut rng = cutbench::seed::rng(seed, "zero-velocity-test");
+    let n = 4000;
+    let (mut q, mut pos, mut vel) = ([0.0; 6], Vec::new(), Vec::new());
+    for i in 0..n {
+        // A slow sweep of the speed, per joint out of phase.
+        let v: [f64; 6] = std::array::from_fn(|j| 0.04 + 0.04 * ((i as f64 * 0.003) + j as f64).sin());
+        for j in 0..6 {
+            q[j] += v[j] * 0.1;
+        }
+        pos.push(q);
+        vel.push(std::array::from_fn(|j| {
+            let xi: f64 = StandardNormal.sample(&mut rng);
+            let r = v[j] + sigma * xi;
+            if r.abs() < band {
+                0.0
+            } else {
+                r
+            }
+        }));
+    }
+    cutbench::dataset::Cut {
+        specimen: 1,
+        repetition: rep,
+        path: "x".into(),
+        material: 0,
+        thickness: 0,
+        time_s: (0..n).map(|i| i as f64 * 0.1).collect(),
+        position_rad: pos,
+        velocity_rad_per_s: vel,
+        torque_nm: vec![[0.0; 6]; n],
+        cutting: vec![false; n],
+    }
+}
+
+#[test]
+fn zero_velocity_readings_are_binned_by_speed_and_the_dead_band_is_recovered() {
+    use cutbench::dataset::zero_velocity::{fit_dead_band, position_speeds, zero_bins, SPEED_BINS_RAD_PER_S};
+    // Speeds from the positions: a constant 0.1 rad/s everywhere, ends included.
+    let mut c = read_cut(1, 0.0, 0.0, 1);
+    for (i, p) in c.position_rad.iter_mut().enumerate() {
+        *p = [0.01 * i as f64; 6];
+    }
+    assert!(position_speeds(&c).iter().all(|s| s.iter().all(|v| (v - 0.1).abs() < 1e-9)));
+    // "Real": a band of 0.006 rad/s on noise of 0.004; "synthetic": the same arm without a band.
+    let real = [read_cut(1, 0.006, 0.004, 2), read_cut(3, 0.006, 0.004, 3)];
+    let syn = [read_cut(1, 0.0, 0.004, 4)];
+    let (r, y): (Vec<_>, Vec<_>) = (real.iter().collect(), syn.iter().collect());
+    let bins = zero_bins(&r, [0.0; 6]);
+    // Zeros are likely at low speed and absent fast; every row is counted once per joint.
+    assert!(bins.fraction(0, 0) > 0.5 && bins.fraction(0, SPEED_BINS_RAD_PER_S.len() - 2) == 0.0, "{bins:?}");
+    assert_eq!(bins.rows[0].iter().sum::<usize>(), 8000);
+    assert_eq!(zero_bins(&y, [0.0; 6]).zeros, [[0; 6]; 6], "no band, no zero");
+    let band = fit_dead_band(&r, &y);
+    for (j, d) in band.iter().enumerate() {
+        assert!((d - 0.006).abs() <= 0.0008, "joint {}: fitted band {d}, true 0.006", j + 1);
+    }
+    // Read through the fitted band, the synthetic cut reads zero as often as the real ones.
+    let through = zero_bins(&y, band);
+    assert!((through.overall(0) - bins.overall(0)).abs() < 0.01, "{} vs {}", through.overall(0), bins.overall(0));
+}

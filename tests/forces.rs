@@ -72,10 +72,13 @@ fn the_simulators_contact_force_is_recovered_from_its_torques() {
         assert!(t.level_error_pct.abs() < 30.0, "cut_{}: level {t:?}", p.specimen);
         assert!(t.correlation > 0.7, "cut_{}: correlation {t:?}", p.specimen);
         assert!(p.free_mean_n < 0.5 * t.truth_mean_n, "the free-motion floor is well below contact: {p:?}");
-        // The simulated contact force is horizontal, and the estimate says so: its mean vector
-        // on flagged rows has next to no vertical component.
+        // The blade presses the wood down by the face force, μ_v times the in-plane force, and
+        // the estimate says so: the vertical share of its mean vector on flagged rows follows
+        // the episodes' sampled μ_v.
+        let ratios: Vec<f64> = ds.cuts.iter().filter(|c| c.specimen == p.specimen).map(|c| episode_face_ratio(&c.path)).collect();
+        let want = ratios.iter().sum::<f64>() / ratios.len() as f64;
         let [x, y, z] = p.flagged_mean_vector_n;
-        assert!(z.abs() < 0.2 * x.hypot(y), "cut_{}: mean force on the wood {:?}", p.specimen, p.flagged_mean_vector_n);
+        assert!((-z / x.hypot(y) - want).abs() < 0.15, "cut_{}: sampled face ratio {want:.2}, mean force on the wood {:?}", p.specimen, p.flagged_mean_vector_n);
     }
     // Files: one CSV per cut with a header and one line per row.
     let written = blade_force::write(&dir.path().join("forces"), &r, &forces).unwrap();
@@ -150,7 +153,7 @@ fn on_held_out_real_lvl_cuts_the_estimate_follows_the_fixture_sensor() {
     assert!(flagged(4) > 1.5 * flagged(1) && flagged(5) > 1.5 * flagged(1), "{:?}", r.specimens);
     assert!(r.specimens.iter().all(|p| p.flagged_mean_n > 2.0 * p.free_mean_n), "contact stands out of the floor everywhere");
     // The real blade presses the wood down as well as along the feed: a vertical component of at
-    // least a third of the horizontal one on every specimen (the simulator's has none).
+    // least a third of the horizontal one on every specimen (the simulator's face force, `contact.face_force_ratio`).
     for p in &r.specimens {
         let [x, y, z] = p.flagged_mean_vector_n;
         assert!(z < -0.33 * x.hypot(y), "cut_{}: mean force on the wood {:?}", p.specimen, p.flagged_mean_vector_n);
@@ -175,4 +178,11 @@ fn a_corrupt_force_file_is_an_error_naming_file_and_line() {
     let ds = cutbench::dataset::load_root(dir.path()).unwrap();
     let e = blade_force::report(&est, &prov, &ds).unwrap_err().to_string();
     assert!(e.contains("cut_2_1.csv") && e.contains("40"), "{e}");
+}
+
+/// The face-force ratio an episode sampled (its `episode.json`).
+fn episode_face_ratio(cut: &std::path::Path) -> f64 {
+    let text = std::fs::read_to_string(cut.join("episode.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["params"]["contact"]["face_force_ratio"].as_f64().expect("episode.json holds the sampled contact")
 }

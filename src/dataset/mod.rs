@@ -10,6 +10,7 @@ pub mod loader;
 pub mod normalize;
 pub mod split;
 pub mod windows;
+pub mod zero_velocity;
 
 pub use error::DatasetError;
 pub use labels::Task;

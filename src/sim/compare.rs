@@ -4,6 +4,7 @@
 //! `compare.json`, `compare.md` and bar-chart overlays.
 
 use crate::dataset::ft::FtEpisode;
+use crate::dataset::zero_velocity::{self, ZeroBins, SPEED_BINS_RAD_PER_S};
 use crate::dataset::{Cut, Dataset, N_JOINTS};
 use crate::eval::metrics::median;
 use crate::plot::{bar_chart, BarGroup, PlotError};
@@ -32,6 +33,10 @@ pub struct GroupStats {
     pub position_std_rad: [f64; N_JOINTS],
     /// Mean |velocity|, rad/s.
     pub speed_mean_rad_per_s: [f64; N_JOINTS],
+    /// Fraction of rows whose reported velocity is 0 (the real driver's still joints; it writes
+    /// denormals such as ±4.9e-47 for 0): |v| < [`zero_velocity::ZERO_VELOCITY_RAD_PER_S`].
+    #[serde(default)]
+    pub zero_velocity_fraction: [f64; N_JOINTS],
     /// Mean torque over rows not flagged cutting, N·m.
     pub torque_free_nm: [f64; N_JOINTS],
     /// Mean torque over rows flagged cutting, N·m (NaN if none).
@@ -60,6 +65,7 @@ pub fn group_stats(cuts: &[&Cut]) -> GroupStats {
         let m = pos.clone().sum::<f64>() / total as f64;
         s.position_std_rad[j] = (pos.map(|p| (p - m).powi(2)).sum::<f64>() / total as f64).sqrt();
         s.speed_mean_rad_per_s[j] = cuts.iter().flat_map(|c| c.velocity_rad_per_s.iter().map(move |v| v[j].abs())).sum::<f64>() / total as f64;
+        s.zero_velocity_fraction[j] = cuts.iter().flat_map(|c| c.velocity_rad_per_s.iter()).filter(|v| v[j].abs() < zero_velocity::ZERO_VELOCITY_RAD_PER_S).count() as f64 / total as f64;
         let (mut free, mut cut, mut dfree, mut dcut) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for c in cuts {
             let med = median(c.torque_nm.iter().map(|t| t[j]).collect());
@@ -175,6 +181,33 @@ pub struct Comparison {
     /// torque model was given.
     #[serde(default)]
     pub torque_force: Option<TorqueForce>,
+    /// Zero velocity readings by joint speed.
+    #[serde(default)]
+    pub zero_velocity: ZeroVelocity,
+}
+
+/// Zero velocity readings of both roots by joint speed ([`zero_velocity`]).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ZeroVelocity {
+    /// Real root.
+    pub real: ZeroBins,
+    /// Synthetic root.
+    pub synthetic: ZeroBins,
+    /// When the synthetic root reads no zero at all (generated without a dead band): the band
+    /// that matches the real zero readings bin by bin, fitted on the real cuts of odd
+    /// repetitions and checked on the even ones.
+    pub fit: Option<DeadBandFit>,
+}
+
+/// A dead band fitted by [`zero_velocity::fit_dead_band`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DeadBandFit {
+    /// Band per joint, rad/s.
+    pub band_rad_per_s: [f64; N_JOINTS],
+    /// The real cuts of even repetitions (not fitted).
+    pub held_out_real: ZeroBins,
+    /// The synthetic root read through the band.
+    pub synthetic_with_band: ZeroBins,
 }
 
 /// The joint-torque force estimate of both roots (`crate::sim2real::blade_force`): the same
@@ -199,7 +232,14 @@ pub fn compare(real: &Dataset, synthetic: &Dataset) -> Result<Comparison, crate:
         specimens.insert(*k, (rp.get(k).cloned(), sp.get(k).cloned()));
     }
     let contact = contact_comparison(real, synthetic)?;
-    Ok(Comparison { real: real.root.display().to_string(), synthetic: synthetic.root.display().to_string(), specimens, overall: (ra, sa), contact, torque_force: None })
+    let (r, y): (Vec<&Cut>, Vec<&Cut>) = (real.cuts.iter().collect(), synthetic.cuts.iter().collect());
+    let mut zero = ZeroVelocity { real: zero_velocity::zero_bins(&r, [0.0; N_JOINTS]), synthetic: zero_velocity::zero_bins(&y, [0.0; N_JOINTS]), fit: None };
+    let (odd, even): (Vec<&Cut>, Vec<&Cut>) = r.iter().partition(|c| c.repetition % 2 == 1);
+    if zero.synthetic.zeros.iter().flatten().all(|&n| n == 0) && !odd.is_empty() && !even.is_empty() && !y.is_empty() {
+        let band = zero_velocity::fit_dead_band(&odd, &y);
+        zero.fit = Some(DeadBandFit { band_rad_per_s: band, held_out_real: zero_velocity::zero_bins(&even, [0.0; N_JOINTS]), synthetic_with_band: zero_velocity::zero_bins(&y, band) });
+    }
+    Ok(Comparison { real: real.root.display().to_string(), synthetic: synthetic.root.display().to_string(), specimens, overall: (ra, sa), contact, torque_force: None, zero_velocity: zero })
 }
 
 fn j6(v: &[f64; N_JOINTS], prec: usize) -> String {
@@ -226,11 +266,12 @@ pub fn markdown(c: &Comparison) -> String {
     }
     let (r, y) = &c.overall;
     let _ = writeln!(s, "\n## Per joint, all cuts (j1 / … / j6)\n\n| statistic | real | synthetic |\n|---|---|---|");
-    let rows: [(&str, &dyn Fn(&GroupStats) -> String); 8] = [
+    let rows: [(&str, &dyn Fn(&GroupStats) -> String); 9] = [
         ("position min (rad)", &|g| j6(&g.position_min_rad, 2)),
         ("position max (rad)", &|g| j6(&g.position_max_rad, 2)),
         ("position std (rad)", &|g| j6(&g.position_std_rad, 3)),
         ("mean speed (rad/s)", &|g| j6(&g.speed_mean_rad_per_s, 3)),
+        ("rows reading zero velocity", &|g| j6(&g.zero_velocity_fraction, 3)),
         ("mean torque, free (N·m)", &|g| j6(&g.torque_free_nm, 2)),
         ("mean torque, cutting (N·m)", &|g| j6(&g.torque_cutting_nm, 2)),
         ("|τ − median|, free (N·m)", &|g| j6(&g.torque_dev_free_nm, 2)),
@@ -274,12 +315,37 @@ pub fn markdown(c: &Comparison) -> String {
             let _ = writeln!(s, "| {k} | {} | {} | {ratio} | {} | {} |", v(*r), v(*y), v(r.zip(tf.real_scale).map(|(r, s)| r * s)), v(tf.synthetic_truth_n.get(k).copied()));
         }
     }
+    zero_velocity_section(&mut s, &c.zero_velocity);
     let _ = writeln!(
         s,
         "\nRows per cut overall: real {:.1} ± {:.1}, synthetic {:.1} ± {:.1}; cutting fraction real {:.3}, synthetic {:.3}.",
         r.rows_mean, r.rows_std, y.rows_mean, y.rows_std, r.cutting_fraction, y.cutting_fraction
     );
     s
+}
+
+/// The zero-velocity table: per speed bin, the zero fraction and the share of rows, j1…j6.
+fn zero_velocity_section(s: &mut String, z: &ZeroVelocity) {
+    let bin_name = |b: usize| match SPEED_BINS_RAD_PER_S.get(b + 1) {
+        Some(hi) => format!("{}–{}", SPEED_BINS_RAD_PER_S[b], hi),
+        None => format!("≥ {}", SPEED_BINS_RAD_PER_S[b]),
+    };
+    let table = |s: &mut String, a: &ZeroBins, b: &ZeroBins| {
+        let _ = writeln!(s, "| joint speed (rad/s) | zero readings j1…j6, real / syn | share of rows j1…j6, real / syn |\n|---|---|---|");
+        let pair = |f: &dyn Fn(&ZeroBins, usize) -> f64| (0..N_JOINTS).map(|j| format!("{:.2}/{:.2}", f(a, j), f(b, j))).collect::<Vec<_>>().join(" ");
+        for bin in 0..SPEED_BINS_RAD_PER_S.len() {
+            let share = |z: &ZeroBins, j: usize| z.rows[j][bin] as f64 / z.rows[j].iter().sum::<usize>().max(1) as f64;
+            let _ = writeln!(s, "| {} | {} | {} |", bin_name(bin), pair(&|z, j| z.fraction(j, bin)), pair(&share));
+        }
+        let _ = writeln!(s, "| all rows | {} | |", pair(&|z, j| z.overall(j)));
+    };
+    let _ = writeln!(s, "\n## Zero velocity readings by joint speed (speed from the positions, central difference)\n");
+    table(s, &z.real, &z.synthetic);
+    if let Some(f) = &z.fit {
+        let band = f.band_rad_per_s.iter().map(|v| format!("{v:.4}")).collect::<Vec<_>>().join(", ");
+        let _ = writeln!(s, "\nThe synthetic root reads no zero velocity (generated without a dead band). The band that matches the real zero readings bin by bin, fitted on the real cuts of odd repetitions: `velocity_dead_band_rad_per_s = [{band}]`. Held out, the real cuts of even repetitions against the synthetic root read through it:\n");
+        table(s, &f.held_out_real, &f.synthetic_with_band);
+    }
 }
 
 /// Writes `compare.json`, `compare.md` and the overlay plots into `out`.

@@ -20,6 +20,13 @@
 //! force `μ_t f` against the rim velocity, and the blade vibration multiplies the force by
 //! `1 + r ξ(t)`, `ξ` a unit Ornstein–Uhlenbeck process.
 //!
+//! Out of the blade's plane, the disc bears on the kerf: the real fixture sensor reads the
+//! blade pressing the wood **down** by about half the horizontal force (LVL F/T, mean over
+//! cuts 0.5, per-cut spread 0.44; the joint-torque estimate of every specimen agrees in sign,
+//! docs/results.md). The model applies a face force `μ_v |F_h|` along the disc's axis (the
+//! side facing up), `F_h` the in-plane force (normal + tangential), at the engaged rim: it
+//! pushes the blade up and the wood down, and does not resist the feed.
+//!
 //! The 3-D overlap of the (tilted) disc and the rod is decided with parry3d; the force
 //! magnitude uses the 2-D strip model above in the plane of the blade centre.
 //!
@@ -50,6 +57,8 @@ pub struct ContactSample {
     pub stall_force_n: f64,
     /// Tangential coefficient.
     pub tangential_coeff: f64,
+    /// Face (kerf-floor) force along the disc axis as a fraction of the in-plane force.
+    pub face_force_ratio: f64,
     /// Vibration RMS ratio.
     pub vibration_rms_ratio: f64,
     /// Vibration correlation time, s.
@@ -207,7 +216,26 @@ impl Cut {
         fy -= ft * vy;
         // Torque of the tangential force about the centre: r × F with r = R n.
         tz += radius * (nx * (-ft * vy) - ny * (-ft * vx));
+        // Face force along the disc axis, oriented up (the blade bears on the kerf floor),
+        // applied at the engaged rim r = R n: torque r × F.
+        let a = axis_up(axis);
+        let fa = p.face_force_ratio * fx.hypot(fy);
+        let face = [fa * a[0], fa * a[1], fa * a[2]];
+        let r = [radius * nx, radius * ny, 0.0];
+        let tf = [r[1] * face[2] - r[2] * face[1], r[2] * face[0] - r[0] * face[2], r[0] * face[1] - r[1] * face[0]];
         let k = (1.0 + p.vibration_rms_ratio * self.vibration).max(0.0);
-        ContactOutput { force_n: [fx * k, fy * k, 0.0], torque_nm: [0.0, 0.0, tz * k], normal_force_n: normal, engaged_width_m: width, stalled }
+        let force_n = [(fx + face[0]) * k, (fy + face[1]) * k, face[2] * k];
+        let torque_nm = [tf[0] * k, tf[1] * k, (tz + tf[2]) * k];
+        ContactOutput { force_n, torque_nm, normal_force_n: normal, engaged_width_m: width, stalled }
     }
+}
+
+/// The unit disc axis on the side facing up (+z when the axis is degenerate).
+fn axis_up(axis: [f64; 3]) -> [f64; 3] {
+    let n = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt();
+    if !(n > 1e-12) {
+        return [0.0, 0.0, 1.0];
+    }
+    let s = if axis[2] < 0.0 { -1.0 / n } else { 1.0 / n };
+    [axis[0] * s, axis[1] * s, axis[2] * s]
 }

@@ -69,21 +69,17 @@ pub const DIST_NAMES: [&str; 4] = ["fixed", "uniform", "normal", "lognormal"];
 impl<'de> Deserialize<'de> for Param {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
         use serde::de::Error;
-        #[derive(Deserialize)]
-        #[serde(untagged)]
-        enum Raw {
-            Number(f64),
-            // A JSON map holds what both TOML tables and JSON records (with `null` bounds) hold.
-            Table(serde_json::Map<String, serde_json::Value>),
-        }
         let expected = || format!("expected a number or a table with dist = {}", DIST_NAMES.map(|n| format!("\"{n}\"")).join(" | "));
-        match Raw::deserialize(d).map_err(|_| D::Error::custom(expected()))? {
-            Raw::Number(v) => Ok(Param::Value(v)),
-            Raw::Table(t) => match t.get("dist").and_then(|v| v.as_str()) {
+        // A JSON value holds what both TOML tables and JSON records (with `null` bounds) hold;
+        // the deserializer's own errors (a missing field names itself) pass through.
+        match serde_json::Value::deserialize(d)? {
+            serde_json::Value::Number(v) => v.as_f64().map(Param::Value).ok_or_else(|| D::Error::custom(expected())),
+            serde_json::Value::Object(t) => match t.get("dist").and_then(|v| v.as_str()) {
                 None => Err(D::Error::custom(format!("a distribution table needs a `dist` name: {}", expected()))),
                 Some(n) if !DIST_NAMES.contains(&n) => Err(D::Error::custom(format!("unknown distribution \"{n}\": expected one of {}", DIST_NAMES.join(", ")))),
                 Some(n) => Dist::deserialize(serde_json::Value::Object(t.clone())).map(Param::Dist).map_err(|e| D::Error::custom(format!("dist = \"{n}\": {e}"))),
             },
+            _ => Err(D::Error::custom(expected())),
         }
     }
 }

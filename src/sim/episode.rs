@@ -167,12 +167,11 @@ pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut p
     let mut last = ContactOutput::default();
     let mut rows = Vec::new();
     let (mut contact_since_row, mut force_sum, mut force_n) = (false, 0.0, 0usize);
-    // F/T-equivalent force statistics over engaged steps: |F| on the blade (the reaction the
-    // fixture's sensor would read), and its spread about each row's (0.1 s) mean.
-    let (mut row_f, mut row_f2, mut row_engaged) = ([0.0; 3], [0.0; 3], 0usize);
+    // F/T-equivalent force statistics: the force on the blade (the reaction the fixture's sensor
+    // would read) sampled as the F/T logger samples it, each row's 0.1 s window judged and
+    // measured by the real data's own estimator (`crate::dataset::ft`), including the
+    // vibration's autocorrelation over interior contact windows.
     let (mut engaged_f_sum, mut engaged_steps, mut var_sum, mut var_rows) = (0.0, 0usize, 0.0, 0usize);
-    // The force as the F/T logger samples it, for the vibration's autocorrelation over interior
-    // contact windows.
     let ft_every = ((1.0 / (crate::dataset::ft::FT_RATE_HZ * dt)).round() as usize).max(1);
     let (mut row_ft, mut lag) = (Vec::with_capacity(sample_every / ft_every + 1), crate::dataset::ft::InteriorLag1::default());
     let mut step = 0;
@@ -208,11 +207,6 @@ pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut p
         let (explicit, _) = ctrl.step(kin, gravity, cmd, q, qd, dt);
         last = cut.step(center, arm.blade_velocity(), axis, dt, &mut rng);
         contact_since_row |= last.engaged_width_m > 0.0;
-        for k in 0..3 {
-            row_f[k] += last.force_n[k];
-            row_f2[k] += last.force_n[k] * last.force_n[k];
-        }
-        row_engaged += 1;
         if step % ft_every == 0 {
             row_ft.push(last.force_n);
         }
@@ -235,20 +229,16 @@ pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut p
         sensors.update(&tau, dt, &mut rng);
         step += 1;
         if step % sample_every == 0 {
-            // The real F/T estimator (crate::dataset::ft): a 0.1 s window is contact when its
-            // mean force exceeds 3 N and its vibration (norm of per-axis std) 1.5 N.
-            let n = row_engaged.max(1) as f64;
-            let mean: Vec<f64> = row_f.iter().map(|s| s / n).collect();
-            let var: f64 = (0..3).map(|k| (row_f2[k] / n - mean[k] * mean[k]).max(0.0)).sum();
-            let m = (mean[0] * mean[0] + mean[1] * mean[1] + mean[2] * mean[2]).sqrt();
-            let in_contact = crate::dataset::ft::is_contact(m, var.sqrt());
+            // The real F/T estimator: a 0.1 s window is contact when its mean force exceeds 3 N
+            // and its vibration (norm of per-axis std) 1.5 N.
+            let (m, vibration) = crate::dataset::ft::window_stats(&row_ft);
+            let in_contact = crate::dataset::ft::is_contact(m, vibration);
             if in_contact {
                 engaged_f_sum += m;
-                var_sum += var.sqrt();
+                var_sum += vibration;
                 var_rows += 1;
             }
             lag.push(&row_ft, in_contact);
-            (row_f, row_f2, row_engaged) = ([0.0; 3], [0.0; 3], 0);
             row_ft.clear();
             rows.push(Row {
                 time_s: step as f64 * dt,
@@ -258,7 +248,7 @@ pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut p
                 contact: contact_since_row,
                 contact_force_n: force_sum / force_n.max(1) as f64,
                 ft_force_n: m,
-                ft_vibration_n: var.sqrt(),
+                ft_vibration_n: vibration,
             });
             contact_since_row = false;
             force_sum = 0.0;

@@ -202,6 +202,10 @@ pub struct SensorConfig {
     /// Further velocity noise std per rad/s of joint speed. (default: 0)
     #[serde(default)]
     pub velocity_noise_per_speed: [f64; 6],
+    /// The driver reports a velocity of exactly 0 when its (noisy) reading is within this band,
+    /// rad/s. (default: 0)
+    #[serde(default)]
+    pub velocity_dead_band_rad_per_s: [f64; 6],
 }
 
 /// A scenario file.
@@ -358,6 +362,9 @@ impl Scenario {
         if self.sensor.velocity_noise_rad_per_s.iter().chain(&self.sensor.velocity_noise_per_speed).any(|v| !(*v >= 0.0 && v.is_finite())) {
             return bad("sensor.velocity_noise_rad_per_s", "velocity noise levels must be >= 0".into());
         }
+        if self.sensor.velocity_dead_band_rad_per_s.iter().any(|v| !(*v >= 0.0 && v.is_finite())) {
+            return bad("sensor.velocity_dead_band_rad_per_s", "velocity dead bands must be >= 0".into());
+        }
         if self.sensor.torque_noise_nm.iter().chain(&self.sensor.torque_drift_nm).any(|v| !(*v >= 0.0)) {
             return bad("sensor.torque_noise_nm", "noise and drift levels must be >= 0".into());
         }
@@ -475,6 +482,7 @@ impl Scenario {
             edge_force_n_per_m: d(&c.edge_force_n_per_m, "removal"),
             stall_force_n: d(&c.stall_force_n, "removal"),
             tangential_coeff: d(&c.tangential_coeff, "vibration"),
+            face_force_ratio: d(&c.face_force_ratio, "vibration"),
             vibration_rms_ratio: d(&c.vibration_rms_ratio, "vibration"),
             vibration_corr_time_s: d(&c.vibration_corr_time_s, "vibration"),
         };
@@ -525,6 +533,7 @@ impl Scenario {
             velocity_scale: d(&s.velocity_scale, "sensor_noise"),
             velocity_noise_rad_per_s: s.velocity_noise_rad_per_s,
             velocity_noise_per_speed: s.velocity_noise_per_speed,
+            velocity_dead_band_rad_per_s: s.velocity_dead_band_rad_per_s,
         };
         let offset = [d(&self.start.tool_offset_m[0], "geometry"), d(&self.start.tool_offset_m[1], "geometry"), d(&self.start.tool_offset_m[2], "geometry")];
         let margin = d(&self.rod.rim_margin_m, "geometry");
@@ -588,7 +597,12 @@ pub fn family_values(p: &EpisodeParams, family: &str) -> Vec<ParamValue> {
         "contact_stiffness" => vec![log("kp_n_per_m2", c.kp_n_per_m2)],
         "contact_damping" => vec![log("kd_n_s_per_m2", c.kd_n_s_per_m2)],
         "removal" => vec![v("cutting_resistance_n_s_per_m2", c.cutting_resistance_n_s_per_m2), v("edge_force_n_per_m", c.edge_force_n_per_m), v("stall_force_n", c.stall_force_n)],
-        "vibration" => vec![v("tangential_coeff", c.tangential_coeff), v("vibration_rms_ratio", c.vibration_rms_ratio), v("vibration_corr_time_s", c.vibration_corr_time_s)],
+        "vibration" => vec![
+            v("tangential_coeff", c.tangential_coeff),
+            v("face_force_ratio", c.face_force_ratio),
+            v("vibration_rms_ratio", c.vibration_rms_ratio),
+            v("vibration_corr_time_s", c.vibration_corr_time_s),
+        ],
         "operator_speed" => vec![
             v("joystick_max_m_per_s", o.joystick_max_m_per_s),
             v("approach_speed_m_per_s", o.approach_speed_m_per_s),

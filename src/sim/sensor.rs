@@ -31,6 +31,9 @@ pub struct SensorSample {
     /// Further velocity noise std per rad/s of joint speed.
     #[serde(default)]
     pub velocity_noise_per_speed: [f64; 6],
+    /// Reading reported as exactly 0 when within ±this band, rad/s.
+    #[serde(default)]
+    pub velocity_dead_band_rad_per_s: [f64; 6],
 }
 
 /// Sensor state.
@@ -76,18 +79,23 @@ impl Sensors {
     }
 
     /// One velocity reading, rad/s: scaled like the driver's, with speed-dependent noise
-    /// (no draw when the scenario sets no velocity noise).
+    /// (no draw when the scenario sets no velocity noise), and reported as exactly 0 within the
+    /// dead band (the real driver's still joints, even mid-motion: `velocity_dead_band_rad_per_s`).
     pub fn read_velocity<R: Rng + ?Sized>(&self, qd: &[f64; 6], rng: &mut R) -> [f64; 6] {
         let p = &self.params;
         let noisy = p.velocity_noise_rad_per_s.iter().chain(&p.velocity_noise_per_speed).any(|v| *v > 0.0);
         std::array::from_fn(|i| {
-            let v = qd[i] * p.velocity_scale;
-            if !noisy {
-                return v;
+            let mut v = qd[i] * p.velocity_scale;
+            if noisy {
+                let xi: f64 = StandardNormal.sample(rng);
+                let std = p.velocity_noise_rad_per_s[i] * (qd[i].abs() / 0.02).min(1.0) + p.velocity_noise_per_speed[i] * qd[i].abs();
+                v += std * xi;
             }
-            let xi: f64 = StandardNormal.sample(rng);
-            let std = p.velocity_noise_rad_per_s[i] * (qd[i].abs() / 0.02).min(1.0) + p.velocity_noise_per_speed[i] * qd[i].abs();
-            v + std * xi
+            if v.abs() < p.velocity_dead_band_rad_per_s[i] {
+                0.0
+            } else {
+                v
+            }
         })
     }
 }

@@ -29,6 +29,9 @@ pub struct ContactParams {
     pub stall_force_n: Param,
     /// Tangential (blade-spin) force as a fraction of the normal force.
     pub tangential_coeff: Param,
+    /// Face (kerf-floor) force along the disc axis, pushing the blade up and the wood down, as
+    /// a fraction of the in-plane force.
+    pub face_force_ratio: Param,
     /// RMS of the blade vibration as a fraction of the mean contact force.
     pub vibration_rms_ratio: Param,
     /// Correlation time of the vibration (Ornstein–Uhlenbeck process), s.
@@ -168,6 +171,7 @@ impl Material {
         check(path, "contact.edge_force_n_per_m", &c.edge_force_n_per_m, None, Some(0.0))?;
         check(path, "contact.stall_force_n", &c.stall_force_n, Some(0.0), None)?;
         check(path, "contact.tangential_coeff", &c.tangential_coeff, None, Some(0.0))?;
+        check(path, "contact.face_force_ratio", &c.face_force_ratio, None, None)?;
         check(path, "contact.vibration_rms_ratio", &c.vibration_rms_ratio, None, Some(0.0))?;
         check(path, "contact.vibration_corr_time_s", &c.vibration_corr_time_s, Some(0.0), None)?;
         check(path, "feed.joystick_max_m_per_s", &m.feed.joystick_max_m_per_s, Some(0.0), None)?;
