@@ -75,7 +75,7 @@ fn the_simulators_contact_force_is_recovered_from_its_torques() {
         // The blade presses the wood down by the face force, μ_v times the in-plane force, and
         // the estimate says so: the vertical share of its mean vector on flagged rows follows
         // the episodes' sampled μ_v.
-        let ratios: Vec<f64> = ds.cuts.iter().filter(|c| c.specimen == p.specimen).map(|c| episode_face_ratio(&c.path)).collect();
+        let ratios: Vec<f64> = ds.cuts.iter().filter(|c| c.specimen == p.specimen).map(|c| common::episode_face_ratio(&c.path)).collect();
         let want = ratios.iter().sum::<f64>() / ratios.len() as f64;
         let [x, y, z] = p.flagged_mean_vector_n;
         assert!((-z / x.hypot(y) - want).abs() < 0.15, "cut_{}: sampled face ratio {want:.2}, mean force on the wood {:?}", p.specimen, p.flagged_mean_vector_n);
@@ -178,11 +178,4 @@ fn a_corrupt_force_file_is_an_error_naming_file_and_line() {
     let ds = cutbench::dataset::load_root(dir.path()).unwrap();
     let e = blade_force::report(&est, &prov, &ds).unwrap_err().to_string();
     assert!(e.contains("cut_2_1.csv") && e.contains("40"), "{e}");
-}
-
-/// The face-force ratio an episode sampled (its `episode.json`).
-fn episode_face_ratio(cut: &std::path::Path) -> f64 {
-    let text = std::fs::read_to_string(cut.join("episode.json")).unwrap();
-    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
-    v["params"]["contact"]["face_force_ratio"].as_f64().expect("episode.json holds the sampled contact")
 }

@@ -3,6 +3,8 @@
 //! torques), the blade contact (sign, magnitude, thickness scaling, completion, stall), data
 //! files (bad inputs), and the generator (determinism across threads and shards, resume).
 
+mod common;
+
 use cutbench::robot::{Arm, Kinematics, RobotModel, RobotSpec};
 use cutbench::sim::contact::{ContactSample, Cut, RodGeometry};
 use cutbench::sim::generate::{generate, GenerateArgs};
@@ -486,6 +488,21 @@ fn compare_and_show_episode_write_their_outputs() {
     // The shipped specimens' vibration is white at the F/T's 5 ms sampling, as the real F/T
     // reads it (lag-1 −0.15 on LVL); the 4 ms process of earlier files read +0.2 here.
     assert!(lag1.iter().all(|&r| (-0.3..0.1).contains(&r)), "synthetic vibration lag-1: {lag1:?}");
+    // The F/T-equivalent vertical share measures the face force: per episode the sampled ratio
+    // μ_v, less what the disc's tilt θ turns sideways (μ cos θ / (1 + μ sin θ)); compare
+    // reports the episodes' mean.
+    for (spec, (_, y)) in &c.contact {
+        let mut shares = Vec::new();
+        for cut in synthetic.cuts.iter().filter(|c| c.specimen == *spec) {
+            let mu = common::episode_face_ratio(&cut.path);
+            let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(cut.path.join("episode.json")).unwrap()).unwrap();
+            let share = v["summary"]["engaged_vertical_share"].as_f64().expect("contact windows");
+            assert!(share * mu > 0.0 && share.abs() <= mu.abs() + 0.01 && share.abs() >= 0.75 * mu.abs(), "{}: sampled face ratio {mu:.3}, F/T-equivalent share {share:.3}", cut.name());
+            shares.push(share);
+        }
+        let got = y.as_ref().and_then(|y| y.vertical_share).expect("contact windows");
+        assert!((got - shares.iter().sum::<f64>() / shares.len() as f64).abs() < 1e-12, "specimen {spec}");
+    }
     // The shipped dead band makes the driver's zero velocity readings, slow rows most; a root
     // that has them is not offered a band fit.
     let z = &c.zero_velocity;
@@ -502,19 +519,23 @@ fn compare_and_show_episode_write_their_outputs() {
 
 #[test]
 fn compare_reads_the_real_fixture_force_sensor() {
-    // A 200 Hz F/T file with 0.6 s of a 10 N force with ±4 N vibration in the middle.
+    // A 200 Hz F/T file with 0.6 s of a 10 N force with ±4 N vibration in the middle, pressing
+    // the rod down by 5 N.
     let d = tempfile::tempdir().unwrap();
     let dir = d.path().join("ft_sensor_data/cut_1");
     std::fs::create_dir_all(&dir).unwrap();
     let mut text = String::new();
     for i in 0..1200 {
         let t = i as f64 / 200.0;
-        let fx = if (3.0..3.6).contains(&t) { 10.0 + if i % 2 == 0 { 4.0 } else { -4.0 } } else { 0.0 };
-        text.push_str(&format!("{fx:.3},0.000,0.000,0.000,0.000,0.000,1000.0,1000.0\n"));
+        let on = (3.0..3.6).contains(&t);
+        let fx = if on { 10.0 + if i % 2 == 0 { 4.0 } else { -4.0 } } else { 0.0 };
+        let fz = if on { -5.0 } else { 0.0 };
+        text.push_str(&format!("{fx:.3},0.000,{fz:.3},0.000,0.000,0.000,1000.0,1000.0\n"));
     }
     std::fs::write(dir.join("cut_1_1.csv"), text).unwrap();
     let e = cutbench::dataset::ft::ft_episode(&dir.join("cut_1_1.csv")).unwrap().unwrap();
-    assert!((e.force_mean_n - 10.0).abs() < 1e-9, "{e:?}");
+    assert!((e.force_mean_n - 125.0f64.sqrt()).abs() < 1e-9, "{e:?}");
+    assert!((e.vertical_share.unwrap() - 0.5).abs() < 1e-9, "5 N down against 10 N across: {e:?}");
     assert!((e.contact_time_s - 0.6).abs() < 1e-9);
     // Per-axis std over 20 samples of ±4: 4·√(20/19).
     assert!((e.vibration_rms_n - 4.0 * (20.0f64 / 19.0).sqrt()).abs() < 1e-9, "{e:?}");

@@ -4,7 +4,8 @@
 //! bias = median of the first 2 s; in 0.1 s windows (20 samples), contact where the magnitude
 //! of the mean bias-removed force exceeds 3 N **and** the vibration (norm of the per-axis std)
 //! exceeds 1.5 N. Reported per episode: mean |F| and mean vibration over contact windows, the
-//! vibration's lag-1 autocorrelation (how fast it is, [`Lag1`]) and the contact time. Only LVL
+//! vibration's lag-1 autocorrelation (how fast it is, [`Lag1`]), the vertical share of the force
+//! ([`VerticalShare`]) and the contact time. Only LVL
 //! (cuts 1–5) holds cutting forces; the solid-wood files do not.
 //!
 //! Limitation: the robot's active window is not used (it needs the bags), so handling spikes
@@ -28,8 +29,34 @@ pub struct FtEpisode {
     /// Lag-1 (5 ms) autocorrelation of the force about each contact window's mean, pooled over
     /// the three axes and the interior contact windows ([`Lag1`]); `None` without one.
     pub vibration_lag1: Option<f64>,
+    /// How hard the blade presses the wood down against how hard across, over the contact
+    /// windows ([`VerticalShare`]); `None` without contact.
+    #[serde(default)]
+    pub vertical_share: Option<f64>,
     /// Contact time, s.
     pub contact_time_s: f64,
+}
+
+/// The vertical share of the force on the wood over contact windows: mean of the windows'
+/// downward mean force (−Fz) over mean of their horizontal mean force (|Fx, Fy|). The real F/T
+/// (z up, the force the rod applies to it) reads about 0.5 on LVL.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct VerticalShare {
+    down_n: f64,
+    horizontal_n: f64,
+}
+
+impl VerticalShare {
+    /// Adds a contact window's mean force on the wood, N.
+    pub fn push(&mut self, mean_on_wood_n: [f64; 3]) {
+        self.down_n -= mean_on_wood_n[2];
+        self.horizontal_n += mean_on_wood_n[0].hypot(mean_on_wood_n[1]);
+    }
+
+    /// The share (`None` without a horizontal force).
+    pub fn value(&self) -> Option<f64> {
+        (self.horizontal_n > 0.0).then(|| self.down_n / self.horizontal_n)
+    }
 }
 
 /// Lag-1 autocorrelation of a vibration, pooled over windows: `Σ r_t·r_{t+1}` and `Σ r_t²` of
@@ -142,8 +169,8 @@ pub fn windows(forces: &[[f64; 3]]) -> Vec<(f64, f64)> {
     forces.chunks_exact(WINDOW).map(window_stats).collect()
 }
 
-/// `(|mean force|, vibration)` of one window of forces, N.
-pub fn window_stats(chunk: &[[f64; 3]]) -> (f64, f64) {
+/// The mean force of a window, N.
+pub fn window_mean(chunk: &[[f64; 3]]) -> [f64; 3] {
     let w = chunk.len() as f64;
     let mut mean = [0.0; 3];
     for v in chunk {
@@ -151,6 +178,13 @@ pub fn window_stats(chunk: &[[f64; 3]]) -> (f64, f64) {
             mean[k] += v[k] / w;
         }
     }
+    mean
+}
+
+/// `(|mean force|, vibration)` of one window of forces, N.
+pub fn window_stats(chunk: &[[f64; 3]]) -> (f64, f64) {
+    let w = chunk.len() as f64;
+    let mean = window_mean(chunk);
     let var: f64 = (0..3).map(|k| chunk.iter().map(|v| (v[k] - mean[k]).powi(2)).sum::<f64>() / (w - 1.0)).sum();
     ((mean[0] * mean[0] + mean[1] * mean[1] + mean[2] * mean[2]).sqrt(), var.sqrt())
 }
@@ -163,16 +197,17 @@ pub fn is_contact(mean_n: f64, vibration_n: f64) -> bool {
 /// Reads one F/T file and computes its contact statistics (`None`: no contact window).
 pub fn ft_episode(path: &Path) -> Result<Option<FtEpisode>, DatasetError> {
     let forces = read_forces(path)?;
-    let (mut fs, mut vs, mut n, mut lag) = (0.0, 0.0, 0usize, InteriorLag1::default());
+    let (mut fs, mut vs, mut n, mut lag, mut share) = (0.0, 0.0, 0usize, InteriorLag1::default(), VerticalShare::default());
     for chunk in forces.chunks_exact(WINDOW) {
         let (m, vib) = window_stats(chunk);
         let contact = is_contact(m, vib);
         if contact {
             (fs, vs, n) = (fs + m, vs + vib, n + 1);
+            share.push(window_mean(chunk));
         }
         lag.push(chunk, contact);
     }
-    Ok((n > 0).then(|| FtEpisode { force_mean_n: fs / n as f64, vibration_rms_n: vs / n as f64, vibration_lag1: lag.value(), contact_time_s: n as f64 * 0.1 }))
+    Ok((n > 0).then(|| FtEpisode { force_mean_n: fs / n as f64, vibration_rms_n: vs / n as f64, vibration_lag1: lag.value(), vertical_share: share.value(), contact_time_s: n as f64 * 0.1 }))
 }
 
 /// Per specimen, the contact statistics of every F/T file with contact under `root`.

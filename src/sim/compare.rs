@@ -33,10 +33,6 @@ pub struct GroupStats {
     pub position_std_rad: [f64; N_JOINTS],
     /// Mean |velocity|, rad/s.
     pub speed_mean_rad_per_s: [f64; N_JOINTS],
-    /// Fraction of rows whose reported velocity is 0 (the real driver's still joints; it writes
-    /// denormals such as ±4.9e-47 for 0): |v| < [`zero_velocity::ZERO_VELOCITY_RAD_PER_S`].
-    #[serde(default)]
-    pub zero_velocity_fraction: [f64; N_JOINTS],
     /// Mean torque over rows not flagged cutting, N·m.
     pub torque_free_nm: [f64; N_JOINTS],
     /// Mean torque over rows flagged cutting, N·m (NaN if none).
@@ -65,7 +61,6 @@ pub fn group_stats(cuts: &[&Cut]) -> GroupStats {
         let m = pos.clone().sum::<f64>() / total as f64;
         s.position_std_rad[j] = (pos.map(|p| (p - m).powi(2)).sum::<f64>() / total as f64).sqrt();
         s.speed_mean_rad_per_s[j] = cuts.iter().flat_map(|c| c.velocity_rad_per_s.iter().map(move |v| v[j].abs())).sum::<f64>() / total as f64;
-        s.zero_velocity_fraction[j] = cuts.iter().flat_map(|c| c.velocity_rad_per_s.iter()).filter(|v| v[j].abs() < zero_velocity::ZERO_VELOCITY_RAD_PER_S).count() as f64 / total as f64;
         let (mut free, mut cut, mut dfree, mut dcut) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for c in cuts {
             let med = median(c.torque_nm.iter().map(|t| t[j]).collect());
@@ -115,8 +110,18 @@ pub struct ContactStats {
     /// Mean over the episodes that had an interior contact window (`None`: none had).
     #[serde(default)]
     pub vibration_lag1: Option<f64>,
+    /// Downward over horizontal force on the wood (`crate::dataset::ft::VerticalShare`), mean
+    /// over the episodes (`None`: no episode had one).
+    #[serde(default)]
+    pub vertical_share: Option<f64>,
     /// Contact time per episode, s.
     pub contact_time_s: f64,
+}
+
+/// Mean of the values present (`None`: none).
+fn mean_of(values: impl Iterator<Item = f64>) -> Option<f64> {
+    let v: Vec<f64> = values.collect();
+    (!v.is_empty()).then(|| crate::eval::uncertainty::mean_std(&v).0)
 }
 
 fn contact_stats(eps: &[FtEpisode], thickness_m: f64) -> ContactStats {
@@ -128,10 +133,8 @@ fn contact_stats(eps: &[FtEpisode], thickness_m: f64) -> ContactStats {
         force_mean_n: force,
         force_per_mm_n: force / (thickness_m * 1000.0),
         vibration_rms_n: mean(|e| e.vibration_rms_n),
-        vibration_lag1: {
-            let v: Vec<f64> = eps.iter().filter_map(|e| e.vibration_lag1).collect();
-            (!v.is_empty()).then(|| crate::eval::uncertainty::mean_std(&v).0)
-        },
+        vibration_lag1: mean_of(eps.iter().filter_map(|e| e.vibration_lag1)),
+        vertical_share: mean_of(eps.iter().filter_map(|e| e.vertical_share)),
         contact_time_s: mean(|e| e.contact_time_s),
     }
 }
@@ -154,7 +157,13 @@ pub fn contact_comparison(real: &Dataset, synthetic: &Dataset) -> Result<BTreeMa
             let Ok(rec) = serde_json::from_str::<super::generate::EpisodeRecord>(&text) else { continue };
             let m = &rec.summary;
             if m.contact_time_s > 0.0 {
-                e.push(FtEpisode { force_mean_n: m.engaged_force_mean_n, vibration_rms_n: m.engaged_vibration_rms_n, vibration_lag1: m.engaged_vibration_lag1, contact_time_s: m.contact_time_s });
+                e.push(FtEpisode {
+                    force_mean_n: m.engaged_force_mean_n,
+                    vibration_rms_n: m.engaged_vibration_rms_n,
+                    vibration_lag1: m.engaged_vibration_lag1,
+                    vertical_share: m.engaged_vertical_share,
+                    contact_time_s: m.contact_time_s,
+                });
             }
         }
         if let (false, Some(t)) = (e.is_empty(), thickness(synthetic, spec)) {
@@ -266,12 +275,11 @@ pub fn markdown(c: &Comparison) -> String {
     }
     let (r, y) = &c.overall;
     let _ = writeln!(s, "\n## Per joint, all cuts (j1 / … / j6)\n\n| statistic | real | synthetic |\n|---|---|---|");
-    let rows: [(&str, &dyn Fn(&GroupStats) -> String); 9] = [
+    let rows: [(&str, &dyn Fn(&GroupStats) -> String); 8] = [
         ("position min (rad)", &|g| j6(&g.position_min_rad, 2)),
         ("position max (rad)", &|g| j6(&g.position_max_rad, 2)),
         ("position std (rad)", &|g| j6(&g.position_std_rad, 3)),
         ("mean speed (rad/s)", &|g| j6(&g.speed_mean_rad_per_s, 3)),
-        ("rows reading zero velocity", &|g| j6(&g.zero_velocity_fraction, 3)),
         ("mean torque, free (N·m)", &|g| j6(&g.torque_free_nm, 2)),
         ("mean torque, cutting (N·m)", &|g| j6(&g.torque_cutting_nm, 2)),
         ("|τ − median|, free (N·m)", &|g| j6(&g.torque_dev_free_nm, 2)),
@@ -283,12 +291,12 @@ pub fn markdown(c: &Comparison) -> String {
     let ratio = |a: &[f64; N_JOINTS], b: &[f64; N_JOINTS]| -> [f64; N_JOINTS] { std::array::from_fn(|j| b[j] / a[j]) };
     let _ = writeln!(s, "| position std, synthetic / real | | {} |", j6(&ratio(&r.position_std_rad, &y.position_std_rad), 2));
     let _ = writeln!(s, "| mean speed, synthetic / real | | {} |", j6(&ratio(&r.speed_mean_rad_per_s, &y.speed_mean_rad_per_s), 2));
-    let _ = writeln!(s, "\n## Blade contact force per specimen (real: fixture F/T, LVL only; synthetic: force on the blade)\n\n| specimen | episodes real / syn | mean \\|F\\| in contact (N) real / syn | per mm (N/mm) real / syn | vibration RMS (N) real / syn | vibration lag-1 at 200 Hz real / syn | contact time (s) real / syn |\n|---|---|---|---|---|---|---|");
+    let _ = writeln!(s, "\n## Blade contact force per specimen (real: fixture F/T, LVL only; synthetic: force on the blade)\n\n| specimen | episodes real / syn | mean \\|F\\| in contact (N) real / syn | per mm (N/mm) real / syn | vibration RMS (N) real / syn | vibration lag-1 at 200 Hz real / syn | down / across (−Fz / \\|Fxy\\|) real / syn | contact time (s) real / syn |\n|---|---|---|---|---|---|---|---|");
     for (k, (r, y)) in &c.contact {
         let f = |g: &Option<ContactStats>, w: &dyn Fn(&ContactStats) -> String| g.as_ref().map(w).unwrap_or_else(|| "—".into());
         let _ = writeln!(
             s,
-            "| {k} | {} / {} | {} / {} | {} / {} | {} / {} | {} / {} | {} / {} |",
+            "| {k} | {} / {} | {} / {} | {} / {} | {} / {} | {} / {} | {} / {} | {} / {} |",
             f(r, &|g| g.episodes.to_string()),
             f(y, &|g| g.episodes.to_string()),
             f(r, &|g| format!("{:.1}", g.force_mean_n)),
@@ -299,6 +307,8 @@ pub fn markdown(c: &Comparison) -> String {
             f(y, &|g| format!("{:.1}", g.vibration_rms_n)),
             f(r, &|g| g.vibration_lag1.map_or("—".into(), |v| format!("{v:.2}"))),
             f(y, &|g| g.vibration_lag1.map_or("—".into(), |v| format!("{v:.2}"))),
+            f(r, &|g| g.vertical_share.map_or("—".into(), |v| format!("{v:.2}"))),
+            f(y, &|g| g.vertical_share.map_or("—".into(), |v| format!("{v:.2}"))),
             f(r, &|g| format!("{:.2}", g.contact_time_s)),
             f(y, &|g| format!("{:.2}", g.contact_time_s)),
         );
@@ -332,12 +342,14 @@ fn zero_velocity_section(s: &mut String, z: &ZeroVelocity) {
     };
     let table = |s: &mut String, a: &ZeroBins, b: &ZeroBins| {
         let _ = writeln!(s, "| joint speed (rad/s) | zero readings j1…j6, real / syn | share of rows j1…j6, real / syn |\n|---|---|---|");
-        let pair = |f: &dyn Fn(&ZeroBins, usize) -> f64| (0..N_JOINTS).map(|j| format!("{:.2}/{:.2}", f(a, j), f(b, j))).collect::<Vec<_>>().join(" ");
+        let num = |v: f64, prec: usize| if v.is_finite() { format!("{v:.prec$}") } else { "—".into() };
+        let pair_at = |f: &dyn Fn(&ZeroBins, usize) -> f64, prec: usize| (0..N_JOINTS).map(|j| format!("{}/{}", num(f(a, j), prec), num(f(b, j), prec))).collect::<Vec<_>>().join(" ");
+        let pair = |f: &dyn Fn(&ZeroBins, usize) -> f64| pair_at(f, 2);
         for bin in 0..SPEED_BINS_RAD_PER_S.len() {
             let share = |z: &ZeroBins, j: usize| z.rows[j][bin] as f64 / z.rows[j].iter().sum::<usize>().max(1) as f64;
             let _ = writeln!(s, "| {} | {} | {} |", bin_name(bin), pair(&|z, j| z.fraction(j, bin)), pair(&share));
         }
-        let _ = writeln!(s, "| all rows | {} | |", pair(&|z, j| z.overall(j)));
+        let _ = writeln!(s, "| all rows | {} | |", pair_at(&|z, j| z.overall(j), 3));
     };
     let _ = writeln!(s, "\n## Zero velocity readings by joint speed (speed from the positions, central difference)\n");
     table(s, &z.real, &z.synthetic);

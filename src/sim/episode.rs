@@ -64,6 +64,10 @@ pub struct EpisodeSummary {
     /// real F/T).
     #[serde(default)]
     pub engaged_vibration_lag1: Option<f64>,
+    /// Downward over horizontal force on the wood over those windows
+    /// (`crate::dataset::ft::VerticalShare`, as on the real F/T).
+    #[serde(default)]
+    pub engaged_vertical_share: Option<f64>,
     /// Time in contact by that estimator (0.1 s per window), s.
     pub contact_time_s: f64,
     /// Time the blade was in the wood (ground truth), s.
@@ -173,7 +177,7 @@ pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut p
     // vibration's autocorrelation over interior contact windows.
     let (mut engaged_f_sum, mut engaged_steps, mut var_sum, mut var_rows) = (0.0, 0usize, 0.0, 0usize);
     let ft_every = ((1.0 / (crate::dataset::ft::FT_RATE_HZ * dt)).round() as usize).max(1);
-    let (mut row_ft, mut lag) = (Vec::with_capacity(sample_every / ft_every + 1), crate::dataset::ft::InteriorLag1::default());
+    let (mut row_ft, mut lag, mut share) = (Vec::with_capacity(sample_every / ft_every + 1), crate::dataset::ft::InteriorLag1::default(), crate::dataset::ft::VerticalShare::default());
     let mut step = 0;
     while step < max_steps && (operator.phase != Phase::Done || !matches!(driver, Driver::Operator)) {
         let t = step as f64 * dt;
@@ -237,6 +241,8 @@ pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut p
                 engaged_f_sum += m;
                 var_sum += vibration;
                 var_rows += 1;
+                // The fixture reads the force on the wood: the reaction of the force on the blade.
+                share.push(crate::dataset::ft::window_mean(&row_ft).map(|f| -f));
             }
             lag.push(&row_ft, in_contact);
             row_ft.clear();
@@ -281,6 +287,7 @@ pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut p
         engaged_force_mean_n: if var_rows > 0 { engaged_f_sum / var_rows as f64 } else { 0.0 },
         engaged_vibration_rms_n: if var_rows > 0 { var_sum / var_rows as f64 } else { 0.0 },
         engaged_vibration_lag1: lag.value(),
+        engaged_vertical_share: share.value(),
         contact_time_s: var_rows as f64 * sample_every as f64 * dt,
         engaged_time_s: engaged_steps as f64 * dt,
     };

@@ -56,3 +56,10 @@ pub fn real_root() -> PathBuf {
     assert!(p.join("data").is_dir(), "real dataset not found at {}: clone https://github.com/McGill-AML/aml_robot_cutting_dataset and set CUTBENCH_REAL_DATA", p.display());
     p
 }
+
+/// The face-force ratio a generated episode sampled (its `episode.json`).
+pub fn episode_face_ratio(cut: &Path) -> f64 {
+    let text = std::fs::read_to_string(cut.join("episode.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["params"]["contact"]["face_force_ratio"].as_f64().expect("episode.json holds the sampled contact")
+}
