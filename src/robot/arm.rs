@@ -319,9 +319,11 @@ impl Arm {
         }
     }
 
-    /// Substeps rapier takes per step (its solver iterations).
+    /// Substeps rapier takes per step: its solver iterations plus the most additional iterations
+    /// any body asks for (a scene with a multibody runs one solve group at the largest extra).
     fn substeps(&self) -> usize {
-        self.world.integration_parameters.num_solver_iterations.max(1)
+        let extra = self.world.bodies.iter().map(|(_, b)| b.additional_solver_iterations()).max().unwrap_or(0);
+        self.world.integration_parameters.num_solver_iterations.max(1) + extra
     }
 
     /// How the arm's joint velocities and positions at the end of the step just taken respond to
@@ -382,5 +384,32 @@ impl Arm {
     /// Physics step, s.
     pub fn dt_s(&self) -> f64 {
         self.dt_s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::robot::{RobotModel, RobotSpec};
+
+    fn arm() -> Arm {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let spec = RobotSpec::default();
+        let model = RobotModel::load(&spec, &root.join("scenarios")).expect("the shipped URDF");
+        Arm::new(&model, &[4.4, 3.2, 2.0, 5.5, 2.2, -0.5], 0.001)
+    }
+
+    #[test]
+    fn the_substep_count_includes_the_bodies_additional_iterations() {
+        let mut a = arm();
+        let base = a.world.integration_parameters.num_solver_iterations.max(1);
+        assert_eq!(a.substeps(), base);
+        let h = a.world.bodies.iter().nth(1).map(|(h, _)| h).expect("the arm has bodies");
+        a.world.bodies[h].set_additional_solver_iterations(3);
+        assert_eq!(a.substeps(), base + 3, "rapier runs num_solver_iterations + max(additional) substeps");
+        // More substeps of a smaller h: the undamped mean of the substep velocities moves toward
+        // the step's midpoint, (n + 1) / 2n.
+        let n = (base + 3) as f64;
+        assert!((a.substep_mean_fraction(0.0, 1.0) - (n + 1.0) / (2.0 * n)).abs() < 1e-12);
     }
 }
