@@ -194,20 +194,60 @@ pub fn is_contact(mean_n: f64, vibration_n: f64) -> bool {
     mean_n > 3.0 && vibration_n > 1.5
 }
 
-/// Reads one F/T file and computes its contact statistics (`None`: no contact window).
-pub fn ft_episode(path: &Path) -> Result<Option<FtEpisode>, DatasetError> {
-    let forces = read_forces(path)?;
-    let (mut fs, mut vs, mut n, mut lag, mut share) = (0.0, 0.0, 0usize, InteriorLag1::default(), VerticalShare::default());
-    for chunk in forces.chunks_exact(WINDOW) {
+/// The real F/T estimator over a stream of 0.1 s windows of the force on the wood: each window
+/// judged by [`is_contact`], the contact windows' mean |F|, vibration, lag-1 ([`InteriorLag1`])
+/// and vertical share ([`VerticalShare`]) accumulated. One owner for the real files
+/// ([`ft_episode`]) and the simulator's blade force (`crate::sim::episode`).
+#[derive(Clone, Debug, Default)]
+pub struct FtWindows {
+    force_sum_n: f64,
+    vibration_sum_n: f64,
+    contact_windows: usize,
+    lag: InteriorLag1,
+    share: VerticalShare,
+}
+
+impl FtWindows {
+    /// Judges and accumulates one window; returns its `(|mean force|, vibration, contact)`.
+    pub fn push(&mut self, chunk: &[[f64; 3]]) -> (f64, f64, bool) {
         let (m, vib) = window_stats(chunk);
         let contact = is_contact(m, vib);
         if contact {
-            (fs, vs, n) = (fs + m, vs + vib, n + 1);
-            share.push(window_mean(chunk));
+            self.force_sum_n += m;
+            self.vibration_sum_n += vib;
+            self.contact_windows += 1;
+            self.share.push(window_mean(chunk));
         }
-        lag.push(chunk, contact);
+        self.lag.push(chunk, contact);
+        (m, vib, contact)
     }
-    Ok((n > 0).then(|| FtEpisode { force_mean_n: fs / n as f64, vibration_rms_n: vs / n as f64, vibration_lag1: lag.value(), vertical_share: share.value(), contact_time_s: n as f64 * 0.1 }))
+
+    /// Contact windows so far.
+    pub fn contact_windows(&self) -> usize {
+        self.contact_windows
+    }
+
+    /// The statistics over the contact windows, with `window_s` per window (`None`: no contact).
+    pub fn episode(&self, window_s: f64) -> Option<FtEpisode> {
+        let n = self.contact_windows;
+        (n > 0).then(|| FtEpisode {
+            force_mean_n: self.force_sum_n / n as f64,
+            vibration_rms_n: self.vibration_sum_n / n as f64,
+            vibration_lag1: self.lag.value(),
+            vertical_share: self.share.value(),
+            contact_time_s: n as f64 * window_s,
+        })
+    }
+}
+
+/// Reads one F/T file and computes its contact statistics (`None`: no contact window).
+pub fn ft_episode(path: &Path) -> Result<Option<FtEpisode>, DatasetError> {
+    let forces = read_forces(path)?;
+    let mut windows = FtWindows::default();
+    for chunk in forces.chunks_exact(WINDOW) {
+        windows.push(chunk);
+    }
+    Ok(windows.episode(0.1))
 }
 
 /// Per specimen, the contact statistics of every F/T file with contact under `root`.

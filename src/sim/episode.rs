@@ -175,9 +175,9 @@ pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut p
     // would read) sampled as the F/T logger samples it, each row's 0.1 s window judged and
     // measured by the real data's own estimator (`crate::dataset::ft`), including the
     // vibration's autocorrelation over interior contact windows.
-    let (mut engaged_f_sum, mut engaged_steps, mut var_sum, mut var_rows) = (0.0, 0usize, 0.0, 0usize);
+    let mut engaged_steps = 0usize;
     let ft_every = ((1.0 / (crate::dataset::ft::FT_RATE_HZ * dt)).round() as usize).max(1);
-    let (mut row_ft, mut lag, mut share) = (Vec::with_capacity(sample_every / ft_every + 1), crate::dataset::ft::InteriorLag1::default(), crate::dataset::ft::VerticalShare::default());
+    let (mut row_ft, mut ft) = (Vec::with_capacity(sample_every / ft_every + 1), crate::dataset::ft::FtWindows::default());
     let mut step = 0;
     while step < max_steps && (operator.phase != Phase::Done || !matches!(driver, Driver::Operator)) {
         let t = step as f64 * dt;
@@ -212,7 +212,8 @@ pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut p
         last = cut.step(center, arm.blade_velocity(), axis, dt, &mut rng);
         contact_since_row |= last.engaged_width_m > 0.0;
         if step % ft_every == 0 {
-            row_ft.push(last.force_n);
+            // The fixture reads the force on the wood: the reaction of the force on the blade.
+            row_ft.push(last.force_n.map(|f| -f));
         }
         if last.engaged_width_m > 0.0 {
             engaged_steps += 1;
@@ -235,16 +236,7 @@ pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut p
         if step % sample_every == 0 {
             // The real F/T estimator: a 0.1 s window is contact when its mean force exceeds 3 N
             // and its vibration (norm of per-axis std) 1.5 N.
-            let (m, vibration) = crate::dataset::ft::window_stats(&row_ft);
-            let in_contact = crate::dataset::ft::is_contact(m, vibration);
-            if in_contact {
-                engaged_f_sum += m;
-                var_sum += vibration;
-                var_rows += 1;
-                // The fixture reads the force on the wood: the reaction of the force on the blade.
-                share.push(crate::dataset::ft::window_mean(&row_ft).map(|f| -f));
-            }
-            lag.push(&row_ft, in_contact);
+            let (m, vibration, _) = ft.push(&row_ft);
             row_ft.clear();
             rows.push(Row {
                 time_s: step as f64 * dt,
@@ -274,6 +266,7 @@ pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut p
     }
     let flag = cutting_flag(&kept.iter().map(|r| r.torque_nm).collect::<Vec<_>>());
     let n = kept.len().max(1) as f64;
+    let ft_stats = ft.episode(sample_every as f64 * dt);
     let summary = EpisodeSummary {
         duration_s,
         rows: kept.len(),
@@ -284,11 +277,11 @@ pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut p
         contact_fraction: kept.iter().filter(|r| r.contact).count() as f64 / n,
         flag_fraction: flag.iter().filter(|&&f| f).count() as f64 / n,
         steps: step,
-        engaged_force_mean_n: if var_rows > 0 { engaged_f_sum / var_rows as f64 } else { 0.0 },
-        engaged_vibration_rms_n: if var_rows > 0 { var_sum / var_rows as f64 } else { 0.0 },
-        engaged_vibration_lag1: lag.value(),
-        engaged_vertical_share: share.value(),
-        contact_time_s: var_rows as f64 * sample_every as f64 * dt,
+        engaged_force_mean_n: ft_stats.as_ref().map_or(0.0, |e| e.force_mean_n),
+        engaged_vibration_rms_n: ft_stats.as_ref().map_or(0.0, |e| e.vibration_rms_n),
+        engaged_vibration_lag1: ft_stats.as_ref().and_then(|e| e.vibration_lag1),
+        engaged_vertical_share: ft_stats.as_ref().and_then(|e| e.vertical_share),
+        contact_time_s: ft.contact_windows() as f64 * sample_every as f64 * dt,
         engaged_time_s: engaged_steps as f64 * dt,
     };
     Episode { params, rows: kept, flag, summary, raw_rows: rows }
