@@ -342,3 +342,57 @@ fn zero_velocity_readings_are_binned_by_speed_and_the_dead_band_is_recovered() {
     let through = zero_bins(&y, band);
     assert!((through.overall(0) - bins.overall(0)).abs() < 0.01, "{} vs {}", through.overall(0), bins.overall(0));
 }
+
+/// A one-row cut of `specimen` starting at `q`.
+fn start_cut(specimen: u32, repetition: u32, q: [f64; 6]) -> cutbench::dataset::Cut {
+    cutbench::dataset::Cut {
+        specimen,
+        repetition,
+        path: "x".into(),
+        material: 0,
+        thickness: 0,
+        time_s: vec![0.0],
+        position_rad: vec![q],
+        velocity_rad_per_s: vec![[0.0; 6]],
+        torque_nm: vec![[0.0; 6]],
+        cutting: vec![false],
+    }
+}
+
+#[test]
+fn the_start_pose_spread_is_recovered_and_a_correlated_fit_scores_held_out_cuts_higher() {
+    use cutbench::dataset::start_pose::start_spread;
+    use rand_distr::{Distribution, StandardNormal};
+    let mut rng = cutbench::seed::rng(3, "start-pose-test");
+    // Two specimens with different mean poses; j4 and j5 move against each other (rho -0.9),
+    // the rest independently.
+    let (std, rho) = ([0.05, 0.07, 0.1, 0.08, 0.12, 0.2], -0.9_f64);
+    let mut cuts = Vec::new();
+    for rep in 1..=400 {
+        for (specimen, base) in [(1, 4.3), (2, 4.4)] {
+            let z: [f64; 6] = std::array::from_fn(|_| StandardNormal.sample(&mut rng));
+            let x = [z[0], z[1], z[2], z[3], rho * z[3] + (1.0 - rho * rho).sqrt() * z[4], z[5]];
+            cuts.push(start_cut(specimen, rep, std::array::from_fn(|j| base + j as f64 + std[j] * x[j])));
+        }
+    }
+    let all: Vec<&cutbench::dataset::Cut> = cuts.iter().collect();
+    let s = start_spread(&all).unwrap();
+    assert_eq!((s.cuts, s.specimens), (800, 2));
+    for j in 0..6 {
+        assert!((s.std_rad[j] / std[j] - 1.0).abs() < 0.07, "joint {j}: std {} vs {}", s.std_rad[j], std[j]);
+    }
+    assert!((s.mean_by_specimen_rad[&2][0] - 4.4).abs() < 0.01, "specimen means are removed, not pooled");
+    assert!((s.correlation[3][4] - rho).abs() < 0.03 && s.correlation[4][3] == s.correlation[3][4], "j4/j5 {}", s.correlation[3][4]);
+    assert!(s.correlation[0][5].abs() < 0.1 && (s.correlation[2][2] - 1.0).abs() < 1e-12, "{:?}", s.correlation);
+    // Held out: fit on odd repetitions, score the even ones.
+    let (odd, even): (Vec<_>, Vec<_>) = all.iter().partition(|c| c.repetition % 2 == 1);
+    let h = start_spread(&odd).unwrap().held_out(&even).unwrap();
+    assert_eq!(h.cuts, 400);
+    // The exact gain in expected log-density from knowing rho: -0.5 ln(1 - rho^2) = 0.83 nats.
+    let gain = h.log_likelihood_correlated - h.log_likelihood_independent;
+    assert!((gain - 0.83).abs() < 0.15, "log-likelihood gain {gain}");
+    assert!((h.inside_p90_correlated - 0.9).abs() < 0.05, "the correlated fit is calibrated: {}", h.inside_p90_correlated);
+    // A cut of a specimen the fit has not seen is not scored; too few cuts give no spread.
+    assert!(start_spread(&odd).unwrap().held_out(&[&start_cut(9, 1, [0.0; 6])]).is_none());
+    assert!(start_spread(&all[..3]).is_none());
+}

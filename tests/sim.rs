@@ -583,6 +583,58 @@ fn episodes_that_differ_only_by_repetition_differ() {
     assert_ne!(a.start_q_rad, b.start_q_rad, "start poses are drawn per episode");
 }
 
+/// Per joint pair the correlation of the start angles the scenario `text` draws for specimen 0 over `n`
+/// repetitions, and the median angle between each start pose's tool axis and their mean, degrees.
+fn start_pose_spread(text: &str, n: u32) -> ([[f64; 6]; 6], f64) {
+    let path = root().join("scenarios/start_spread.toml");
+    let scenario = Scenario::parse(text, &path).unwrap();
+    let catalogue = Catalogue::from_dir(&root().join("specimens")).unwrap();
+    let specimens = scenario.selected_specimens(&catalogue, &path).unwrap();
+    let q: Vec<[f64; 6]> = (1..=n).map(|r| scenario.sample_episode(&catalogue, &specimens[0], r).start_q_rad).collect();
+    let mean: [f64; 6] = std::array::from_fn(|j| q.iter().map(|v| v[j]).sum::<f64>() / n as f64);
+    let cov = |i: usize, j: usize| q.iter().map(|v| (v[i] - mean[i]) * (v[j] - mean[j])).sum::<f64>() / n as f64;
+    let corr = std::array::from_fn(|i| std::array::from_fn(|j| cov(i, j) / (cov(i, i) * cov(j, j)).sqrt()));
+    let kin = Kinematics::new(&model()).unwrap();
+    let axes: Vec<[f64; 3]> = q.iter().map(|v| kin.tool(v).z_axis()).collect();
+    let m: [f64; 3] = std::array::from_fn(|k| axes.iter().map(|a| a[k]).sum::<f64>());
+    let norm = m.iter().map(|v| v * v).sum::<f64>().sqrt();
+    let mut angles: Vec<f64> = axes.iter().map(|a| (a.iter().zip(&m).map(|(x, y)| x * y).sum::<f64>() / norm).clamp(-1.0, 1.0).acos().to_degrees()).collect();
+    angles.sort_by(f64::total_cmp);
+    (corr, angles[angles.len() / 2])
+}
+
+#[test]
+fn correlated_start_offsets_keep_the_tool_axis_as_the_real_operator_does() {
+    let text = scenario_text();
+    assert!(text.contains("joint_offset_correlation"), "smoke.toml draws correlated start offsets");
+    let (corr, tilt) = start_pose_spread(&text, 600);
+    assert!((corr[3][4] + 0.94).abs() < 0.03, "j4/j5 correlation {} (file: -0.94)", corr[3][4]);
+    assert!((corr[2][4] - 0.81).abs() < 0.05, "j3/j5 correlation {} (file: 0.81)", corr[2][4]);
+    let start = text.find("joint_offset_correlation").unwrap();
+    let end = start + text[start..].find("\n]\n").unwrap() + 3;
+    let independent = format!("{}{}", &text[..start], &text[end..]);
+    let (corr_i, tilt_i) = start_pose_spread(&independent, 600);
+    assert!(corr_i[3][4].abs() < 0.1, "without the correlation the offsets are independent: {}", corr_i[3][4]);
+    // The real cuts: the tool axis within 2.3 degrees of its specimen's mean (median); drawn
+    // independently, the same joint spreads tilt it about three times as far.
+    assert!(tilt < 3.5 && tilt_i > 2.0 * tilt, "median tool-axis tilt {tilt:.2} deg correlated, {tilt_i:.2} independent");
+}
+
+#[test]
+fn an_unusable_start_offset_correlation_is_refused_naming_the_entry() {
+    let text = scenario_text();
+    let row4 = "[-0.36,  0.10, -0.79,  1.00, -0.94,  0.44]";
+    assert!(text.contains(row4));
+    let e = Scenario::parse(&text.replacen(row4, "[-0.36,  0.10, -0.79,  1.00, -0.50,  0.44]", 1), Path::new("scenarios/c.toml")).unwrap_err().to_string();
+    assert!(e.contains("c.toml") && e.contains("start.joint_offset_correlation[3][4]") && e.contains("symmetric"), "{e}");
+    let truncated = text.replacen("{ dist = \"normal\", mean = 0.0, std = 0.085 }", "{ dist = \"normal\", mean = 0.0, std = 0.085, max = 0.2 }", 1);
+    let e = Scenario::parse(&truncated, Path::new("scenarios/c.toml")).unwrap_err().to_string();
+    assert!(e.contains("start.joint_offset_rad[3]") && e.contains("untruncated normal"), "{e}");
+    let strong = text.replace("-0.94", "-0.999").replace("-0.79", "0.79");
+    let e = Scenario::parse(&strong, Path::new("scenarios/c.toml")).unwrap_err().to_string();
+    assert!(e.contains("positive definite"), "{e}");
+}
+
 /// `cutbench generate` of the smoke scenario into `out` as a separate process with `env`.
 fn generate_process(out: &Path, env: &[(&str, String)]) -> std::process::Child {
     let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_cutbench"));

@@ -9,6 +9,7 @@ pub mod layout;
 pub mod loader;
 pub mod normalize;
 pub mod split;
+pub mod start_pose;
 pub mod windows;
 pub mod zero_velocity;
 

@@ -4,6 +4,7 @@
 //! `compare.json`, `compare.md` and bar-chart overlays.
 
 use crate::dataset::ft::FtEpisode;
+use crate::dataset::start_pose::{self, StartHeldOut, StartSpread};
 use crate::dataset::zero_velocity::{self, ZeroBins, SPEED_BINS_RAD_PER_S};
 use crate::dataset::{Cut, Dataset, N_JOINTS};
 use crate::eval::metrics::median;
@@ -193,6 +194,22 @@ pub struct Comparison {
     /// Zero velocity readings by joint speed.
     #[serde(default)]
     pub zero_velocity: ZeroVelocity,
+    /// How the start pose varies within a specimen, both roots; `None` when a root has too few
+    /// cuts.
+    #[serde(default)]
+    pub start_pose: Option<StartPose>,
+}
+
+/// The within-specimen start-pose spread of both roots ([`start_pose`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StartPose {
+    /// Real root, every cut (what a scenario's `start.joint_offset_rad` and
+    /// `start.joint_offset_correlation` are fitted to).
+    pub real: StartSpread,
+    /// Synthetic root.
+    pub synthetic: StartSpread,
+    /// The spread fitted on the real cuts of odd repetitions, scored on the even ones.
+    pub held_out: Option<StartHeldOut>,
 }
 
 /// Zero velocity readings of both roots by joint speed ([`zero_velocity`]).
@@ -248,7 +265,20 @@ pub fn compare(real: &Dataset, synthetic: &Dataset) -> Result<Comparison, crate:
         let band = zero_velocity::fit_dead_band(&odd, &y);
         zero.fit = Some(DeadBandFit { band_rad_per_s: band, held_out_real: zero_velocity::zero_bins(&even, [0.0; N_JOINTS]), synthetic_with_band: zero_velocity::zero_bins(&y, band) });
     }
-    Ok(Comparison { real: real.root.display().to_string(), synthetic: synthetic.root.display().to_string(), specimens, overall: (ra, sa), contact, torque_force: None, zero_velocity: zero })
+    let start = match (start_pose::start_spread(&r), start_pose::start_spread(&y)) {
+        (Some(real), Some(synthetic)) => Some(StartPose { real, synthetic, held_out: start_pose::start_spread(&odd).and_then(|fit| fit.held_out(&even)) }),
+        _ => None,
+    };
+    Ok(Comparison {
+        real: real.root.display().to_string(),
+        synthetic: synthetic.root.display().to_string(),
+        specimens,
+        overall: (ra, sa),
+        contact,
+        torque_force: None,
+        zero_velocity: zero,
+        start_pose: start,
+    })
 }
 
 fn j6(v: &[f64; N_JOINTS], prec: usize) -> String {
@@ -326,12 +356,41 @@ pub fn markdown(c: &Comparison) -> String {
         }
     }
     zero_velocity_section(&mut s, &c.zero_velocity);
+    if let Some(p) = &c.start_pose {
+        start_pose_section(&mut s, p);
+    }
     let _ = writeln!(
         s,
         "\nRows per cut overall: real {:.1} ± {:.1}, synthetic {:.1} ± {:.1}; cutting fraction real {:.3}, synthetic {:.3}.",
         r.rows_mean, r.rows_std, y.rows_mean, y.rows_std, r.cutting_fraction, y.cutting_fraction
     );
     s
+}
+
+/// The start-pose table: per joint the within-specimen std and correlations of both roots, the
+/// held-out score of an odd-repetition fit, and the scenario lines fitted on every real cut.
+fn start_pose_section(s: &mut String, p: &StartPose) {
+    let (r, y) = (&p.real, &p.synthetic);
+    let _ = writeln!(
+        s,
+        "\n## Start pose within a specimen (first joint state minus its specimen's mean; real {} cuts of {} specimens, synthetic {} of {})\n\n| | j1 | j2 | j3 | j4 | j5 | j6 |\n|---|---|---|---|---|---|---|",
+        r.cuts, r.specimens, y.cuts, y.specimens
+    );
+    let row = |v: &[f64; N_JOINTS], w: &[f64; N_JOINTS], prec: usize| v.iter().zip(w).map(|(a, b)| format!("{a:.prec$} / {b:.prec$}")).collect::<Vec<_>>().join(" | ");
+    let _ = writeln!(s, "| std (rad), real / syn | {} |", row(&r.std_rad, &y.std_rad, 3));
+    for i in 0..N_JOINTS {
+        let _ = writeln!(s, "| correlation with j{}, real / syn | {} |", i + 1, row(&r.correlation[i], &y.correlation[i], 2));
+    }
+    if let Some(h) = &p.held_out {
+        let _ = writeln!(
+            s,
+            "\nFitted on the real cuts of odd repetitions, scored on the {} cuts of even ones: mean log-likelihood per cut {:.2} nats with the correlation, {:.2} with independent joints; inside the fit's 90 % ellipsoid {:.2} / {:.2}.",
+            h.cuts, h.log_likelihood_correlated, h.log_likelihood_independent, h.inside_p90_correlated, h.inside_p90_independent
+        );
+    }
+    let offsets = r.std_rad.iter().map(|v| format!("  {{ dist = \"normal\", mean = 0.0, std = {v:.3} }},\n")).collect::<String>();
+    let corr = r.correlation.iter().map(|row| format!("  [{}],\n", row.iter().map(|v| format!("{v:5.2}")).collect::<Vec<_>>().join(", "))).collect::<String>();
+    let _ = writeln!(s, "\nThe scenario lines fitted on every real cut (`[start]`):\n\n```toml\njoint_offset_rad = [\n{offsets}]\njoint_offset_correlation = [\n{corr}]\n```");
 }
 
 /// The zero-velocity table: per speed bin, the zero fraction and the share of rows, j1…j6.

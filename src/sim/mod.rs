@@ -15,4 +15,5 @@ pub mod scenario;
 pub mod sensor;
 pub mod shard;
 pub mod specimen;
+pub mod start_offsets;
 pub mod verify;

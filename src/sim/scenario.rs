@@ -67,6 +67,13 @@ pub struct StartConfig {
     /// none)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub joint_offset_rad: Option<[Param; 6]>,
+    /// Correlation of those six offsets (symmetric, positive definite, unit diagonal; every
+    /// offset then an untruncated normal): the real start poses of a specimen vary together,
+    /// as the operator places the tool and the wrist angles compensate one another
+    /// ([`super::start_offsets`]; fitted by `cutbench compare`, "Start pose"). (default:
+    /// independent offsets)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joint_offset_correlation: Option<[[f64; 6]; 6]>,
     /// Random offset of the start tool position, m, per base axis.
     pub tool_offset_m: [Param; 3],
     /// Each further repetition of a specimen cuts this much lower, m.
@@ -423,6 +430,11 @@ impl Scenario {
                 return bad(&format!("start.joint_offset_rad[{i}]"), problem);
             }
         }
+        if let Some(c) = &self.start.joint_offset_correlation {
+            if let Some((field, problem)) = super::start_offsets::correlation_problem(self.start.joint_offset_rad.as_ref(), c) {
+                return bad(&field, problem);
+            }
+        }
         for (i, b) in self.sensor.torque_bias_nm.iter().enumerate() {
             if let Some(problem) = b.problem() {
                 return bad(&format!("sensor.torque_bias_nm[{i}]"), problem);
@@ -543,8 +555,9 @@ impl Scenario {
         let contact_distance = d(&self.rod.contact_distance_m, "geometry");
         let mut start_q = self.start.joint_positions_by_specimen_rad.get(&specimen.number.to_string()).copied().unwrap_or(self.start.joint_positions_rad);
         if let Some(w) = &self.start.joint_offset_rad {
-            for (q, p) in start_q.iter_mut().zip(w) {
-                *q += d(p, "geometry");
+            let offsets = super::start_offsets::sample(w, self.start.joint_offset_correlation.as_ref(), set.contains("geometry"), &mut rng);
+            for (q, o) in start_q.iter_mut().zip(offsets) {
+                *q += o;
             }
         }
         let slice = (repetition.saturating_sub(1) % self.start.slices_per_rod.max(1)) as f64;
