@@ -190,10 +190,12 @@ fn synthetic_cut(fw: &FirmwareParams, servo: &ServoParams, torque: &TorqueModel,
             (f.position, f.rotation)
         })
         .unzip();
-    // The servo at 1 ms: delayed, lagged reference (linear between references).
+    // The servo at 1 ms: delayed, lagged reference (linear between references) through the
+    // stiction band.
     let dt = 0.001;
     let n = (secs / dt) as usize;
     let mut y = q0;
+    let mut held = q0;
     let mut traj = Vec::with_capacity(n);
     for i in 0..n {
         let t = i as f64 * dt;
@@ -204,8 +206,9 @@ fn synthetic_cut(fw: &FirmwareParams, servo: &ServoParams, torque: &TorqueModel,
             let f = ((td - cut.ref_t[k]) / 0.1).clamp(0.0, 1.0);
             r[j] = (1.0 - f) * cut.ref_q[k][j] + f * cut.ref_q[k + 1][j];
             y[j] += (1.0 - (-dt / servo.lag_s[j]).exp()) * (r[j] - y[j]);
+            held[j] = cutbench::sim::firmware::play(held[j], y[j], servo.play_rad[j]);
         }
-        traj.push(y);
+        traj.push(held);
     }
     // Joint states every 0.1 s (offset 0.05 s), torque from the true dynamics + offset + friction.
     let at = |t: f64| traj[((t / dt) as usize).min(n - 1)];
@@ -228,7 +231,7 @@ fn identification_recovers_known_firmware_servo_and_torque_parameters() {
     let kin = Kinematics::new(&m).unwrap();
     let vl = m.velocity_limit_rad_per_s;
     let fw = truth();
-    let servo = ServoParams { delay_s: [0.0, 0.02, 0.015, 0.01, 0.01, 0.0], lag_s: [0.1, 0.06, 0.05, 0.06, 0.05, 0.08] };
+    let servo = ServoParams { delay_s: [0.0, 0.02, 0.015, 0.01, 0.01, 0.0], lag_s: [0.1, 0.06, 0.05, 0.06, 0.05, 0.08], play_rad: [0.002, 0.001, 0.0015, 0.0035, 0.003, 0.004] };
     let torque = TorqueModel {
         payload_link: "saw_fixture".into(),
         payload_mass_kg: 1.55,
@@ -268,6 +271,8 @@ fn identification_recovers_known_firmware_servo_and_torque_parameters() {
     for j in 0..6 {
         close(&format!("servo delay + lag j{}", j + 1), s.params.delay_s[j] + s.params.lag_s[j], servo.delay_s[j] + servo.lag_s[j], 0.012);
         assert!(s.rmse_rad[j] < 0.5 * s.rmse_no_lag_rad[j], "servo j{} RMSE {} vs no lag {}", j + 1, s.rmse_rad[j], s.rmse_no_lag_rad[j]);
+        close(&format!("servo stiction band j{}", j + 1), s.params.play_rad[j], servo.play_rad[j], 0.0006);
+        assert!(s.rmse_rad[j] < s.rmse_without_play_rad[j], "servo j{}: the band lowers the held-out error ({} vs {})", j + 1, s.rmse_rad[j], s.rmse_without_play_rad[j]);
     }
 
     let nominal = Dynamics::new(&m).unwrap();

@@ -893,6 +893,7 @@ fn torque_sensors_filter_bias_drift_and_quantise_as_configured() {
         velocity_noise_rad_per_s: [0.0; 6],
         velocity_noise_per_speed: [0.0; 6],
         velocity_dead_band_rad_per_s: [0.0; 6],
+        velocity_noise_floor_rad_per_s: [0.0; 6],
     };
     let mut rng = cutbench::seed::rng(5, "sensor-test");
     let dt = 0.001;
@@ -953,7 +954,7 @@ fn torque_sensors_filter_bias_drift_and_quantise_as_configured() {
     assert_eq!(r, [0.0, 0.0, 0.0095 * 1.07, 0.0, -0.02 * 1.07, 0.5 * 1.07], "cut at 0.01 / 1.07 = 0.00935 rad/s");
     // With noise: the zero fraction is P(|s v + σ ξ| < d), falling with the speed.
     p.velocity_noise_rad_per_s = [0.01; 6];
-    let s = Sensors::new(p);
+    let s = Sensors::new(p.clone());
     let qd = [0.0, 0.005, 0.01, 0.02, 0.05, 0.2];
     let reads: Vec<[f64; 6]> = (0..20_000).map(|_| s.read_velocity(&qd, &mut rng)).collect();
     let zeros: Vec<f64> = (0..6).map(|j| reads.iter().filter(|r| r[j] == 0.0).count() as f64 / reads.len() as f64).collect();
@@ -964,6 +965,19 @@ fn torque_sensors_filter_bias_drift_and_quantise_as_configured() {
     assert!((zeros[3] - 0.126).abs() < 0.01, "{zeros:?}");
     assert!(zeros.windows(2).all(|w| w[1] <= w[0]) && zeros[5] == 0.0, "{zeros:?}");
     assert!(reads.iter().all(|r| r.iter().all(|v| *v == 0.0 || v.abs() >= 0.01)), "no reading inside the band survives");
+    // A noise floor: a still joint reads noise of that std, and the band zeroes part of it,
+    // P(|0.008 ξ| < 0.01) = 2 Φ(1.25) − 1 ≈ 0.789; a fast joint keeps its larger noise.
+    p.velocity_noise_floor_rad_per_s = [0.008; 6];
+    p.velocity_dead_band_rad_per_s = [0.0, 0.01, 0.0, 0.0, 0.0, 0.0];
+    let s = Sensors::new(p);
+    let reads: Vec<[f64; 6]> = (0..20_000).map(|_| s.read_velocity(&[0.0, 0.0, 0.0, 0.0, 0.0, 0.2], &mut rng)).collect();
+    let n = reads.len() as f64;
+    let rms = |j: usize| (reads.iter().map(|r| r[j] * r[j]).sum::<f64>() / n).sqrt();
+    assert!((rms(0) / 0.008 - 1.0).abs() < 0.03, "still joint, floor only: rms {}", rms(0));
+    let zero1 = reads.iter().filter(|r| r[1] == 0.0).count() as f64 / n;
+    assert!((zero1 - 0.789).abs() < 0.01, "floor and band: zero fraction {zero1}");
+    let fast = (reads.iter().map(|r| (r[5] - 0.2 * 1.07).powi(2)).sum::<f64>() / n).sqrt();
+    assert!((fast / (0.01 + 0.1 * 0.2) - 1.0).abs() < 0.03, "the floor does not lower a larger noise: {fast}");
 }
 
 #[test]

@@ -31,12 +31,21 @@ pub struct ZeroBins {
     pub rows: [[usize; SPEED_BINS_RAD_PER_S.len()]; N_JOINTS],
     /// Of those, rows reading zero.
     pub zeros: [[usize; SPEED_BINS_RAD_PER_S.len()]; N_JOINTS],
+    /// Sum of the squared readings, (rad/s)².
+    #[serde(default)]
+    pub sum_sq: [[f64; SPEED_BINS_RAD_PER_S.len()]; N_JOINTS],
 }
 
 impl ZeroBins {
     /// Zero fraction of joint `j` in bin `b` (NaN for an empty bin).
     pub fn fraction(&self, j: usize, b: usize) -> f64 {
         self.zeros[j][b] as f64 / self.rows[j][b] as f64
+    }
+
+    /// RMS of joint `j`'s readings in bin `b`, zeros included, rad/s (NaN for an empty bin):
+    /// in the lowest bin, the reading of a joint that stands still.
+    pub fn rms(&self, j: usize, b: usize) -> f64 {
+        (self.sum_sq[j][b] / self.rows[j][b] as f64).sqrt()
     }
 
     /// Zero fraction of joint `j` over all rows.
@@ -71,6 +80,7 @@ pub fn zero_bins(cuts: &[&Cut], band: [f64; N_JOINTS]) -> ZeroBins {
             for j in 0..N_JOINTS {
                 let b = bin_of(s[j]);
                 z.rows[j][b] += 1;
+                z.sum_sq[j][b] += v[j] * v[j];
                 if v[j].abs() < band[j].max(ZERO_VELOCITY_RAD_PER_S) {
                     z.zeros[j][b] += 1;
                 }

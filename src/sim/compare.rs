@@ -409,6 +409,7 @@ fn zero_velocity_section(s: &mut String, z: &ZeroVelocity) {
             let _ = writeln!(s, "| {} | {} | {} |", bin_name(bin), pair(&|z, j| z.fraction(j, bin)), pair(&share));
         }
         let _ = writeln!(s, "| all rows | {} | |", pair_at(&|z, j| z.overall(j), 3));
+        let _ = writeln!(s, "| reading RMS in the {} bin (rad/s; a joint standing still) | {} | |", bin_name(0), pair_at(&|z, j| z.rms(j, 0), 4));
     };
     let _ = writeln!(s, "\n## Zero velocity readings by joint speed (speed from the positions, central difference)\n");
     table(s, &z.real, &z.synthetic);

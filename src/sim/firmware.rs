@@ -108,7 +108,10 @@ impl FirmwareParams {
     }
 }
 
-/// The servo: each joint follows the firmware reference after a dead time and a first-order lag.
+/// The servo: each joint follows the firmware reference after a dead time and a first-order lag,
+/// and sticks within a band: the real joint stops a few mrad short of a reference that stops
+/// and holds there, and does not move until the reference leaves the band again (static
+/// friction of the geared actuator against its position loop; a play operator).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ServoParams {
@@ -116,6 +119,11 @@ pub struct ServoParams {
     pub delay_s: [f64; 6],
     /// First-order lag per joint, s.
     pub lag_s: [f64; 6],
+    /// Half-width of each joint's stiction band, rad: the joint holds its position until the
+    /// lagged reference is further than this from it, then follows it at this distance.
+    /// (default: 0, no band)
+    #[serde(default)]
+    pub play_rad: [f64; 6],
 }
 
 impl ServoParams {
@@ -126,6 +134,9 @@ impl ServoParams {
         }
         if let Some(v) = self.lag_s.iter().find(|v| !(**v >= 0.0 && **v <= 2.0)) {
             return Some(("lag_s", format!("{v} s: expected 0 ≤ lag ≤ 2")));
+        }
+        if let Some(v) = self.play_rad.iter().find(|v| !(**v >= 0.0 && **v <= MAX_PLAY_RAD)) {
+            return Some(("play_rad", format!("{v} rad: expected 0 ≤ play ≤ {MAX_PLAY_RAD}")));
         }
         None
     }
@@ -252,12 +263,23 @@ impl Firmware {
     }
 }
 
-/// A per-joint dead time and first-order lag on a sampled signal (the servo of
+/// Largest stiction band accepted, rad (the real joints: 1–5 mrad).
+pub const MAX_PLAY_RAD: f64 = 0.05;
+
+/// The play operator: `held` moves only as far as it must to stay within `band` of `input`.
+pub fn play(held: f64, input: f64, band: f64) -> f64 {
+    held.clamp(input - band, input + band)
+}
+
+/// A per-joint dead time, first-order lag and stiction band on a sampled signal (the servo of
 /// [`ServoParams`]), stepped at a fixed `dt_s`.
 #[derive(Clone, Debug)]
 pub struct ServoFilter {
     delay: Vec<VecDeque<f64>>,
     a: [f64; 6],
+    play_rad: [f64; 6],
+    /// The lagged reference before the band, rad.
+    lagged: [f64; 6],
     /// Output, rad.
     pub out: [f64; 6],
     /// Output speed of the last step, rad/s.
@@ -277,7 +299,7 @@ impl ServoFilter {
                 1.0
             }
         });
-        ServoFilter { delay, a, out: q0, out_speed: [0.0; 6] }
+        ServoFilter { delay, a, play_rad: p.play_rad, lagged: q0, out: q0, out_speed: [0.0; 6] }
     }
 
     /// Feeds one sample of the reference; returns the filtered output.
@@ -285,10 +307,56 @@ impl ServoFilter {
         for i in 0..6 {
             self.delay[i].push_back(q_ref[i]);
             let d = self.delay[i].pop_front().unwrap_or(q_ref[i]);
-            let next = self.out[i] + self.a[i] * (d - self.out[i]);
+            self.lagged[i] += self.a[i] * (d - self.lagged[i]);
+            let next = play(self.out[i], self.lagged[i], self.play_rad[i]);
             self.out_speed[i] = (next - self.out[i]) / dt_s;
             self.out[i] = next;
         }
         self.out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_servo_band_stops_short_holds_and_moves_only_when_the_reference_leaves_it() {
+        let b = 0.003;
+        let p = ServoParams { delay_s: [0.0; 6], lag_s: [0.0; 6], play_rad: [b, 0.0, 0.0, 0.0, 0.0, 0.0] };
+        let dt = 0.001;
+        let mut f = ServoFilter::new(&p, [0.0; 6], dt, 0.0);
+        // A ramp to 0.01 rad, then held (the delay line holds one sample): the banded joint
+        // trails by the band, the other tracks exactly.
+        let feed = |f: &mut ServoFilter, r: f64| {
+            f.step(&[r, r, 0.0, 0.0, 0.0, 0.0], dt);
+            f.step(&[r, r, 0.0, 0.0, 0.0, 0.0], dt);
+        };
+        for i in 1..=1000 {
+            feed(&mut f, 0.01 * i as f64 / 1000.0);
+        }
+        assert!((f.out[0] - (0.01 - b)).abs() < 1e-12 && f.out[1] == 0.01, "{:?}", f.out);
+        // The reference backs off by less than the band's width: the joint holds, speed 0.
+        feed(&mut f, 0.01 - 1.5 * b);
+        assert_eq!((f.out[0], f.out_speed[0]), (0.01 - b, 0.0));
+        // Further than the whole width: it follows at the band's distance, the other way.
+        f.step(&[0.01 - 3.0 * b; 6], dt);
+        f.step(&[0.01 - 3.0 * b; 6], dt);
+        assert!((f.out[0] - (0.01 - 2.0 * b)).abs() < 1e-12 && f.out_speed[0] < 0.0, "{:?} {:?}", f.out, f.out_speed);
+    }
+
+    #[test]
+    fn without_a_band_the_servo_is_the_delayed_first_order_lag() {
+        let p = ServoParams { delay_s: [0.002; 6], lag_s: [0.05; 6], play_rad: [0.0; 6] };
+        let dt = 0.001;
+        let mut f = ServoFilter::new(&p, [0.1; 6], dt, 0.0);
+        let a = 1.0 - (-dt / 0.05f64).exp();
+        let (mut y, mut line) = (0.1, std::collections::VecDeque::from(vec![0.1; 3]));
+        for i in 0..200 {
+            let r = 0.1 + (i as f64 * 0.03).sin();
+            line.push_back(r);
+            y += a * (line.pop_front().unwrap() - y);
+            assert_eq!(f.step(&[r; 6], dt)[3], y, "step {i}");
+        }
     }
 }

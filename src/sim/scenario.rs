@@ -213,6 +213,11 @@ pub struct SensorConfig {
     /// rad/s. (default: 0)
     #[serde(default)]
     pub velocity_dead_band_rad_per_s: [f64; 6],
+    /// Velocity noise std of a joint that stands still, rad/s: the least std at any speed (the
+    /// real driver reads a still joint as 0 or about ±0.01 rad/s; `cutbench compare` reports the
+    /// real reading's RMS in its lowest speed bin). (default: 0)
+    #[serde(default)]
+    pub velocity_noise_floor_rad_per_s: [f64; 6],
 }
 
 /// A scenario file.
@@ -368,6 +373,9 @@ impl Scenario {
         }
         if self.sensor.velocity_noise_rad_per_s.iter().chain(&self.sensor.velocity_noise_per_speed).any(|v| !(*v >= 0.0 && v.is_finite())) {
             return bad("sensor.velocity_noise_rad_per_s", "velocity noise levels must be >= 0".into());
+        }
+        if self.sensor.velocity_noise_floor_rad_per_s.iter().any(|v| !(*v >= 0.0 && v.is_finite())) {
+            return bad("sensor.velocity_noise_floor_rad_per_s", "velocity noise floors must be >= 0".into());
         }
         if self.sensor.velocity_dead_band_rad_per_s.iter().any(|v| !(*v >= 0.0 && v.is_finite())) {
             return bad("sensor.velocity_dead_band_rad_per_s", "velocity dead bands must be >= 0".into());
@@ -546,6 +554,7 @@ impl Scenario {
             velocity_noise_rad_per_s: s.velocity_noise_rad_per_s,
             velocity_noise_per_speed: s.velocity_noise_per_speed,
             velocity_dead_band_rad_per_s: s.velocity_dead_band_rad_per_s,
+            velocity_noise_floor_rad_per_s: s.velocity_noise_floor_rad_per_s,
         };
         let offset = [d(&self.start.tool_offset_m[0], "geometry"), d(&self.start.tool_offset_m[1], "geometry"), d(&self.start.tool_offset_m[2], "geometry")];
         let margin = d(&self.rod.rim_margin_m, "geometry");

@@ -34,6 +34,10 @@ pub struct SensorSample {
     /// Reading reported as exactly 0 when within ±this band, rad/s.
     #[serde(default)]
     pub velocity_dead_band_rad_per_s: [f64; 6],
+    /// Velocity noise of a joint that stands still, rad/s: the least std of the reading at any
+    /// speed (the real driver reads a still joint as 0 or about ±0.01 rad/s).
+    #[serde(default)]
+    pub velocity_noise_floor_rad_per_s: [f64; 6],
 }
 
 /// Sensor state.
@@ -83,12 +87,12 @@ impl Sensors {
     /// dead band (the real driver's still joints, even mid-motion: `velocity_dead_band_rad_per_s`).
     pub fn read_velocity<R: Rng + ?Sized>(&self, qd: &[f64; 6], rng: &mut R) -> [f64; 6] {
         let p = &self.params;
-        let noisy = p.velocity_noise_rad_per_s.iter().chain(&p.velocity_noise_per_speed).any(|v| *v > 0.0);
+        let noisy = p.velocity_noise_rad_per_s.iter().chain(&p.velocity_noise_per_speed).chain(&p.velocity_noise_floor_rad_per_s).any(|v| *v > 0.0);
         std::array::from_fn(|i| {
             let mut v = qd[i] * p.velocity_scale;
             if noisy {
                 let xi: f64 = StandardNormal.sample(rng);
-                let std = p.velocity_noise_rad_per_s[i] * (qd[i].abs() / 0.02).min(1.0) + p.velocity_noise_per_speed[i] * qd[i].abs();
+                let std = (p.velocity_noise_rad_per_s[i] * (qd[i].abs() / 0.02).min(1.0) + p.velocity_noise_per_speed[i] * qd[i].abs()).max(p.velocity_noise_floor_rad_per_s[i]);
                 v += std * xi;
             }
             if v.abs() < p.velocity_dead_band_rad_per_s[i] {

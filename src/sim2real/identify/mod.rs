@@ -228,8 +228,24 @@ pub fn markdown(id: &Identification) -> String {
         let _ = writeln!(s, "| {name} | {} | {} |", row(&e.pooled_rmse_rad), row(&e.median_cut_rmse_rad));
     }
     let sv = &id.servo;
-    let _ = writeln!(s, "\n## Servo: joint reference → measured position\n\n| joint | 1 | 2 | 3 | 4 | 5 | 6 |\n|---|---|---|---|---|---|---|\n| dead time (s) | {} |\n| lag (s) | {} |\n| steady offset (mrad) | {} |\n| RMSE, no lag (mrad) | {} |\n| RMSE, fitted (mrad) | {} |",
-        sv.params.delay_s.map(|v| format!("{v:.3}")).join(" | "), sv.params.lag_s.map(|v| format!("{v:.3}")).join(" | "), sv.offset_rad.map(|v| format!("{:.2}", v * 1e3)).join(" | "), sv.rmse_no_lag_rad.map(|v| format!("{:.2}", v * 1e3)).join(" | "), sv.rmse_rad.map(|v| format!("{:.2}", v * 1e3)).join(" | "));
+    let mrad = |v: &[f64; 6]| v.map(|x| format!("{:.2}", x * 1e3)).join(" | ");
+    let share = |v: &[f64; 6]| v.map(|x| format!("{x:.2}")).join(" | ");
+    let _ = writeln!(
+        s,
+        "\n## Servo: joint reference → measured position\n\n| joint | 1 | 2 | 3 | 4 | 5 | 6 |\n|---|---|---|---|---|---|---|\n| dead time (s) | {} |\n| lag (s) | {} |\n| stiction band, half-width (mrad) | {} |\n| steady offset (mrad) | {} |\n| RMSE, no lag (mrad) | {} |\n| RMSE, delay and lag only (mrad) | {} |\n| RMSE, fitted (mrad) | {} |\n| held-out 0.1 s steps with the reference at 0.005–0.05 rad/s | {} |\n| … the joint still (< {} mrad), measured | {} |\n| … still, delay and lag only | {} |\n| … still, fitted | {} |",
+        sv.params.delay_s.map(|v| format!("{v:.3}")).join(" | "),
+        sv.params.lag_s.map(|v| format!("{v:.3}")).join(" | "),
+        mrad(&sv.params.play_rad),
+        mrad(&sv.offset_rad),
+        mrad(&sv.rmse_no_lag_rad),
+        mrad(&sv.rmse_without_play_rad),
+        mrad(&sv.rmse_rad),
+        sv.still.steps.map(|v| v.to_string()).join(" | "),
+        servo_fit::STILL_RAD * 1e3,
+        share(&sv.still.measured),
+        share(&sv.still.without_play),
+        share(&sv.still.fitted),
+    );
     let t = &id.torque;
     let m = &t.model;
     let _ = writeln!(
