@@ -977,7 +977,9 @@ fn torque_sensors_filter_bias_drift_and_quantise_as_configured() {
     let zero1 = reads.iter().filter(|r| r[1] == 0.0).count() as f64 / n;
     assert!((zero1 - 0.789).abs() < 0.01, "floor and band: zero fraction {zero1}");
     let fast = (reads.iter().map(|r| (r[5] - 0.2 * 1.07).powi(2)).sum::<f64>() / n).sqrt();
-    assert!((fast / (0.01 + 0.1 * 0.2) - 1.0).abs() < 0.03, "the floor does not lower a larger noise: {fast}");
+    // Joint 6 at 0.2 rad/s: its noise is 0.01 · min(0.2 / 0.02, 1) = 0.01 (no per-speed term
+    // here), above the floor, and stays so.
+    assert!((fast / 0.01 - 1.0).abs() < 0.03, "the floor does not change a larger noise: {fast}");
 }
 
 #[test]

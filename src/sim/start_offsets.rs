@@ -85,7 +85,8 @@ mod tests {
         for (i, row) in c.iter_mut().enumerate() {
             row[i] = 1.0;
         }
-        (c[3][4], c[4][3], c[2][3], c[3][2]) = (-0.9, -0.9, -0.6, -0.6);
+        // j3 against j4, j4 against j5, so j3 with j5 (as in the real start poses).
+        (c[3][4], c[4][3], c[2][3], c[3][2], c[2][4], c[4][2]) = (-0.9, -0.9, -0.6, -0.6, 0.5, 0.5);
         assert_eq!(correlation_problem(Some(&offsets), &c), None);
         let mut rng = rand::rngs::StdRng::seed_from_u64(7);
         let draws: Vec<[f64; 6]> = (0..20_000).map(|_| sample(&offsets, Some(&c), true, &mut rng)).collect();
