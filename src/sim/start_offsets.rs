@@ -78,13 +78,14 @@ mod tests {
         Param::Dist(Dist::Normal { mean: 0.0, std, min: None, max: None })
     }
 
+    fn identity() -> [[f64; 6]; 6] {
+        std::array::from_fn(|i| std::array::from_fn(|j| f64::from(u8::from(i == j))))
+    }
+
     #[test]
     fn correlated_offsets_have_the_given_stds_and_correlation() {
         let offsets = [normal(0.05), normal(0.07), normal(0.1), normal(0.08), normal(0.12), normal(0.2)];
-        let mut c = [[0.0; 6]; 6];
-        for (i, row) in c.iter_mut().enumerate() {
-            row[i] = 1.0;
-        }
+        let mut c = identity();
         // j3 against j4, j4 against j5, so j3 with j5 (as in the real start poses).
         (c[3][4], c[4][3], c[2][3], c[3][2], c[2][4], c[4][2]) = (-0.9, -0.9, -0.6, -0.6, 0.5, 0.5);
         assert_eq!(correlation_problem(Some(&offsets), &c), None);
@@ -106,10 +107,7 @@ mod tests {
     #[test]
     fn unusable_correlations_are_refused_with_the_entry() {
         let offsets = [normal(0.1), normal(0.1), normal(0.1), normal(0.1), normal(0.1), normal(0.1)];
-        let mut eye = [[0.0; 6]; 6];
-        for (i, row) in eye.iter_mut().enumerate() {
-            row[i] = 1.0;
-        }
+        let eye = identity();
         let mut asym = eye;
         asym[1][2] = 0.3;
         assert_eq!(correlation_problem(Some(&offsets), &asym).unwrap().0, "start.joint_offset_correlation[1][2]");

@@ -55,8 +55,9 @@ pub struct StillShare {
 }
 
 /// The servo model's position of joint `j` at every joint state after the first 0.5 s, with
-/// the reference there: `(time, model, reference, measured)`.
-fn predicted(cut: &IdCut, j: usize, delay: f64, lag: f64, band: f64) -> Vec<(f64, f64, f64, f64)> {
+/// the reference there when `with_reference` (else 0; the fit's loss does not need it):
+/// `(time, model, reference, measured)`.
+fn predicted(cut: &IdCut, j: usize, delay: f64, lag: f64, band: f64, with_reference: bool) -> Vec<(f64, f64, f64, f64)> {
     let t0 = cut.ref_t[0];
     let t1 = *cut.ref_t.last().expect("references");
     let n = ((t1 - t0) / DT_S).ceil() as usize + 1;
@@ -64,7 +65,7 @@ fn predicted(cut: &IdCut, j: usize, delay: f64, lag: f64, band: f64) -> Vec<(f64
     let mut y = cut.ref_q[0][j];
     let mut held = y;
     let mut out_y = Vec::with_capacity(n);
-    let mut out_r = Vec::with_capacity(n);
+    let mut out_r = Vec::with_capacity(if with_reference { n } else { 0 });
     let mut k = 0;
     for i in 0..n {
         let t = t0 + i as f64 * DT_S;
@@ -84,7 +85,9 @@ fn predicted(cut: &IdCut, j: usize, delay: f64, lag: f64, band: f64) -> Vec<(f64
         held = play(held, y, band);
         out_y.push(held);
         // The undelayed reference at t (for the still-share's reference speed).
-        out_r.push(reference_at(cut, j, t));
+        if with_reference {
+            out_r.push(reference_at(cut, j, t));
+        }
     }
     cut.states
         .iter()
@@ -94,7 +97,7 @@ fn predicted(cut: &IdCut, j: usize, delay: f64, lag: f64, band: f64) -> Vec<(f64
             let i = (x.floor() as usize).min(n.saturating_sub(2));
             let f = x - i as f64;
             let lerp = |v: &[f64]| (1.0 - f) * v[i] + f * v[(i + 1).min(n - 1)];
-            (s.time_s, lerp(&out_y), lerp(&out_r), s.position_rad[j])
+            (s.time_s, lerp(&out_y), if with_reference { lerp(&out_r) } else { 0.0 }, s.position_rad[j])
         })
         .collect()
 }
@@ -114,13 +117,13 @@ fn reference_at(cut: &IdCut, j: usize, t: f64) -> f64 {
 
 /// `(predicted − measured)` of joint `j` at every joint state after the first 0.5 s.
 fn residuals(cut: &IdCut, j: usize, delay: f64, lag: f64, band: f64) -> Vec<f64> {
-    predicted(cut, j, delay, lag, band).into_iter().map(|(_, y, _, m)| y - m).collect()
+    predicted(cut, j, delay, lag, band, false).into_iter().map(|(_, y, _, m)| y - m).collect()
 }
 
 /// Over 0.1 s steps of `cut`'s states (0.08–0.13 s apart) whose reference moves at
 /// 0.005–0.05 rad/s: `(steps, measured still, model still)`.
 fn still_counts(cut: &IdCut, j: usize, delay: f64, lag: f64, band: f64) -> (usize, usize, usize) {
-    let p = predicted(cut, j, delay, lag, band);
+    let p = predicted(cut, j, delay, lag, band, true);
     let (mut n, mut meas, mut model) = (0, 0, 0);
     let mut k = 0;
     while k < p.len() {
