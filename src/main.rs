@@ -516,7 +516,8 @@ struct CompareCmd {
     /// Output folder for compare.json, compare.md and the plots.
     #[arg(long)]
     out: PathBuf,
-    /// Scenario whose identified arm gives the torque model of the blade-force section.
+    /// Scenario whose identified arm gives the torque model of the blade-force section (and whose
+    /// robot the blade heights of the cut-height section).
     #[arg(long, default_value = "scenarios/paper_twin.toml", value_parser = project_path)]
     scenario: PathBuf,
 }
@@ -551,6 +552,8 @@ fn run_compare(cmd: CompareCmd) -> Result<()> {
         let (y, _) = blade_force::report(&est, &provenance, &synthetic)?;
         c.torque_force = Some(blade_force::torque_force(&r, &y));
     }
+    let plan = cutbench::sim::plan::Plan::load(&cmd.scenario, None)?;
+    c.cut_heights = Some(cutbench::sim::compare::cut_heights_of(&cutbench::robot::Kinematics::new(&plan.robot)?, &real, &synthetic));
     let files = cutbench::sim::compare::write_all(&c, &real, &synthetic, &cmd.out)?;
     println!("{}", cutbench::sim::compare::markdown(&c));
     eprintln!("wrote {} files into {}", files.len(), cmd.out.display());

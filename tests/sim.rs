@@ -635,6 +635,71 @@ fn an_unusable_start_offset_correlation_is_refused_naming_the_entry() {
     assert!(e.contains("positive definite"), "{e}");
 }
 
+#[test]
+fn the_operator_takes_the_blade_down_to_the_next_cut_height_before_the_first_contact() {
+    let plan = cutbench::sim::generate::Plan::load(&root().join("scenarios/smoke.toml"), None).unwrap();
+    let levels = plan.scenario.rod.cut_levels.expect("smoke.toml cuts the rod on levels");
+    let kin = Kinematics::new(&plan.robot).unwrap();
+    let spec = &plan.specimens[0];
+    // The first repetitions whose start is not on the lowest level (those move down a piece).
+    let mut moved = 0;
+    for rep in 1..=12 {
+        let mut params = plan.scenario.sample_episode(&plan.catalogue, spec, rep);
+        cutbench::sim::episode::place(&mut params, &kin);
+        let start_z = kin.blade(&params.start_q_rad).position[2];
+        let target = params.cut_height_m.expect("placed with its cut height");
+        let (_, nominal) = params.cut_levels.unwrap();
+        assert_eq!(target, levels.target_z_m(kin.blade(&nominal).position[2], start_z));
+        if target == start_z {
+            assert!(start_z < kin.blade(&nominal).position[2] - 0.5 * levels.spacing_m * (levels.count as f64 - 2.0), "only a start nearest the lowest level stays");
+            continue;
+        }
+        assert!(target < start_z, "a cut moves down to the next level");
+        let ep = cutbench::sim::episode::run(&plan.scenario, &plan.robot, &kin, params);
+        let first = ep.rows.iter().find(|r| r.contact).expect("the blade reaches the rod");
+        let z = kin.blade(&first.position_rad).position[2];
+        assert!((z - target).abs() < 0.004, "rep {rep}: first contact at {z:.4} m, cut height {target:.4}, start {start_z:.4}");
+        moved += 1;
+        if moved == 2 {
+            return;
+        }
+    }
+    panic!("fewer than two of 12 repetitions moved down a level");
+}
+
+#[test]
+fn unusable_cut_levels_are_refused_naming_the_field() {
+    let text = scenario_text();
+    let line = "cut_levels = { count = 3, spacing_m = 0.0287 }";
+    assert!(text.contains(line));
+    for (bad, expect) in [
+        ("cut_levels = { count = 1, spacing_m = 0.0287 }", "count >= 2"),
+        ("cut_levels = { count = 3, spacing_m = -0.01 }", "spacing_m > 0"),
+        ("cut_levels = { count = 9, spacing_m = 0.0287 }", "clamp_depth_m"),
+    ] {
+        let e = Scenario::parse(&text.replace(line, bad), Path::new("scenarios/levels.toml")).unwrap_err().to_string();
+        assert!(e.contains("levels.toml") && e.contains("rod.cut_levels") && e.contains(expect), "{e}");
+    }
+    let e = Scenario::parse(&text.replace(line, "cut_levels = { count = 3, spacing = 0.0287 }"), Path::new("scenarios/levels.toml")).unwrap_err().to_string();
+    assert!(e.contains("levels.toml") && e.contains("spacing"), "{e}");
+}
+
+#[test]
+fn the_real_cuts_step_down_the_rod_and_the_fitted_levels_predict_held_out_specimens() {
+    let real = cutbench::dataset::load_root(&common::real_root()).unwrap();
+    let kin = Kinematics::new(&model()).unwrap();
+    let cuts: Vec<_> = real.cuts.iter().collect();
+    let h = cutbench::dataset::cut_heights::cut_heights(&cuts, |q| kin.blade(q).position[2]);
+    let fit = cutbench::dataset::cut_heights::fit_levels(&h).unwrap();
+    // The shipped scenarios carry this fit.
+    assert_eq!(fit.levels.count, 3, "{fit:?}");
+    assert!((fit.levels.spacing_m - 0.0287).abs() < 0.0005, "{fit:?}");
+    let m = cutbench::dataset::cut_heights::moves(&h);
+    assert!(m.down_share > 0.5 && m.up_share > 0.25 && m.start_move_correlation.unwrap() < -0.6, "{m:?}");
+    let held = cutbench::dataset::cut_heights::held_out(&h).unwrap();
+    assert!(held.median_abs_levels_m < 0.7 * held.median_abs_start_m && held.rmse_levels_m < held.rmse_start_m, "{held:?}");
+}
+
 /// `cutbench generate` of the smoke scenario into `out` as a separate process with `env`.
 fn generate_process(out: &Path, env: &[(&str, String)]) -> std::process::Child {
     let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_cutbench"));

@@ -1,6 +1,7 @@
 //! The dataset side: loading a root in the AML Robot Cutting Dataset layout, cutting windows,
 //! splitting and normalising them.
 
+pub mod cut_heights;
 pub mod error;
 pub mod ft;
 pub mod heuristic;

@@ -3,6 +3,7 @@
 //! velocity magnitudes and torque levels in free motion and while flagged cutting — as
 //! `compare.json`, `compare.md` and bar-chart overlays.
 
+use crate::dataset::cut_heights::{self, HeightMoves, LevelsFit, LevelsHeldOut};
 use crate::dataset::ft::FtEpisode;
 use crate::dataset::start_pose::{self, StartHeldOut, StartSpread};
 use crate::dataset::zero_velocity::{self, ZeroBins, SPEED_BINS_RAD_PER_S};
@@ -198,6 +199,32 @@ pub struct Comparison {
     /// cuts.
     #[serde(default)]
     pub start_pose: Option<StartPose>,
+    /// Where on the rod the cuts are made, both roots (filled by the caller, who has the
+    /// kinematics: [`cut_heights_of`]).
+    #[serde(default)]
+    pub cut_heights: Option<CutHeights>,
+}
+
+/// The blade's move from start to cut height in both roots, and the rod's cut levels fitted on
+/// the real cuts ([`cut_heights`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CutHeights {
+    /// Real root.
+    pub real: HeightMoves,
+    /// Synthetic root.
+    pub synthetic: HeightMoves,
+    /// Levels fitted on every real cut (what a scenario's `rod.cut_levels` is).
+    pub fit: Option<LevelsFit>,
+    /// Fits on whole real specimens scored on the others.
+    pub held_out: Option<LevelsHeldOut>,
+}
+
+/// The cut-height section of two roots; `kin` gives the blade's height.
+pub fn cut_heights_of(kin: &crate::robot::Kinematics, real: &Dataset, synthetic: &Dataset) -> CutHeights {
+    let z = |q: &[f64; N_JOINTS]| kin.blade(q).position[2];
+    let r = cut_heights::cut_heights(&real.cuts.iter().collect::<Vec<_>>(), z);
+    let y = cut_heights::cut_heights(&synthetic.cuts.iter().collect::<Vec<_>>(), z);
+    CutHeights { real: cut_heights::moves(&r), synthetic: cut_heights::moves(&y), fit: cut_heights::fit_levels(&r), held_out: cut_heights::held_out(&r) }
 }
 
 /// The within-specimen start-pose spread of both roots ([`start_pose`]).
@@ -278,6 +305,7 @@ pub fn compare(real: &Dataset, synthetic: &Dataset) -> Result<Comparison, crate:
         torque_force: None,
         zero_velocity: zero,
         start_pose: start,
+        cut_heights: None,
     })
 }
 
@@ -359,12 +387,48 @@ pub fn markdown(c: &Comparison) -> String {
     if let Some(p) = &c.start_pose {
         start_pose_section(&mut s, p);
     }
+    if let Some(h) = &c.cut_heights {
+        cut_heights_section(&mut s, h);
+    }
     let _ = writeln!(
         s,
         "\nRows per cut overall: real {:.1} ± {:.1}, synthetic {:.1} ± {:.1}; cutting fraction real {:.3}, synthetic {:.3}.",
         r.rows_mean, r.rows_std, y.rows_mean, y.rows_std, r.cutting_fraction, y.cutting_fraction
     );
     s
+}
+
+/// The cut-height table: the blade's move from the first row to the first flagged row, the
+/// held-out score of the level model and the scenario line fitted on every real cut.
+fn cut_heights_section(s: &mut String, h: &CutHeights) {
+    let mm = |v: Option<f64>| v.map_or("–".into(), |v| format!("{:.1}", 1000.0 * v));
+    let corr = |v: Option<f64>| v.map_or("–".into(), |v| format!("{v:.2}"));
+    let _ = writeln!(
+        s,
+        "\n## Cut height (blade height at the first flagged row minus at the first row; a move is > {:.0} mm)\n\n| | cuts | moving down | moving up | median down (mm) | median up (mm) | corr(start height, move) |\n|---|---|---|---|---|---|---|",
+        1000.0 * cut_heights::MOVE_THRESHOLD_M
+    );
+    for (name, m) in [("real", &h.real), ("synthetic", &h.synthetic)] {
+        let _ = writeln!(s, "| {name} | {} | {:.2} | {:.2} | {} | {} | {} |", m.cuts, m.down_share, m.up_share, mm(m.median_down_m), mm(m.median_up_m), corr(m.start_move_correlation));
+    }
+    if let Some(o) = &h.held_out {
+        let _ = writeln!(
+            s,
+            "\nLevels fitted on the real cuts of odd-numbered specimens and scored on the even ones, and the other way round ({} cuts): the cut height predicted from the start height, RMS error {:.1} mm (median |error| {:.1} mm) against {:.1} mm ({:.1}) for cutting at the start height.",
+            o.cuts,
+            1000.0 * o.rmse_levels_m,
+            1000.0 * o.median_abs_levels_m,
+            1000.0 * o.rmse_start_m,
+            1000.0 * o.median_abs_start_m
+        );
+    }
+    if let Some(f) = &h.fit {
+        let _ = writeln!(
+            s,
+            "\nThe scenario line fitted on every real cut (`[rod]`; {} downward steps between consecutive repetitions, {} cuts moving down, {} up):\n\n```toml\ncut_levels = {{ count = {}, spacing_m = {:.4} }}\n```",
+            f.steps_down, f.moves_down, f.moves_up, f.levels.count, f.levels.spacing_m
+        );
+    }
 }
 
 /// The start-pose table: per joint the within-specimen std and correlations of both roots, the

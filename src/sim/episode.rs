@@ -109,7 +109,13 @@ pub fn place(params: &mut EpisodeParams, kin: &Kinematics) {
     r.center_xy_m = [blade[0] + drift_x + params.lateral_offset_m, near_face_y - 0.5 * r.thickness_m];
     r.top_z_m = blade[2] + 0.0;
     r.bottom_z_m = blade[2];
+    params.cut_height_m = params.cut_levels.map(|(levels, nominal_q)| levels.target_z_m(kin.blade(&nominal_q).position[2], blade[2]));
 }
+
+/// Share of the approach distance the operator covers before moving to the cut height (the
+/// real descents to the next height: 16 % done at a quarter of the way to first contact, 76 %
+/// at half, 98 % at three quarters; 88 cuts, `docs/results.md`).
+pub const HEIGHT_MOVE_AFTER_APPROACH_SHARE: f64 = 0.25;
 
 /// Who commands the arm.
 #[derive(Clone, Copy, Debug)]
@@ -193,6 +199,7 @@ pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut p
                 tool_y_m: center[1],
                 pass_width_m: params.rod.thickness_m + 2.0 * params.rod.blade_radius_m,
                 aim_error_xz_m: [center[0] - (aim_start[0] + aim_drift_x * (aim_start[1] - center[1])), center[2] - aim_start[2]],
+                height_error_m: params.cut_height_m.filter(|_| gap > -(1.0 - HEIGHT_MOVE_AFTER_APPROACH_SHARE) * params.contact_distance_m).map(|z| center[2] - z),
             };
             cmd = match driver {
                 Driver::Operator => operator.command(&perception),

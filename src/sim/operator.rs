@@ -179,6 +179,9 @@ pub struct Perception {
     /// Where the blade is off the line the operator aims along, across the feed (x) and in
     /// height (z), m: what the operator sees and corrects.
     pub aim_error_xz_m: [f64; 2],
+    /// Blade height above the height the operator means to cut at, m, once they move to it
+    /// (`None`: they cut at the start height).
+    pub height_error_m: Option<f64>,
 }
 
 /// Gain of the operator's aiming correction near the rod, 1/s (per m of aim error, m/s).
@@ -241,7 +244,7 @@ impl Operator {
         self.pulses.retain(|p| p.until_s > s.time_s);
         if phase.is_none() || self.params.adjustments.is_empty() {
             self.pulses.clear();
-            return base;
+            return self.hold_height(base, s);
         }
         let jmax = self.params.joystick_max_m_per_s;
         // Near the rod (inside the slow-down distance) the operator stops nudging and aims: the
@@ -283,6 +286,17 @@ impl Operator {
         if aiming && s.aim_error_xz_m[0].abs() > AIM_TOLERANCE_M {
             cmd[0] -= (AIM_GAIN_PER_S * s.aim_error_xz_m[0]).clamp(-0.5 * jmax, 0.5 * jmax);
         }
+        self.hold_height(cmd, s)
+    }
+
+    /// Before the first contact the operator takes the blade to the cut height (the next piece
+    /// of the rod) and holds it there against their own nudges; the linear command is bounded
+    /// by the joystick.
+    fn hold_height(&self, mut cmd: [f64; 6], s: &Perception) -> [f64; 6] {
+        if let Some(e) = s.height_error_m.filter(|e| self.phase == Phase::Approach && self.passes == 0 && e.abs() > AIM_TOLERANCE_M) {
+            cmd[2] -= AIM_GAIN_PER_S * e;
+        }
+        let jmax = self.params.joystick_max_m_per_s;
         for v in cmd.iter_mut().take(3) {
             *v = v.clamp(-jmax, jmax);
         }

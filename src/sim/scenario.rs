@@ -100,7 +100,15 @@ pub struct RodConfig {
     pub slice_height_m: f64,
     /// Free rod length below the blade plane down to the clamp, m.
     pub clamp_depth_m: f64,
+    /// The heights the rod is cut at, from the top down, a piece per repetition: the operator
+    /// starts where the previous cut was and moves the blade down to the next height during
+    /// the approach ([`CutLevels`]; fitted by `cutbench compare`, "Cut heights"). (default:
+    /// none, every cut at its start height)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cut_levels: Option<CutLevels>,
 }
+
+pub use crate::dataset::cut_heights::CutLevels;
 
 /// Controller settings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -305,6 +313,13 @@ pub struct EpisodeParams {
     pub rim_margin_m: f64,
     /// Feed distance to first contact, m.
     pub contact_distance_m: f64,
+    /// The rod's cut heights and the specimen's nominal start pose they are centred on
+    /// (`rod.cut_levels`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cut_levels: Option<(CutLevels, [f64; 6])>,
+    /// The blade height the operator moves to during the approach, m ([`super::episode::place`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cut_height_m: Option<f64>,
     /// Controller.
     pub controller: ControllerSample,
     /// Operator.
@@ -382,6 +397,14 @@ impl Scenario {
         }
         if self.sensor.torque_noise_nm.iter().chain(&self.sensor.torque_drift_nm).any(|v| !(*v >= 0.0)) {
             return bad("sensor.torque_noise_nm", "noise and drift levels must be >= 0".into());
+        }
+        if let Some(l) = &r.cut_levels {
+            if l.count < 2 || !(l.spacing_m > 0.0 && l.spacing_m.is_finite()) {
+                return bad("rod.cut_levels", format!("count {} and spacing_m {}: expected count >= 2 and spacing_m > 0", l.count, l.spacing_m));
+            }
+            if (l.count - 1) as f64 * l.spacing_m > r.clamp_depth_m {
+                return bad("rod.cut_levels", format!("{} levels {} m apart span more than the rod's clamp_depth_m {}", l.count, l.spacing_m, r.clamp_depth_m));
+            }
         }
         let params: Vec<(&str, &Param, f64)> = vec![
             ("rod.contact_distance_m", &r.contact_distance_m, 0.0),
@@ -563,6 +586,7 @@ impl Scenario {
         let lateral = -(self.rod.blade_radius_m - 0.5 * specimen.thickness_m - margin).max(0.0);
         let contact_distance = d(&self.rod.contact_distance_m, "geometry");
         let mut start_q = self.start.joint_positions_by_specimen_rad.get(&specimen.number.to_string()).copied().unwrap_or(self.start.joint_positions_rad);
+        let cut_levels = self.rod.cut_levels.map(|l| (l, start_q));
         if let Some(w) = &self.start.joint_offset_rad {
             let offsets = super::start_offsets::sample(w, self.start.joint_offset_correlation.as_ref(), set.contains("geometry"), &mut rng);
             for (q, o) in start_q.iter_mut().zip(offsets) {
@@ -591,6 +615,8 @@ impl Scenario {
             lateral_offset_m: lateral,
             rim_margin_m: margin,
             contact_distance_m: contact_distance,
+            cut_levels,
+            cut_height_m: None,
             controller,
             operator,
             sensor,
