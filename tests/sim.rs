@@ -648,7 +648,7 @@ fn the_operator_takes_the_blade_down_to_the_next_cut_height_before_the_first_con
         cutbench::sim::episode::place(&mut params, &kin);
         let start_z = kin.blade(&params.start_q_rad).position[2];
         let target = params.cut_height_m.expect("placed with its cut height");
-        let (_, nominal) = params.cut_levels.unwrap();
+        let nominal = params.nominal_start_q_rad;
         assert_eq!(target, levels.target_z_m(kin.blade(&nominal).position[2], start_z));
         if target == start_z {
             assert!(start_z < kin.blade(&nominal).position[2] - 0.5 * levels.spacing_m * (levels.count as f64 - 2.0), "only a start nearest the lowest level stays");
@@ -665,6 +665,42 @@ fn the_operator_takes_the_blade_down_to_the_next_cut_height_before_the_first_con
         }
     }
     panic!("fewer than two of 12 repetitions moved down a level");
+}
+
+#[test]
+fn a_rod_in_its_fixture_stays_put_whatever_the_start_pose_and_the_operator_still_reaches_it() {
+    let text = scenario_text();
+    assert!(text.contains("anchor = \"nominal\""), "smoke.toml keeps the rod in its fixture");
+    let path = root().join("scenarios/anchor.toml");
+    let kin = Kinematics::new(&model()).unwrap();
+    let catalogue = Catalogue::from_dir(&root().join("specimens")).unwrap();
+    // Per repetition: the start blade's x and the rod centre's x, for a rod in its fixture and
+    // for one placed ahead of each start.
+    let rods = |text: &str| -> Vec<(f64, f64, cutbench::sim::scenario::EpisodeParams)> {
+        let scenario = Scenario::parse(text, &path).unwrap();
+        let spec = scenario.selected_specimens(&catalogue, &path).unwrap()[0].clone();
+        (1..=8)
+            .map(|r| {
+                let mut p = scenario.sample_episode(&catalogue, &spec, r);
+                cutbench::sim::episode::place(&mut p, &kin);
+                (kin.blade(&p.start_q_rad).position[0], p.rod.center_xy_m[0] - p.lateral_offset_m, p)
+            })
+            .collect()
+    };
+    let spread = |v: &[f64]| v.iter().cloned().fold(f64::MIN, f64::max) - v.iter().cloned().fold(f64::MAX, f64::min);
+    let fixed = rods(&text);
+    let moving = rods(&text.replace("anchor = \"nominal\"", "anchor = \"start\""));
+    let starts: Vec<f64> = fixed.iter().map(|r| r.0).collect();
+    assert!(spread(&starts) > 0.01, "the start poses spread: {starts:?}");
+    assert!(spread(&fixed.iter().map(|r| r.1).collect::<Vec<_>>()) < 1e-9, "the fixture does not move with the start");
+    let offsets: Vec<f64> = moving.iter().map(|r| r.1 - r.0).collect();
+    assert!(spread(&offsets) < 0.5 * spread(&starts), "placed ahead of each start, the rod follows it: {offsets:?} vs starts {starts:?}");
+    // The start farthest off the rod's line across the feed still cuts.
+    let far = fixed.iter().max_by(|a, b| (a.0 - a.1).abs().total_cmp(&(b.0 - b.1).abs())).unwrap();
+    assert!((far.0 - far.1).abs() > 0.005, "a start off the line: {:.4}", far.0 - far.1);
+    let scenario = Scenario::parse(&text, &path).unwrap();
+    let ep = cutbench::sim::episode::run(&scenario, &model(), &kin, far.2.clone());
+    assert!(!ep.summary.missed && ep.rows.iter().any(|r| r.contact), "the operator aims at the rod and cuts it: {:?}", ep.summary);
 }
 
 #[test]

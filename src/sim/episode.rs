@@ -6,7 +6,7 @@
 use super::contact::{ContactOutput, Cut};
 use super::controller::Controller;
 use super::operator::{Operator, Perception, Phase};
-use super::scenario::{EpisodeParams, Scenario};
+use super::scenario::{EpisodeParams, RodAnchor, Scenario};
 use super::sensor::Sensors;
 use crate::dataset::heuristic::{cutting_flag, kept_rows};
 use crate::robot::{Arm, Kinematics, RobotModel};
@@ -98,18 +98,24 @@ pub fn place(params: &mut EpisodeParams, kin: &Kinematics) {
         params.start_q_rad = q;
     }
     params.start_tool_m = kin.tool(&params.start_q_rad).position;
-    let blade = kin.blade(&params.start_q_rad).position;
+    let start_z = kin.blade(&params.start_q_rad).position[2];
+    let blade = match params.rod_anchor {
+        RodAnchor::Start => kin.blade(&params.start_q_rad).position,
+        RodAnchor::Nominal => kin.blade(&params.nominal_start_q_rad).position,
+    };
     let r = &mut params.rod;
     let near_face_y = blade[1] - r.blade_radius_m - params.contact_distance_m;
     // The operator aims along their feed direction: the rod sits beside where the blade will
     // be when it arrives, not where it starts.
     let feed = Operator::new(params.operator.clone(), params.seed).linear(params.operator.feed_speed_m_per_s, 1.0);
     let v = params.controller.steady_velocity(&feed);
-    let drift_x = if v[1].abs() > 1e-9 { -v[0] / v[1] * params.contact_distance_m } else { 0.0 };
+    // (A rod in its fixture is where it is: the operator aims at it instead.)
+    let drift_x = if v[1].abs() > 1e-9 && params.rod_anchor == RodAnchor::Start { -v[0] / v[1] * params.contact_distance_m } else { 0.0 };
     r.center_xy_m = [blade[0] + drift_x + params.lateral_offset_m, near_face_y - 0.5 * r.thickness_m];
     r.top_z_m = blade[2] + 0.0;
     r.bottom_z_m = blade[2];
-    params.cut_height_m = params.cut_levels.map(|(levels, nominal_q)| levels.target_z_m(kin.blade(&nominal_q).position[2], blade[2]));
+    let centre_z = kin.blade(&params.nominal_start_q_rad).position[2];
+    params.cut_height_m = params.cut_levels.map(|levels| levels.target_z_m(centre_z, start_z));
 }
 
 /// Share of the approach distance the operator covers before moving to the cut height (the
@@ -170,6 +176,20 @@ pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut p
             -v[0] / v[1]
         } else {
             0.0
+        }
+    };
+    // A rod in its fixture: the line runs from the blade's start to where the blade meets the
+    // rod as placed.
+    let aim_drift_x = match params.rod_anchor {
+        RodAnchor::Start => aim_drift_x,
+        RodAnchor::Nominal => {
+            let contact_y = params.rod.center_xy_m[1] + 0.5 * params.rod.thickness_m + params.rod.blade_radius_m;
+            let contact_x = params.rod.center_xy_m[0] - params.lateral_offset_m;
+            if (aim_start[1] - contact_y).abs() > 1e-6 {
+                (contact_x - aim_start[0]) / (aim_start[1] - contact_y)
+            } else {
+                0.0
+            }
         }
     };
     let mut next_cmd = 0usize;

@@ -106,6 +106,24 @@ pub struct RodConfig {
     /// none, every cut at its start height)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cut_levels: Option<CutLevels>,
+    /// What the rod is placed relative to. (default: `start`)
+    #[serde(default)]
+    pub anchor: RodAnchor,
+}
+
+/// Where the rod stands.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RodAnchor {
+    /// `contact_distance_m` ahead of the blade at each cut's own start pose: every cut's start
+    /// offset moves the rod with it.
+    #[default]
+    Start,
+    /// `contact_distance_m` ahead of the blade at the specimen's nominal start pose: the rod
+    /// stays in its fixture and the operator drives to it from wherever the cut starts (the
+    /// real first contacts spread by 7 mm in x and y within a specimen, the start poses by 10 and
+    /// 22 mm), aiming across the feed near the rod.
+    Nominal,
 }
 
 pub use crate::dataset::cut_heights::CutLevels;
@@ -313,10 +331,15 @@ pub struct EpisodeParams {
     pub rim_margin_m: f64,
     /// Feed distance to first contact, m.
     pub contact_distance_m: f64,
-    /// The rod's cut heights and the specimen's nominal start pose they are centred on
-    /// (`rod.cut_levels`).
+    /// The rod's cut heights (`rod.cut_levels`), centred on the blade at `nominal_start_q_rad`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub cut_levels: Option<(CutLevels, [f64; 6])>,
+    pub cut_levels: Option<CutLevels>,
+    /// The specimen's start pose before the random offsets, rad.
+    #[serde(default)]
+    pub nominal_start_q_rad: [f64; 6],
+    /// What the rod is placed relative to (`rod.anchor`).
+    #[serde(default)]
+    pub rod_anchor: RodAnchor,
     /// The blade height the operator moves to during the approach, m ([`super::episode::place`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cut_height_m: Option<f64>,
@@ -586,7 +609,7 @@ impl Scenario {
         let lateral = -(self.rod.blade_radius_m - 0.5 * specimen.thickness_m - margin).max(0.0);
         let contact_distance = d(&self.rod.contact_distance_m, "geometry");
         let mut start_q = self.start.joint_positions_by_specimen_rad.get(&specimen.number.to_string()).copied().unwrap_or(self.start.joint_positions_rad);
-        let cut_levels = self.rod.cut_levels.map(|l| (l, start_q));
+        let nominal_start_q_rad = start_q;
         if let Some(w) = &self.start.joint_offset_rad {
             let offsets = super::start_offsets::sample(w, self.start.joint_offset_correlation.as_ref(), set.contains("geometry"), &mut rng);
             for (q, o) in start_q.iter_mut().zip(offsets) {
@@ -615,7 +638,9 @@ impl Scenario {
             lateral_offset_m: lateral,
             rim_margin_m: margin,
             contact_distance_m: contact_distance,
-            cut_levels,
+            cut_levels: self.rod.cut_levels,
+            nominal_start_q_rad,
+            rod_anchor: self.rod.anchor,
             cut_height_m: None,
             controller,
             operator,
