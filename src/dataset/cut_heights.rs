@@ -14,6 +14,7 @@
 //! their start heights, against cutting at the start height.
 
 use super::{Cut, N_JOINTS};
+use crate::eval::metrics;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -206,25 +207,12 @@ pub fn held_out(heights: &[CutHeight]) -> Option<LevelsHeldOut> {
     })
 }
 
-fn median(mut v: Vec<f64>) -> Option<f64> {
-    if v.is_empty() {
-        return None;
-    }
-    v.sort_by(f64::total_cmp);
-    let m = v.len() / 2;
-    Some(if v.len() % 2 == 1 { v[m] } else { 0.5 * (v[m - 1] + v[m]) })
+fn median(v: Vec<f64>) -> Option<f64> {
+    Some(metrics::median(v)).filter(|m| !m.is_nan())
 }
 
 fn correlation(a: &[f64], b: &[f64]) -> Option<f64> {
-    let n = a.len() as f64;
-    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
-    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
-    for (x, y) in a.iter().zip(b) {
-        sab += (x - ma) * (y - mb);
-        saa += (x - ma) * (x - ma);
-        sbb += (y - mb) * (y - mb);
-    }
-    (saa > 0.0 && sbb > 0.0).then(|| sab / (saa * sbb).sqrt())
+    Some(metrics::pearson(a, b)).filter(|r| !r.is_nan())
 }
 
 #[cfg(test)]
