@@ -45,7 +45,7 @@ fn an_unknown_distribution_name_is_an_error_listing_the_valid_ones() {
     let p = smoke_variant(d.path(), "v.toml", |t| t.replacen("dist = \"normal\"", "dist = \"gaussian\"", 1));
     let e = Scenario::from_file(&p).unwrap_err().to_string();
     assert!(e.contains("gaussian") && e.contains("fixed, uniform, normal, lognormal"), "{e}");
-    let p = smoke_variant(d.path(), "w.toml", |t| t.replacen("std = 0.023", "sd = 0.023", 1));
+    let p = smoke_variant(d.path(), "w.toml", |t| t.replacen("std = 0.049", "sd = 0.049", 1));
     let e = Scenario::from_file(&p).unwrap_err().to_string();
     assert!(e.contains("unknown field `sd`") && e.contains("`std`"), "{e}");
     // Plain numbers and tables with `null`-free bounds still read, from TOML and from JSON.
