@@ -101,13 +101,8 @@ pub fn moves(heights: &[CutHeight]) -> HeightMoves {
     let dz: Vec<f64> = heights.iter().map(|h| h.cut_z_m - h.start_z_m).collect();
     let down: Vec<f64> = dz.iter().filter(|&&d| d < -MOVE_THRESHOLD_M).map(|d| -d).collect();
     let up: Vec<f64> = dz.iter().copied().filter(|&d| d > MOVE_THRESHOLD_M).collect();
-    let mut mean_start: BTreeMap<u32, (f64, usize)> = BTreeMap::new();
-    for h in heights {
-        let e = mean_start.entry(h.specimen).or_default();
-        e.0 += h.start_z_m;
-        e.1 += 1;
-    }
-    let start: Vec<f64> = heights.iter().map(|h| mean_start[&h.specimen]).zip(heights).map(|((s, k), h)| h.start_z_m - s / k as f64).collect();
+    let mean_start = mean_start_by_specimen(heights);
+    let start: Vec<f64> = heights.iter().map(|h| h.start_z_m - mean_start[&h.specimen]).collect();
     HeightMoves {
         cuts: n,
         down_share: down.len() as f64 / n as f64,
@@ -182,15 +177,9 @@ pub fn held_out(heights: &[CutHeight]) -> Option<LevelsHeldOut> {
     for parity in [1, 0] {
         let (fit_on, score_on): (Vec<CutHeight>, Vec<CutHeight>) = heights.iter().partition(|h| h.specimen % 2 == parity);
         let Some(fit) = fit_levels(&fit_on) else { continue };
-        let mut centre: BTreeMap<u32, (f64, usize)> = BTreeMap::new();
+        let centre = mean_start_by_specimen(&score_on);
         for h in &score_on {
-            let e = centre.entry(h.specimen).or_default();
-            e.0 += h.start_z_m;
-            e.1 += 1;
-        }
-        for h in &score_on {
-            let (sum, k) = centre[&h.specimen];
-            err_levels.push(fit.levels.target_z_m(sum / k as f64, h.start_z_m) - h.cut_z_m);
+            err_levels.push(fit.levels.target_z_m(centre[&h.specimen], h.start_z_m) - h.cut_z_m);
             err_start.push(h.start_z_m - h.cut_z_m);
         }
     }
@@ -205,6 +194,17 @@ pub fn held_out(heights: &[CutHeight]) -> Option<LevelsHeldOut> {
         median_abs_levels_m: median(err_levels.iter().map(|e| e.abs()).collect())?,
         median_abs_start_m: median(err_start.iter().map(|e| e.abs()).collect())?,
     })
+}
+
+/// Each specimen's mean start height, m.
+fn mean_start_by_specimen(heights: &[CutHeight]) -> BTreeMap<u32, f64> {
+    let mut sums: BTreeMap<u32, (f64, usize)> = BTreeMap::new();
+    for h in heights {
+        let e = sums.entry(h.specimen).or_default();
+        e.0 += h.start_z_m;
+        e.1 += 1;
+    }
+    sums.into_iter().map(|(s, (sum, k))| (s, sum / k as f64)).collect()
 }
 
 fn median(v: Vec<f64>) -> Option<f64> {

@@ -98,24 +98,32 @@ pub fn place(params: &mut EpisodeParams, kin: &Kinematics) {
         params.start_q_rad = q;
     }
     params.start_tool_m = kin.tool(&params.start_q_rad).position;
-    let start_z = kin.blade(&params.start_q_rad).position[2];
-    let blade = match params.rod_anchor {
-        RodAnchor::Start => kin.blade(&params.start_q_rad).position,
-        RodAnchor::Nominal => kin.blade(&params.nominal_start_q_rad).position,
+    let start_blade = kin.blade(&params.start_q_rad).position;
+    let nominal_blade = kin.blade(&params.nominal_start_q_rad).position;
+    let (blade, drift_x) = match params.rod_anchor {
+        // The operator aims along their feed direction: the rod sits beside where the blade
+        // will be when it arrives, not where it starts.
+        RodAnchor::Start => (start_blade, feed_drift_x(params) * params.contact_distance_m),
+        // A rod in its fixture is where it is: the operator aims at it instead.
+        RodAnchor::Nominal => (nominal_blade, 0.0),
     };
     let r = &mut params.rod;
     let near_face_y = blade[1] - r.blade_radius_m - params.contact_distance_m;
-    // The operator aims along their feed direction: the rod sits beside where the blade will
-    // be when it arrives, not where it starts.
-    let feed = Operator::new(params.operator.clone(), params.seed).linear(params.operator.feed_speed_m_per_s, 1.0);
-    let v = params.controller.steady_velocity(&feed);
-    // (A rod in its fixture is where it is: the operator aims at it instead.)
-    let drift_x = if v[1].abs() > 1e-9 && params.rod_anchor == RodAnchor::Start { -v[0] / v[1] * params.contact_distance_m } else { 0.0 };
     r.center_xy_m = [blade[0] + drift_x + params.lateral_offset_m, near_face_y - 0.5 * r.thickness_m];
     r.top_z_m = blade[2] + 0.0;
     r.bottom_z_m = blade[2];
-    let centre_z = kin.blade(&params.nominal_start_q_rad).position[2];
-    params.cut_height_m = params.cut_levels.map(|levels| levels.target_z_m(centre_z, start_z));
+    params.cut_height_m = params.cut_levels.map(|levels| levels.target_z_m(nominal_blade[2], start_blade[2]));
+}
+
+/// Sideways drift per unit of feed of the episode's steady feed command (x over −y).
+fn feed_drift_x(params: &EpisodeParams) -> f64 {
+    let feed = Operator::new(params.operator.clone(), params.seed).linear(params.operator.feed_speed_m_per_s, 1.0);
+    let v = params.controller.steady_velocity(&feed);
+    if v[1].abs() > 1e-9 {
+        -v[0] / v[1]
+    } else {
+        0.0
+    }
 }
 
 /// Share of the approach distance the operator covers before moving to the cut height (the
@@ -169,19 +177,10 @@ pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut p
     // The operator's aiming line: from the blade's start along the steady direction of the feed
     // command (as the rod was placed, [`place`]).
     let (aim_start, _) = arm.blade_frame();
-    let aim_drift_x = {
-        let feed = Operator::new(params.operator.clone(), params.seed).linear(params.operator.feed_speed_m_per_s, 1.0);
-        let v = params.controller.steady_velocity(&feed);
-        if v[1].abs() > 1e-9 {
-            -v[0] / v[1]
-        } else {
-            0.0
-        }
-    };
     // A rod in its fixture: the line runs from the blade's start to where the blade meets the
     // rod as placed.
     let aim_drift_x = match params.rod_anchor {
-        RodAnchor::Start => aim_drift_x,
+        RodAnchor::Start => feed_drift_x(&params),
         RodAnchor::Nominal => {
             let contact_y = params.rod.center_xy_m[1] + 0.5 * params.rod.thickness_m + params.rod.blade_radius_m;
             let contact_x = params.rod.center_xy_m[0] - params.lateral_offset_m;
