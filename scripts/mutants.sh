@@ -1,7 +1,7 @@
 #!/bin/sh
 # Mutation testing of cutbench's core with cargo-mutants (issue 15); not part of CI.
 #
-#   scripts/mutants.sh                 every mutant of the modules in .cargo/mutants.toml (~2,250; ~30 h on 2 cores)
+#   scripts/mutants.sh                 every mutant of the modules in .cargo/mutants.toml (~2,800; ~45 h on 2 cores)
 #   scripts/mutants.sh --shard 0/22    the 1-in-22 round-robin sample reported in docs/mutants.md (~1.5 h)
 #   scripts/mutants.sh --full ...      also run the two longest end-to-end tests on the real data
 #

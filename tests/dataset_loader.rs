@@ -194,6 +194,20 @@ fn labels_out_of_range_are_rejected() {
 }
 
 #[test]
+fn a_label_out_of_range_on_a_later_row_is_named_as_such() {
+    // Rows after the first are checked against the label ranges too, not only against the first
+    // row: material code 5 (one past LVL…Hardwood) on line 6 is out of range, not a change.
+    for (col_text, field) in [("1.0,0.1,0.5,0.5,0.0,5.0,0.0", "material_label"), ("1.0,0.1,0.5,0.5,0.0,0.0,5.0", "thickness_label")] {
+        let d = tmp();
+        let dir = write_cut(d.path(), 1, 1, 10, 0, 0);
+        replace_line(&dir.join("joint_2.csv"), 6, col_text);
+        let e = err(d.path());
+        assert!(matches!(&e, DatasetError::LabelOutOfRange { line: 6, field: f, .. } if *f == field), "{col_text}: {e}");
+        assert_names(&e, &["joint_2.csv:6", field]);
+    }
+}
+
+#[test]
 fn labels_must_be_constant_within_a_cut() {
     let d = tmp();
     let dir = write_cut(d.path(), 1, 1, 10, 1, 3);

@@ -1,7 +1,7 @@
 //! F1 and RMSE against hand-computed values. Each expected value was also checked with
 //! scikit-learn 1.x: `f1_score(y, p, average=...)`, `accuracy_score(y, p)`.
 
-use cutbench::eval::metrics::{f1_scores, mse, rmse, rmse_columns};
+use cutbench::eval::metrics::{f1_scores, mse, rmse, rmse_columns, rmse_of_row_sums};
 
 fn close(a: f64, b: f64) {
     assert!((a - b).abs() < 1e-12, "{a} vs {b}");
@@ -48,6 +48,9 @@ fn rmse_by_hand() {
     close(mse(&[1.0, 2.0, 3.0], &[1.0, 2.0, 5.0]), 4.0 / 3.0);
     // Columns 1..3 of two rows of width 3: errors (0, 2) and (1, 0).
     close(rmse_columns(&[0.0, 1.0, 2.0, 3.0, 4.0, 5.0], &[9.0, 1.0, 4.0, 9.0, 3.0, 5.0], 3, 1..3), (5.0f64 / 4.0).sqrt());
+    // From per-row sums of squared errors: rows (0, 2, 0) and (1, 0, 0) sum to 4 and 1 over 6 entries.
+    close(rmse_of_row_sums([4.0, 1.0].into_iter(), 2, 3), (5.0f64 / 6.0).sqrt());
+    close(rmse_of_row_sums(std::iter::empty(), 0, 3), 0.0);
 }
 
 #[test]

@@ -147,9 +147,12 @@ fn the_controller_tracks_a_commanded_twist() {
     // Steady state: 0.77 × 0.05 m/s along −y.
     let v = (y2 - y_at_1s) / 1.0;
     assert!((v + 0.77 * 0.05).abs() < 0.003, "tool speed {v} m/s, expected {}", -0.77 * 0.05);
-    // The dead time and lag: after 0.08 s + a 0.12 s lag the tool has moved much less than
-    // a perfect tracker would have in the first second.
-    assert!(y0 - y_at_1s < 0.77 * 0.05 * 1.0, "the response lags the command");
+    // The dead time and lag: 0.08 s of nothing, then a first-order lag of 0.12 s, so in the first
+    // second the tool covers v (T − d − τ (1 − e^{−(T−d)/τ})) = 30.8 mm, not the 35.4 mm of the
+    // dead time alone or the 38.5 mm of a perfect tracker.
+    let (d, tau, v): (f64, f64, f64) = (0.08, 0.12, 0.77 * 0.05);
+    let expected = v * ((1.0 - d) - tau * (1.0 - (-(1.0 - d) / tau).exp()));
+    assert!(((y0 - y_at_1s) - expected).abs() < 0.002, "moved {:.4} m in the first second, a lag of {tau} s after {d} s gives {expected:.4}", y0 - y_at_1s);
 }
 
 fn contact(kp: f64, resistance: f64, stall: f64) -> ContactSample {
@@ -569,6 +572,21 @@ fn the_contact_damping_term_resists_closing_and_vanishes_when_the_blade_backs_ou
     assert!((f1 - 2000.0 * 0.02 * w).abs() < 1e-9, "Kd v w = {} N, got {f1}", 2000.0 * 0.02 * w);
     assert!((f2 - 2.0 * f1).abs() < 1e-9, "doubling the closing speed doubles the force");
     assert_eq!(f_out, 0.0, "backing out: no pull");
+}
+
+#[test]
+fn each_rows_contact_force_is_the_mean_normal_force_since_the_previous_row() {
+    // `contact_force_n` (contact.csv) averages the normal force over the row's physics steps: a
+    // row with no contact since the previous one reads 0, and the rows in the wood read forces of
+    // the size the F/T-equivalent estimate sees, not a vanishing fraction of them.
+    let plan = cutbench::sim::generate::Plan::load(&root().join("scenarios/smoke.toml"), None).unwrap();
+    let ep = plan.simulate(&plan.specimens[0], 1).unwrap();
+    assert!(ep.raw_rows.iter().all(|r| r.contact_force_n.is_finite() && r.contact_force_n >= 0.0));
+    assert!(ep.raw_rows.iter().filter(|r| !r.contact).all(|r| r.contact_force_n == 0.0), "no contact, no force");
+    let in_wood: Vec<f64> = ep.raw_rows.iter().filter(|r| r.contact).map(|r| r.contact_force_n).collect();
+    assert!(!in_wood.is_empty(), "the smoke episode cuts");
+    let peak = in_wood.iter().cloned().fold(0.0, f64::max);
+    assert!(peak > 2.0 && peak < 200.0, "peak row force {peak:.3} N");
 }
 
 #[test]

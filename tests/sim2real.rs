@@ -24,6 +24,10 @@ fn auc_by_hand() {
     assert_eq!(auc(&[0.9, 0.8, 0.2, 0.1], &[false, false, true, true]), Some(0.0));
     assert_eq!(auc(&[0.5, 0.5, 0.5, 0.5], &[false, true, false, true]), Some(0.5));
     assert_eq!(auc(&[0.5, 0.7], &[true, true]), None);
+    // Unequal classes (2 positives, 3 negatives: 6 pairs, where 2 × 2 = 2 + 2 let a wrong
+    // normaliser through): 0.4 beats two negatives, 0.9 all three.
+    let a = auc(&[0.1, 0.4, 0.5, 0.3, 0.9], &[false, true, false, false, true]).unwrap();
+    assert!((a - 5.0 / 6.0).abs() < 1e-12, "{a}");
 }
 
 #[test]

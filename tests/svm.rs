@@ -160,6 +160,7 @@ const SK_3_PREDICT_QUERY: [usize; 5] = [0, 0, 1, 1, 1];
 fn binary_matches_sklearn() {
     let (x, yb, _) = dataset();
     let model = fit(&x, 3, &yb, &SvmParams::default()).unwrap();
+    assert_eq!(model.n_features(), 3, "the model knows the row width it was fitted on");
     assert!((model.gamma() - SK_GAMMA).abs() <= 1e-12 * SK_GAMMA);
     assert_eq!(model.classes(), &[0, 1]);
     assert_eq!(model.n_support_per_class(), &SK_BIN_N_SUPPORT);
@@ -473,4 +474,14 @@ fn the_rbf_svm_on_wide_rows_does_not_depend_on_the_order_of_the_features() {
     // And it is not a constant: the decision values separate the classes.
     let mean = |c: usize| a.iter().zip(&yb).filter(|(_, &y)| y == c).map(|(v, _)| *v).sum::<f64>() / yb.iter().filter(|&&y| y == c).count() as f64;
     assert!((mean(1) - mean(0)).abs() > 0.5, "{} vs {}", mean(1), mean(0));
+}
+
+#[test]
+fn the_iteration_cap_stops_the_solver_exactly_there() {
+    // LIBSVM's max_iter: a binary problem capped at 3 SMO steps takes 3 and reports that it did
+    // not converge (an off-by-one cap took 4).
+    let (x, yb, _) = dataset();
+    let model = fit(&x, 3, &yb, &SvmParams { max_iter: 3, ..SvmParams::default() }).unwrap();
+    assert!(!model.converged());
+    assert_eq!(model.iterations(), 3);
 }

@@ -1087,3 +1087,30 @@ impl Solver {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::Cache;
+
+    #[test]
+    fn the_kernel_cache_stays_within_its_budget_and_gets_back_what_it_evicts() {
+        // The smallest cache (room for two full rows) asked for every row in turn, three times:
+        // it evicts the least recently used rows, and what it holds plus what is free is always
+        // its budget (an eviction that did not return its space would let the cache grow).
+        let l = 10;
+        let mut c = Cache::new(l, 0);
+        let budget = c.free;
+        assert_eq!(budget, 2 * l);
+        for round in 0..3 {
+            for i in 0..l {
+                let from = c.get_data(i, l);
+                let held: usize = c.rows.iter().map(Vec::len).sum();
+                assert_eq!(held + c.free, budget, "round {round}, row {i}");
+                assert_eq!(c.rows[i].len(), l);
+                assert_eq!(from, 0, "a row evicted since its last use is recomputed from the start");
+            }
+        }
+        // The most recent row stays: asking for it again computes nothing.
+        assert_eq!(c.get_data(l - 1, l), l);
+    }
+}
