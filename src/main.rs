@@ -545,15 +545,17 @@ fn run_compare(cmd: CompareCmd) -> Result<()> {
     let real = cutbench::dataset::load_root(&real_root(cmd.real))?;
     let synthetic = cutbench::dataset::load_root_as(&cmd.synthetic, cutbench::dataset::Role::Synthetic)?;
     let mut c = cutbench::sim::compare::compare(&real, &synthetic)?;
+    let plan = cutbench::sim::plan::Plan::load(&cmd.scenario, None)?;
+    let kin = cutbench::robot::Kinematics::new(&plan.robot)?;
     {
         use cutbench::sim2real::blade_force;
         let (est, provenance) = blade_force::estimator_for(&cmd.scenario).context("the blade-force section")?;
         let (r, _) = blade_force::report(&est, &provenance, &real)?;
         let (y, _) = blade_force::report(&est, &provenance, &synthetic)?;
         c.torque_force = Some(blade_force::torque_force(&r, &y));
+        c.passes = Some(cutbench::sim2real::passes::comparison(&est, &kin, &real, &synthetic).context("the passes section")?);
     }
-    let plan = cutbench::sim::plan::Plan::load(&cmd.scenario, None)?;
-    c.cut_heights = Some(cutbench::sim::compare::cut_heights_of(&cutbench::robot::Kinematics::new(&plan.robot)?, &real, &synthetic));
+    c.cut_heights = Some(cutbench::sim::compare::cut_heights_of(&kin, &real, &synthetic));
     let files = cutbench::sim::compare::write_all(&c, &real, &synthetic, &cmd.out)?;
     println!("{}", cutbench::sim::compare::markdown(&c));
     eprintln!("wrote {} files into {}", files.len(), cmd.out.display());

@@ -409,4 +409,6 @@ fn the_start_pose_spread_is_recovered_and_a_correlated_fit_scores_held_out_cuts_
     // A cut of a specimen the fit has not seen is not scored; too few cuts give no spread.
     assert!(start_spread(&odd).unwrap().held_out(&[&start_cut(9, 1, [0.0; 6])]).is_none());
     assert!(start_spread(&all[..3]).is_none());
+    // Two specimens need four cuts: two degrees of freedom after their means (the boundary).
+    assert_eq!(start_spread(&all[..4]).map(|s| (s.cuts, s.specimens)), Some((4, 2)));
 }

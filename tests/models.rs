@@ -128,6 +128,21 @@ fn a_short_training_run_lowers_the_validation_loss() {
 }
 
 #[test]
+fn a_non_finite_validation_loss_stops_training_even_when_the_training_loss_is_finite() {
+    // The training windows are clean, one validation window holds a NaN: the first epoch's
+    // training loss is finite and its validation loss is not, and that alone is divergence.
+    let (xtr, ytr) = data(256, 0);
+    let (mut xva, yva) = data(64, 10_000);
+    xva[5] = f32::NAN;
+    let tr = Data { x: &xtr, y: &ytr, input_dim: DIM, target_dim: 12 };
+    let va = Data { x: &xva, y: &yva, input_dim: DIM, target_dim: 12 };
+    let (model, vm) = build(&specs()[0], 7).unwrap();
+    let cfg = TrainConfig { max_epochs: 3, patience: 3, ..TrainConfig::default() };
+    let e = train(&model, &vm, tr, va, &cfg, 7, &ProgressBar::hidden()).unwrap_err().to_string();
+    assert!(e.contains("diverged at epoch 1") && e.contains("validation loss NaN") && !e.contains("train loss NaN"), "{e}");
+}
+
+#[test]
 fn vqvae_keeps_its_codebook_in_use() {
     let spec = ModelSpec::VqVae(VqVaeConfig { input_dim: DIM, code_dim: 3, n_codes: 16, codes_per_window: 1, ..VqVaeConfig::default() });
     let (_, _, model, _) = short_run(&spec);

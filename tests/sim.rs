@@ -518,6 +518,22 @@ fn compare_and_show_episode_write_their_outputs() {
     let png = d.path().join("ep.png");
     compare::show_episode(&synthetic.cuts[0], &synthetic.cuts[1], &png).unwrap();
     assert!(std::fs::read(&png).unwrap().starts_with(b"\x89PNG"));
+    // The passes: every smoke cut is severed, so it has a contact event; the contact rows are
+    // those the F/T window rule judges in contact.csv, each either forward, still or back.
+    let kin = cutbench::robot::Kinematics::new(&cutbench::sim::plan::Plan::load(&root().join("scenarios/smoke.toml"), None).unwrap().robot).unwrap();
+    let passes = cutbench::sim2real::passes::synthetic_passes(&kin, &synthetic).unwrap();
+    for cut in &synthetic.cuts {
+        let rows = cutbench::dataset::layout::read_contact(&cut.path).unwrap().unwrap();
+        let judged = rows.iter().filter(|r| cutbench::dataset::ft::is_contact(r.ft_force_n, r.ft_vibration_n)).count();
+        let i = synthetic.cuts.iter().filter(|c| c.specimen == cut.specimen).position(|c| c.path == cut.path).unwrap();
+        let p = &passes[&cut.specimen][i];
+        assert!(!p.events.is_empty(), "{}", cut.name());
+        assert_eq!(p.events.iter().map(|(a, b)| b - a + 1).sum::<usize>(), judged, "{}", cut.name());
+        assert_eq!(p.rows_forward_still_back.iter().sum::<usize>(), judged, "{}", cut.name());
+    }
+    std::fs::remove_file(synthetic.cuts[0].path.join("contact.csv")).unwrap();
+    let e = cutbench::sim2real::passes::synthetic_passes(&kin, &synthetic).unwrap_err().to_string();
+    assert!(e.contains("contact.csv") && e.contains(&synthetic.cuts[0].name()), "{e}");
 }
 
 #[test]

@@ -203,6 +203,10 @@ pub struct Comparison {
     /// kinematics: [`cut_heights_of`]).
     #[serde(default)]
     pub cut_heights: Option<CutHeights>,
+    /// How the cuts are made in passes, per specimen (real, synthetic) (filled by the caller,
+    /// who has the F/T alignment and the kinematics: `crate::sim2real::passes`).
+    #[serde(default)]
+    pub passes: Option<BTreeMap<u32, (Option<super::passes::PassStats>, Option<super::passes::PassStats>)>>,
 }
 
 /// The blade's move from start to cut height in both roots, and the rod's cut levels fitted on
@@ -306,6 +310,7 @@ pub fn compare(real: &Dataset, synthetic: &Dataset) -> Result<Comparison, crate:
         zero_velocity: zero,
         start_pose: start,
         cut_heights: None,
+        passes: None,
     })
 }
 
@@ -390,12 +395,47 @@ pub fn markdown(c: &Comparison) -> String {
     if let Some(h) = &c.cut_heights {
         cut_heights_section(&mut s, h);
     }
+    if let Some(p) = &c.passes {
+        passes_section(&mut s, p);
+    }
     let _ = writeln!(
         s,
         "\nRows per cut overall: real {:.1} ± {:.1}, synthetic {:.1} ± {:.1}; cutting fraction real {:.3}, synthetic {:.3}.",
         r.rows_mean, r.rows_std, y.rows_mean, y.rows_std, r.cutting_fraction, y.cutting_fraction
     );
     s
+}
+
+/// The passes table (`super::passes`).
+fn passes_section(s: &mut String, p: &BTreeMap<u32, (Option<super::passes::PassStats>, Option<super::passes::PassStats>)>) {
+    use super::passes::PassStats;
+    let _ = writeln!(
+        s,
+        "\n## Passes (contact from the F/T windows; real: LVL cuts with an aligned fixture log, synthetic: the simulated F/T)\n\nAn event is a run of contact rows; a contact row moves forward or back when the blade's feed coordinate (forward kinematics, along its direction in the second before the first contact) changes faster than {:.0} mm/s. Medians over cuts (first to last) and over gaps; the back share and forces pool the contact rows.\n\n| specimen | cuts real / syn | events per cut real / syn | first to last contact (s) real / syn | gap between events (s) real / syn | contact rows moving back real / syn | mean \\|F\\| moving forward (N) real / syn | mean \\|F\\| moving back (N) real / syn |\n|---|---|---|---|---|---|---|---|",
+        super::passes::MOVING_M_PER_S * 1e3
+    );
+    let o = |v: Option<f64>, prec: usize| v.map_or("—".to_string(), |v| format!("{v:.prec$}"));
+    for (k, (r, y)) in p {
+        let f = |g: &Option<PassStats>, w: &dyn Fn(&PassStats) -> String| g.as_ref().map(w).unwrap_or_else(|| "—".into());
+        let _ = writeln!(
+            s,
+            "| {k} | {} / {} | {} / {} | {} / {} | {} / {} | {} / {} | {} / {} | {} / {} |",
+            f(r, &|g| g.cuts.to_string()),
+            f(y, &|g| g.cuts.to_string()),
+            f(r, &|g| format!("{:.2}", g.events_per_cut)),
+            f(y, &|g| format!("{:.2}", g.events_per_cut)),
+            f(r, &|g| o(g.first_to_last_s, 1)),
+            f(y, &|g| o(g.first_to_last_s, 1)),
+            f(r, &|g| o(g.gap_s, 2)),
+            f(y, &|g| o(g.gap_s, 2)),
+            f(r, &|g| o(g.back_share, 2)),
+            f(y, &|g| o(g.back_share, 2)),
+            f(r, &|g| o(g.force_forward_n, 1)),
+            f(y, &|g| o(g.force_forward_n, 1)),
+            f(r, &|g| o(g.force_back_n, 1)),
+            f(y, &|g| o(g.force_back_n, 1)),
+        );
+    }
 }
 
 /// The cut-height table: the blade's move from the first row to the first flagged row, the

@@ -10,6 +10,7 @@ pub mod firmware;
 pub mod generate;
 pub mod identified;
 pub mod operator;
+pub mod passes;
 pub mod plan;
 pub mod scenario;
 pub mod sensor;

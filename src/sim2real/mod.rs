@@ -13,4 +13,5 @@ pub mod gap;
 pub mod identify;
 pub mod intervals;
 pub mod labels;
+pub mod passes;
 pub mod replay;

@@ -1,0 +1,67 @@
+//! The pass statistics ([`crate::sim::passes`]) of a real and a synthetic root: real contact
+//! from the fixture F/T aligned to each cut (LVL; cuts whose alignment is too poor are left
+//! out), synthetic contact from the simulated F/T in `contact.csv`, both judged by the same
+//! window rule (`crate::dataset::ft::is_contact`).
+
+use super::blade_force::{estimator::BladeForceEstimator, ForceError};
+use super::detect::labels::ft_labels;
+use crate::dataset::layout::{read_contact, CONTACT_FILE};
+use crate::dataset::{Dataset, DatasetError};
+use crate::robot::Kinematics;
+use crate::sim::passes::{cut_passes, stats, CutPasses, CutTrace, PassStats};
+use std::collections::BTreeMap;
+
+/// Per specimen: (real, synthetic).
+pub type PassComparison = BTreeMap<u32, (Option<PassStats>, Option<PassStats>)>;
+
+fn blade_xy(kin: &Kinematics, q: &[[f64; 6]]) -> Vec<[f64; 2]> {
+    q.iter()
+        .map(|q| {
+            let p = kin.blade(q).position;
+            [p[0], p[1]]
+        })
+        .collect()
+}
+
+/// The passes of every real cut with a usable F/T alignment, by specimen.
+pub fn real_passes(est: &BladeForceEstimator, kin: &Kinematics, ds: &Dataset) -> Result<BTreeMap<u32, Vec<CutPasses>>, ForceError> {
+    let mut out: BTreeMap<u32, Vec<CutPasses>> = BTreeMap::new();
+    for l in ft_labels(est, ds)?.into_iter().filter(|l| l.used) {
+        let c = &ds.cuts[l.index];
+        let trace = CutTrace { time_s: c.time_s.clone(), contact: l.contact, force_n: l.ft_force_n, blade_xy_m: blade_xy(kin, &c.position_rad) };
+        out.entry(c.specimen).or_default().push(cut_passes(&trace));
+    }
+    Ok(out)
+}
+
+/// The passes of every synthetic cut (each needs its `contact.csv`), by specimen.
+pub fn synthetic_passes(kin: &Kinematics, ds: &Dataset) -> Result<BTreeMap<u32, Vec<CutPasses>>, DatasetError> {
+    let mut out: BTreeMap<u32, Vec<CutPasses>> = BTreeMap::new();
+    for c in &ds.cuts {
+        let path = c.path.join(CONTACT_FILE);
+        let rows = read_contact(&c.path)?.ok_or_else(|| DatasetError::Table {
+            path: path.clone(),
+            line: 0,
+            problem: "missing: a synthetic cut needs its contact.csv (written by `cutbench generate`)".into(),
+        })?;
+        if rows.len() != c.len() {
+            return Err(DatasetError::Table { path, line: 0, problem: format!("{} rows, the joint files have {}", rows.len(), c.len()) });
+        }
+        let trace = CutTrace {
+            time_s: c.time_s.clone(),
+            contact: rows.iter().map(|r| crate::dataset::ft::is_contact(r.ft_force_n, r.ft_vibration_n)).collect(),
+            force_n: rows.iter().map(|r| r.ft_force_n).collect(),
+            blade_xy_m: blade_xy(kin, &c.position_rad),
+        };
+        out.entry(c.specimen).or_default().push(cut_passes(&trace));
+    }
+    Ok(out)
+}
+
+/// Both roots side by side; a specimen appears when either root has it.
+pub fn comparison(est: &BladeForceEstimator, kin: &Kinematics, real: &Dataset, synthetic: &Dataset) -> Result<PassComparison, ForceError> {
+    let r = real_passes(est, kin, real)?;
+    let y = synthetic_passes(kin, synthetic)?;
+    let keys: std::collections::BTreeSet<u32> = r.keys().chain(y.keys()).copied().collect();
+    Ok(keys.into_iter().map(|k| (k, (r.get(&k).and_then(|v| stats(v)), y.get(&k).and_then(|v| stats(v))))).collect())
+}
