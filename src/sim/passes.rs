@@ -106,12 +106,7 @@ pub fn cut_passes(c: &CutTrace) -> CutPasses {
 
 /// The median time between rows (0.1 s in the dataset), s.
 fn row_step_s(t: &[f64]) -> f64 {
-    let mut d: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).filter(|d| d.is_finite() && *d > 0.0).collect();
-    if d.is_empty() {
-        return 0.0;
-    }
-    d.sort_by(f64::total_cmp);
-    d[d.len() / 2]
+    median(t.windows(2).map(|w| w[1] - w[0]).filter(|d| d.is_finite() && *d > 0.0).collect()).unwrap_or(0.0)
 }
 
 /// The pass statistics of a group of cuts (one specimen of one root).
@@ -133,13 +128,8 @@ pub struct PassStats {
     pub force_back_n: Option<f64>,
 }
 
-fn median(mut v: Vec<f64>) -> Option<f64> {
-    if v.is_empty() {
-        return None;
-    }
-    v.sort_by(f64::total_cmp);
-    let m = v.len() / 2;
-    Some(if v.len() % 2 == 1 { v[m] } else { 0.5 * (v[m - 1] + v[m]) })
+fn median(v: Vec<f64>) -> Option<f64> {
+    Some(crate::eval::metrics::median(v)).filter(|m| !m.is_nan())
 }
 
 /// The statistics of `cuts` (`None` for an empty group).
