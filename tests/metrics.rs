@@ -1,7 +1,7 @@
 //! F1 and RMSE against hand-computed values. Each expected value was also checked with
 //! scikit-learn 1.x: `f1_score(y, p, average=...)`, `accuracy_score(y, p)`.
 
-use cutbench::eval::metrics::{f1_scores, mse, rmse, rmse_columns, rmse_of_row_sums};
+use cutbench::eval::metrics::{f1_scores, mse, pearson, rmse, rmse_columns, rmse_of_row_sums};
 
 fn close(a: f64, b: f64) {
     assert!((a - b).abs() < 1e-12, "{a} vs {b}");
@@ -219,4 +219,16 @@ fn an_estimate_over_runs_averages_them_and_its_cut_interval_covers_at_about_its_
     // population std, smaller by √(2/3) with three seeds).
     let m = cutbench::sim2real::curves::MeanStd::of(&[1.0, 2.0, 3.0]);
     assert_eq!((m.mean, m.std), (2.0, 1.0));
+}
+
+#[test]
+fn pearson_correlation_by_hand_on_series_with_a_mean() {
+    // a = 1 2 3 4, b = 1 3 2 5: deviations −1.5 −0.5 0.5 1.5 and −1.75 0.25 −0.75 2.25;
+    // Σ ab = 5.5, Σ a² = 5, Σ b² = 8.75, r = 5.5 / √43.75.
+    let r = pearson(&[1.0, 2.0, 3.0, 4.0], &[1.0, 3.0, 2.0, 5.0]);
+    assert!((r - 5.5 / 43.75f64.sqrt()).abs() < 1e-12, "{r}");
+    // An affine image correlates ±1 whatever its offset; only the first min(len) values count.
+    assert!((pearson(&[1.0, 2.0, 4.0], &[105.0, 108.0, 114.0, -7.0]) - 1.0).abs() < 1e-12);
+    assert!((pearson(&[1.0, 2.0, 4.0], &[-1.0, -3.0, -7.0]) + 1.0).abs() < 1e-12);
+    assert!(pearson(&[1.0, 2.0], &[3.0, 3.0]).is_nan() && pearson(&[1.0], &[2.0]).is_nan());
 }

@@ -314,6 +314,11 @@ fn bad_data_files_name_the_file_and_field() {
     assert!(e.contains("stiffnes"), "{e}");
     let e = Scenario::parse(&scenario_text().replace("[rod]", "[rod]\nradius = 1.0"), sp).unwrap_err().to_string();
     assert!(e.contains("radius"), "{e}");
+    // A finite negative noise floor is refused, not only an infinite one.
+    let floor = "velocity_noise_floor_rad_per_s = [0.0079, 0.0111, 0.0233, 0.0110, 0.0120, 0.0086]";
+    assert!(scenario_text().contains(floor));
+    let e = Scenario::parse(&scenario_text().replace(floor, "velocity_noise_floor_rad_per_s = [0.0079, -0.0111, 0.0233, 0.0110, 0.0120, 0.0086]"), sp).unwrap_err().to_string();
+    assert!(e.contains("smoke.toml") && e.contains("velocity_noise_floor_rad_per_s") && e.contains(">= 0"), "{e}");
     // A malformed URDF and a URDF without the arm joints.
     let e = RobotModel::parse("<robot name=\"x\"><link name=", Path::new("robots/bad.urdf"), &RobotSpec::default()).unwrap_err().to_string();
     assert!(e.contains("bad.urdf") && e.contains("malformed"), "{e}");
@@ -588,6 +593,33 @@ fn the_contact_damping_term_resists_closing_and_vanishes_when_the_blade_backs_ou
     assert!((f1 - 2000.0 * 0.02 * w).abs() < 1e-9, "Kd v w = {} N, got {f1}", 2000.0 * 0.02 * w);
     assert!((f2 - 2.0 * f1).abs() < 1e-9, "doubling the closing speed doubles the force");
     assert_eq!(f_out, 0.0, "backing out: no pull");
+}
+
+#[test]
+fn the_blade_spin_adds_a_tangential_force_perpendicular_to_the_normal_one() {
+    // The blade 6 mm off the rod's centre line and 2 mm into the wood, at rest, no damping, face
+    // force or vibration: the spin adds μ_t N along (−z) × n, the rim velocity of a disc turning
+    // clockwise seen from above, with N the normal force and n = −F₀ / N the strips' mean
+    // outward normal (F₀ the in-plane normal force): d = μ_t (F₀y, −F₀x) (issue 15: the
+    // tangential y-component was untested).
+    let t = 0.009525;
+    let at = |mu: f64| {
+        let mut c = contact(3e5, 1e12, 1e9);
+        c.tangential_coeff = mu;
+        let mut cut = Cut::new(c, rod(t));
+        let y = -0.1 + 0.5 * t + 0.0159 - 0.002;
+        let mut rng = cutbench::seed::rng(0, "test");
+        cut.step([-0.006, y, 0.0], [0.0; 3], [0.0, 0.0, 1.0], 0.001, &mut rng)
+    };
+    let (plain, spun) = (at(0.0), at(0.4));
+    let normal = plain.normal_force_n;
+    assert!(normal > 1.0 && (spun.normal_force_n - normal).abs() < 1e-12, "{plain:?}");
+    let f0 = plain.force_n[0].hypot(plain.force_n[1]);
+    let (nx, ny) = (-plain.force_n[0] / f0, -plain.force_n[1] / f0);
+    assert!(nx.abs() > 0.2 && ny.abs() > 0.2, "an oblique normal, so both components are tested: {nx} {ny}");
+    let d = [spun.force_n[0] - plain.force_n[0], spun.force_n[1] - plain.force_n[1]];
+    assert!((d[0] - 0.4 * plain.force_n[1]).abs() < 1e-9 && (d[1] + 0.4 * plain.force_n[0]).abs() < 1e-9, "d {d:?}, normal {normal}, n ({nx}, {ny})");
+    assert!(spun.torque_nm[2].abs() > 0.0 && plain.torque_nm[2] == 0.0, "the spin's force has a moment about the disc axis");
 }
 
 #[test]
