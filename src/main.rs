@@ -550,10 +550,10 @@ fn run_compare(cmd: CompareCmd) -> Result<()> {
     {
         use cutbench::sim2real::blade_force;
         let (est, provenance) = blade_force::estimator_for(&cmd.scenario).context("the blade-force section")?;
-        let (r, _) = blade_force::report(&est, &provenance, &real)?;
+        let (r, real_forces) = blade_force::report(&est, &provenance, &real)?;
         let (y, _) = blade_force::report(&est, &provenance, &synthetic)?;
         c.torque_force = Some(blade_force::torque_force(&r, &y));
-        c.passes = Some(cutbench::sim2real::passes::comparison(&est, &kin, &real, &synthetic).context("the passes section")?);
+        c.passes = Some(cutbench::sim2real::passes::comparison(&real_forces, &kin, &real, &synthetic).context("the passes section")?);
     }
     c.cut_heights = Some(cutbench::sim::compare::cut_heights_of(&kin, &real, &synthetic));
     let files = cutbench::sim::compare::write_all(&c, &real, &synthetic, &cmd.out)?;

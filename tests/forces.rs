@@ -190,7 +190,7 @@ fn the_real_thick_lvl_cuts_take_several_passes_and_bear_on_the_blade_while_it_ba
     let ds = cutbench::dataset::load_root(&common::real_root()).unwrap();
     let plan = cutbench::sim::plan::Plan::load(&root().join("scenarios/paper_twin.toml"), None).unwrap();
     let kin = cutbench::robot::Kinematics::new(&plan.robot).unwrap();
-    let p = cutbench::sim2real::passes::real_passes(&est, &kin, &ds).unwrap();
+    let p = cutbench::sim2real::passes::real_passes(&blade_force::estimate_root(&est, &ds).0, &kin, &ds).unwrap();
     let s = |k: u32| cutbench::sim::passes::stats(&p[&k]).unwrap();
     assert_eq!(p.keys().copied().collect::<Vec<_>>(), vec![1, 2, 3, 4, 5], "only LVL has cutting force in its F/T logs");
     assert!(s(1).events_per_cut < 1.6 && s(1).back_share.unwrap() < 0.15, "{:?}", s(1));

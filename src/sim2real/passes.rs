@@ -3,8 +3,8 @@
 //! out), synthetic contact from the simulated F/T in `contact.csv`, both judged by the same
 //! window rule (`crate::dataset::ft::is_contact`).
 
-use super::blade_force::{estimator::BladeForceEstimator, ForceError};
-use super::detect::labels::ft_labels;
+use super::blade_force::{CutForce, ForceError};
+use super::detect::labels::ft_labels_of;
 use crate::dataset::layout::{read_contact, CONTACT_FILE};
 use crate::dataset::{Dataset, DatasetError};
 use crate::robot::Kinematics;
@@ -23,10 +23,11 @@ fn blade_xy(kin: &Kinematics, q: &[[f64; 6]]) -> Vec<[f64; 2]> {
         .collect()
 }
 
-/// The passes of every real cut with a usable F/T alignment, by specimen.
-pub fn real_passes(est: &BladeForceEstimator, kin: &Kinematics, ds: &Dataset) -> Result<BTreeMap<u32, Vec<CutPasses>>, ForceError> {
+/// The passes of every real cut with a usable F/T alignment, by specimen, from the root's force
+/// estimate (`blade_force::report` or `estimate_root`).
+pub fn real_passes(forces: &[CutForce], kin: &Kinematics, ds: &Dataset) -> Result<BTreeMap<u32, Vec<CutPasses>>, ForceError> {
     let mut out: BTreeMap<u32, Vec<CutPasses>> = BTreeMap::new();
-    for l in ft_labels(est, ds)?.into_iter().filter(|l| l.used) {
+    for l in ft_labels_of(ds, forces)?.into_iter().filter(|l| l.used) {
         let c = &ds.cuts[l.index];
         let trace = CutTrace { time_s: c.time_s.clone(), contact: l.contact, force_n: l.ft_force_n, blade_xy_m: blade_xy(kin, &c.position_rad) };
         out.entry(c.specimen).or_default().push(cut_passes(&trace));
@@ -59,8 +60,8 @@ pub fn synthetic_passes(kin: &Kinematics, ds: &Dataset) -> Result<BTreeMap<u32, 
 }
 
 /// Both roots side by side; a specimen appears when either root has it.
-pub fn comparison(est: &BladeForceEstimator, kin: &Kinematics, real: &Dataset, synthetic: &Dataset) -> Result<PassComparison, ForceError> {
-    let r = real_passes(est, kin, real)?;
+pub fn comparison(real_forces: &[CutForce], kin: &Kinematics, real: &Dataset, synthetic: &Dataset) -> Result<PassComparison, ForceError> {
+    let r = real_passes(real_forces, kin, real)?;
     let y = synthetic_passes(kin, synthetic)?;
     let keys: std::collections::BTreeSet<u32> = r.keys().chain(y.keys()).copied().collect();
     Ok(keys.into_iter().map(|k| (k, (r.get(&k).and_then(|v| stats(v)), y.get(&k).and_then(|v| stats(v))))).collect())

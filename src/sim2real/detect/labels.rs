@@ -33,7 +33,11 @@ pub struct FtLabels {
 
 /// The F/T labels of every cut of `ds` that has an F/T log with contact in it.
 pub fn ft_labels(est: &BladeForceEstimator, ds: &Dataset) -> Result<Vec<FtLabels>, ForceError> {
-    let (forces, _) = blade_force::estimate_root(est, ds);
+    ft_labels_of(ds, &blade_force::estimate_root(est, ds).0)
+}
+
+/// [`ft_labels`] from the root's force estimate already made (`blade_force::report`'s).
+pub fn ft_labels_of(ds: &Dataset, forces: &[blade_force::CutForce]) -> Result<Vec<FtLabels>, ForceError> {
     let mut out = Vec::new();
     for (index, f) in forces.iter().enumerate() {
         let Some((al, w)) = blade_force::ft_alignment(&ds.root, f)? else { continue };
