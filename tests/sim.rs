@@ -623,6 +623,40 @@ fn the_blade_spin_adds_a_tangential_force_perpendicular_to_the_normal_one() {
 }
 
 #[test]
+fn the_face_force_lies_along_the_unit_disc_axis_whatever_its_length_or_sense() {
+    // A tilted disc (axis with a y component, given unnormalised and pointing down): the face
+    // force μ_v |F_h| is added along the *unit* axis turned to face up, so scaling or flipping
+    // the axis changes nothing (issue 15: a mutant that scaled the axis's y component instead of
+    // normalising it survived, as every test used a unit vertical axis).
+    let t = 0.009525;
+    let at = |ratio: f64, axis: [f64; 3]| {
+        let mut c = contact(3e5, 1e12, 1e9);
+        c.face_force_ratio = ratio;
+        let mut cut = Cut::new(c, rod(t));
+        let y = -0.1 + 0.5 * t + 0.0159 - 0.002;
+        let mut rng = cutbench::seed::rng(0, "test");
+        cut.step([-0.003, y, 0.0], [0.0; 3], axis, 0.001, &mut rng)
+    };
+    let tilted = [0.0, 0.5, 2.0];
+    let plain = at(0.0, tilted);
+    let faced = at(0.3, tilted);
+    assert!(plain.normal_force_n > 1.0, "the tilted disc is in the wood: {plain:?}");
+    let fh = plain.force_n[0].hypot(plain.force_n[1]);
+    let n = (0.5f64 * 0.5 + 2.0 * 2.0).sqrt();
+    let want = [0.0, 0.3 * fh * 0.5 / n, 0.3 * fh * 2.0 / n];
+    let d: Vec<f64> = (0..3).map(|i| faced.force_n[i] - plain.force_n[i]).collect();
+    for i in 0..3 {
+        assert!((d[i] - want[i]).abs() < 1e-9, "face force {d:?}, want {want:?}");
+    }
+    for other in [[0.0, 1.5, 6.0], [0.0, -0.5, -2.0], [0.0, -0.05, -0.2]] {
+        let o = at(0.3, other);
+        for i in 0..3 {
+            assert!((o.force_n[i] - faced.force_n[i]).abs() < 1e-9, "axis {other:?}: {:?} vs {:?}", o.force_n, faced.force_n);
+        }
+    }
+}
+
+#[test]
 fn each_rows_contact_force_is_the_mean_normal_force_since_the_previous_row() {
     // `contact_force_n` (contact.csv) averages the normal force over the row's physics steps: a
     // row with no contact since the previous one reads 0, and the rows in the wood read forces of
