@@ -4,7 +4,8 @@
 Builds a small deterministic data set with exact IEEE arithmetic only (integer modular
 sequences, +, -, *, /), so tests/svm.rs rebuilds it bit for bit without any data file,
 fits SVC(kernel="rbf", C=1.0, gamma="scale") on a binary and a 3-class labelling and
-prints the numbers that the Rust test hard-codes.
+prints the numbers that the Rust test hard-codes; and a binary fit on the first 400 points of
+the same sequence with C = 1000, long enough for LIBSVM's shrinking to act.
 
 Usage:  python3 scripts/svm_sklearn_reference.py
 """
@@ -13,6 +14,7 @@ import sklearn
 from sklearn.svm import SVC
 
 N = 60
+LONG_N, LONG_C = 400, 1000.0
 
 
 def frac(i, a, b, m):
@@ -20,9 +22,9 @@ def frac(i, a, b, m):
     return ((a * i + b) % m) / m
 
 
-def dataset():
+def dataset(n=N):
     xs, yb, y3 = [], [], []
-    for i in range(N):
+    for i in range(n):
         x0 = 4.0 * frac(i, 37, 11, 61) - 2.0
         x1 = 4.0 * frac(i, 53, 7, 67) - 2.0
         x2 = 4.0 * frac(i, 29, 3, 59) - 2.0
@@ -69,6 +71,14 @@ def main():
     print(f"predict_train = {clf3.predict(X).tolist()}")
     show("decision_query_ovo", clf3.decision_function(Q).ravel())
     print(f"predict_query = {clf3.predict(Q).tolist()}")
+
+    # Long enough for LIBSVM's shrinking to act (it runs every min(l, 1000) iterations).
+    Xl, ybl, _ = dataset(LONG_N)
+    clfl = SVC(kernel="rbf", C=LONG_C, gamma="scale").fit(Xl, ybl)
+    print(f"## binary, {LONG_N} points, C = {LONG_C}")
+    print(f"n_support = {clfl.n_support_.tolist()}  n_iter = {clfl.n_iter_.tolist()}")
+    show("rho", -clfl._intercept_)
+    show("decision_query", clfl.decision_function(Q))
 
 
 if __name__ == "__main__":

@@ -357,6 +357,44 @@ fn zero_velocity_readings_are_binned_by_speed_and_the_dead_band_is_recovered() {
     assert!((through.overall(0) - bins.overall(0)).abs() < 0.01, "{} vs {}", through.overall(0), bins.overall(0));
 }
 
+#[test]
+fn the_dead_band_fit_weights_each_speed_bin_by_its_real_rows() {
+    use cutbench::dataset::zero_velocity::fit_dead_band;
+    // 900 slow rows (0.002 rad/s) and 100 fast ones (0.07 rad/s). Synthetic readings spread
+    // evenly over 0–0.01 rad/s in both bins; the real ones read zero in half the slow rows and in
+    // none of the fast. With a band d the synthetic zero fraction is d / 0.01 in both bins, so
+    // the row-weighted squared error 900 (F − 0.5)² + 100 F² is least at F = 0.45 (d = 0.0045);
+    // unweighted it would be F = 0.25 (issue 15: a mutant that dropped the weights survived).
+    let cut = |velocity: &dyn Fn(usize, bool) -> f64| {
+        let (slow, fast) = (900, 100);
+        let n = slow + fast;
+        let mut q = 0.0;
+        let mut pos = Vec::new();
+        for i in 0..n {
+            q += if i < slow { 0.0002 } else { 0.007 };
+            pos.push([q; 6]);
+        }
+        cutbench::dataset::Cut {
+            specimen: 1,
+            repetition: 1,
+            path: "x".into(),
+            material: 0,
+            thickness: 0,
+            time_s: (0..n).map(|i| i as f64 * 0.1).collect(),
+            position_rad: pos,
+            velocity_rad_per_s: (0..n).map(|i| [velocity(if i < slow { i } else { i - slow }, i < slow); 6]).collect(),
+            torque_nm: vec![[0.0; 6]; n],
+            cutting: vec![false; n],
+        }
+    };
+    let syn = cut(&|k, slow| 0.01 * (k as f64 + 0.5) / if slow { 900.0 } else { 100.0 });
+    let real = cut(&|k, slow| if slow && k % 2 == 0 { 0.0 } else { 0.05 });
+    let band = fit_dead_band(&[&real], &[&syn]);
+    for (j, d) in band.iter().enumerate() {
+        assert!((d - 0.0045).abs() <= 0.0003, "joint {}: band {d}, the row-weighted optimum 0.0045", j + 1);
+    }
+}
+
 /// A one-row cut of `specimen` starting at `q`.
 fn start_cut(specimen: u32, repetition: u32, q: [f64; 6]) -> cutbench::dataset::Cut {
     cutbench::dataset::Cut {
@@ -411,4 +449,9 @@ fn the_start_pose_spread_is_recovered_and_a_correlated_fit_scores_held_out_cuts_
     assert!(start_spread(&all[..3]).is_none());
     // Two specimens need four cuts: two degrees of freedom after their means (the boundary).
     assert_eq!(start_spread(&all[..4]).map(|s| (s.cuts, s.specimens)), Some((4, 2)));
+    // Three specimens need five (specimens + 2, not twice the specimens).
+    let third: Vec<cutbench::dataset::Cut> = (1..=3).map(|rep| start_cut(3, rep, [4.5 + 0.01 * rep as f64; 6])).collect();
+    let three: Vec<&cutbench::dataset::Cut> = all[..2].iter().copied().chain(third.iter()).collect();
+    assert!(start_spread(&three[..4]).is_none());
+    assert_eq!(start_spread(&three).map(|s| (s.cuts, s.specimens)), Some((5, 3)));
 }

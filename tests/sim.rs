@@ -155,6 +155,36 @@ fn the_controller_tracks_a_commanded_twist() {
     assert!(((y0 - y_at_1s) - expected).abs() < 0.002, "moved {:.4} m in the first second, a lag of {tau} s after {d} s gives {expected:.4}", y0 - y_at_1s);
 }
 
+#[test]
+fn the_hand_set_controller_brings_a_knocked_tool_back_to_its_pose_reference() {
+    // Holding still (zero command), the arm is knocked: j1 turned by 0.02 rad (about 1 cm at
+    // the tool) and turned about the vertical. The servo and the pose feedback bring the tool back
+    // to its position and orientation; a feedback of the wrong sign would drag the reference after
+    // the knock instead (issue 15: the orientation feedback's sign flipped survived).
+    let (kin, mut arm, mut ctrl, dt) = arm_and_controller([0.77; 6]);
+    let (p0, r0) = {
+        let t = kin.tool(&arm.q());
+        (t.position, t.rotation)
+    };
+    for step in 0..3000 {
+        if step == 200 {
+            let mut q = arm.q();
+            q[0] += 0.02;
+            arm.set_q(&q);
+        }
+        let (explicit, _) = ctrl.step(&kin, arm.gravity_torque(), [0.0; 6], arm.q(), arm.qd(), dt);
+        arm.step(&explicit, [0.0; 3], [0.0; 3]);
+    }
+    let tool = kin.tool(&arm.q());
+    let p = tool.position;
+    let off = ((p[0] - p0[0]).powi(2) + (p[1] - p0[1]).powi(2) + (p[2] - p0[2]).powi(2)).sqrt();
+    assert!(off < 0.1e-3, "the tool is {:.2} mm from its pose 2.8 s after the knock", off * 1e3);
+    // And its orientation: the angle of R₀ᵀ R from tr = 1 + 2 cos θ.
+    let trace: f64 = (0..3).map(|c| (0..3).map(|r| r0[r][c] * tool.rotation[r][c]).sum::<f64>()).sum();
+    let angle = ((trace - 1.0) / 2.0).clamp(-1.0, 1.0).acos();
+    assert!(angle < 1e-3, "the tool is turned {angle:.4} rad from its pose 2.8 s after the knock");
+}
+
 fn contact(kp: f64, resistance: f64, stall: f64) -> ContactSample {
     ContactSample {
         kp_n_per_m2: kp,
@@ -529,13 +559,26 @@ fn compare_and_show_episode_write_their_outputs() {
     let passes = cutbench::sim2real::passes::synthetic_passes(&kin, &synthetic).unwrap();
     for cut in &synthetic.cuts {
         let rows = cutbench::dataset::layout::read_contact(&cut.path).unwrap().unwrap();
-        let judged = rows.iter().filter(|r| cutbench::dataset::ft::is_contact(r.ft_force_n, r.ft_vibration_n)).count();
+        let judged: Vec<bool> = rows.iter().map(|r| cutbench::dataset::ft::is_contact(r.ft_force_n, r.ft_vibration_n)).collect();
         let i = synthetic.cuts.iter().filter(|c| c.specimen == cut.specimen).position(|c| c.path == cut.path).unwrap();
         let p = &passes[&cut.specimen][i];
         assert!(!p.events.is_empty(), "{}", cut.name());
-        assert_eq!(p.events.iter().map(|(a, b)| b - a + 1).sum::<usize>(), judged, "{}", cut.name());
-        assert_eq!(p.rows_forward_still_back.iter().sum::<usize>(), judged, "{}", cut.name());
+        // The judged rows of the events are counted, each forward, still or back; a judged row
+        // outside every event is a lone one.
+        let inside = |k: usize| p.events.iter().any(|&(a, b)| a <= k && k <= b);
+        let n = judged.len();
+        assert_eq!(p.rows_forward_still_back.iter().sum::<usize>(), (0..n).filter(|&k| judged[k] && inside(k)).count(), "{}", cut.name());
+        assert!((0..n).filter(|&k| judged[k] && !inside(k)).all(|k| !((k > 0 && judged[k - 1]) || (k + 1 < n && judged[k + 1]))), "{}", cut.name());
+        assert!(p.events.iter().all(|(a, b)| b > a), "{}: single rows are no event", cut.name());
     }
+    // A contact.csv a row short is an error naming it, not a cut silently left out.
+    let short = synthetic.cuts[1].path.join("contact.csv");
+    let text = std::fs::read_to_string(&short).unwrap();
+    std::fs::write(&short, text.lines().take(text.lines().count() - 1).map(|l| format!("{l}\n")).collect::<String>()).unwrap();
+    for e in [cutbench::sim2real::passes::synthetic_passes(&kin, &synthetic).unwrap_err().to_string(), cutbench::sim2real::labels::study(&synthetic).unwrap_err().to_string()] {
+        assert!(e.contains(&synthetic.cuts[1].name()) && e.contains("contact.csv") && e.contains("rows"), "{e}");
+    }
+    std::fs::write(&short, text).unwrap();
     std::fs::remove_file(synthetic.cuts[0].path.join("contact.csv")).unwrap();
     let e = cutbench::sim2real::passes::synthetic_passes(&kin, &synthetic).unwrap_err().to_string();
     assert!(e.contains("contact.csv") && e.contains(&synthetic.cuts[0].name()), "{e}");

@@ -18,8 +18,13 @@ fn frac(i: usize, a: usize, b: usize, m: usize) -> f64 {
 
 /// `(x row-major N × 3, binary labels, 3-class labels)`.
 fn dataset() -> (Vec<f64>, Vec<usize>, Vec<usize>) {
+    dataset_of(N)
+}
+
+/// The first `n` points of the same sequence.
+fn dataset_of(n: usize) -> (Vec<f64>, Vec<usize>, Vec<usize>) {
     let (mut x, mut yb, mut y3) = (Vec::new(), Vec::new(), Vec::new());
-    for i in 0..N {
+    for i in 0..n {
         let x0 = 4.0 * frac(i, 37, 11, 61) - 2.0;
         let x1 = 4.0 * frac(i, 53, 7, 67) - 2.0;
         let x2 = 4.0 * frac(i, 29, 3, 59) - 2.0;
@@ -155,6 +160,26 @@ const SK_3_DECISION_QUERY_OVO: [f64; 15] = [
     2.771667500407e-01,
 ];
 const SK_3_PREDICT_QUERY: [usize; 5] = [0, 0, 1, 1, 1];
+
+#[test]
+fn a_fit_long_enough_to_shrink_follows_libsvm() {
+    // 400 points, C = 1000: LIBSVM takes 4,857 iterations, shrinking every 400 of them, so a
+    // wrong shrinking decision shows in the iteration count (issue 15: a mutant of
+    // `do_shrinking` survived, as the 60-point fits end before shrinking first runs).
+    let (x, yb, _) = dataset_of(400);
+    let params = SvmParams { c: 1000.0, ..SvmParams::default() };
+    let model = fit(&x, 3, &yb, &params).unwrap();
+    assert_eq!(model.n_support_per_class(), &[15, 22]);
+    assert!(model.iterations().abs_diff(4857) <= 5, "iterations {} vs sklearn 4857", model.iterations());
+    assert_close("rho", &model.rho(), &[7.969060336143e+00], 1e-3);
+    let q = queries();
+    let want = [1.705792972705e+01, 3.451293651699e+00, -7.413524121232e+00, -8.449085456151e+00, -6.402249606566e-02];
+    assert_close("decision(query)", &model.decision_function_binary(&q).unwrap(), &want, 1e-3);
+    // Without shrinking: the same optimum by another path.
+    let plain = fit(&x, 3, &yb, &SvmParams { shrinking: false, ..params }).unwrap();
+    assert_eq!(plain.n_support_per_class(), &[15, 22]);
+    assert_close("rho, no shrinking", &plain.rho(), &[7.969060336143e+00], 1e-3);
+}
 
 #[test]
 fn binary_matches_sklearn() {

@@ -262,6 +262,18 @@ mod tests {
     }
 
     #[test]
+    fn a_move_or_step_of_exactly_the_threshold_is_none() {
+        // Moves of exactly MOVE_THRESHOLD_M down (rep 1) and up (rep 4), and a step of exactly it
+        // between reps 3 and 4, are not "more than" it (issue 15: `<` → `<=` survived). The
+        // differences are exact in binary: 0.02 = 2 × 0.01.
+        let hs = [h(1, 1, 0.0, -0.01), h(1, 2, -0.01, 0.05), h(1, 3, 0.05, 0.02), h(1, 4, 0.0, 0.01)];
+        let fit = fit_levels(&hs).unwrap();
+        assert_eq!((fit.moves_down, fit.moves_up, fit.steps_down), (1, 1, 1));
+        let m = moves(&hs);
+        assert!((m.down_share - 0.25).abs() < 1e-12 && (m.up_share - 0.25).abs() < 1e-12, "{m:?}");
+    }
+
+    #[test]
     fn held_out_specimens_are_predicted_better_than_by_their_start_heights() {
         let held = held_out(&session()).unwrap();
         assert_eq!(held.cuts, 12);

@@ -82,3 +82,45 @@ pub fn read_contact(dir: &Path) -> Result<Option<Vec<ContactRow>>, DatasetError>
     }
     Ok(Some(rows))
 }
+
+/// The ground truth of `cut`: `None` when its folder has no [`CONTACT_FILE`] (a real cut); an
+/// error naming the file when it is malformed or does not hold one row per joint-state row.
+pub fn cut_contact(cut: &super::Cut) -> Result<Option<Vec<ContactRow>>, DatasetError> {
+    let Some(rows) = read_contact(&cut.path)? else { return Ok(None) };
+    if rows.len() != cut.len() {
+        return Err(DatasetError::Table { path: cut.path.join(CONTACT_FILE), line: 0, problem: format!("{} rows, the joint files have {}", rows.len(), cut.len()) });
+    }
+    Ok(Some(rows))
+}
+
+/// The ground truth of every cut of `ds`, in its cut order: `None` for a real root (no cut has a
+/// [`CONTACT_FILE`]); an error naming the first cut without one when other cuts have it, as a
+/// synthetic root written by `cutbench generate` has one in every cut.
+pub fn root_contact(ds: &super::Dataset) -> Result<Option<Vec<Vec<ContactRow>>>, DatasetError> {
+    let per_cut: Vec<Option<Vec<ContactRow>>> = ds.cuts.iter().map(cut_contact).collect::<Result<_, _>>()?;
+    if per_cut.iter().all(Option::is_none) {
+        return Ok(None);
+    }
+    per_cut
+        .into_iter()
+        .zip(&ds.cuts)
+        .map(|(rows, c)| {
+            rows.ok_or_else(|| DatasetError::Table {
+                path: c.path.join(CONTACT_FILE),
+                line: 0,
+                problem: "missing, although other cuts of the root have one (a synthetic root written by `cutbench generate` has one in every cut)".into(),
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()
+        .map(Some)
+}
+
+/// [`root_contact`] of a root that must be synthetic: an error naming the root when no cut has a
+/// [`CONTACT_FILE`].
+pub fn synthetic_contact(ds: &super::Dataset) -> Result<Vec<Vec<ContactRow>>, DatasetError> {
+    root_contact(ds)?.ok_or_else(|| DatasetError::Table {
+        path: ds.root.join(DATA_DIR),
+        line: 0,
+        problem: format!("no cut has a {CONTACT_FILE}: a synthetic root (written by `cutbench generate`) is needed here"),
+    })
+}

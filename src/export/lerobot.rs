@@ -21,7 +21,7 @@
 use super::parquet_table::{write, Column};
 use super::{check_out, ExportError};
 use crate::dataset::labels::{MATERIALS, THICKNESS_NAMES};
-use crate::dataset::layout::read_contact;
+use crate::dataset::layout::root_contact;
 use crate::dataset::{self, N_JOINTS};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -92,11 +92,11 @@ impl Stats {
 pub fn export(root: &Path, out: &Path) -> Result<LerobotSummary, ExportError> {
     check_out(out)?;
     let data = dataset::load_root(root)?;
-    let contacts: Vec<Option<Vec<dataset::layout::ContactRow>>> = data.cuts.iter().map(|c| read_contact(&c.path)).collect::<Result<_, _>>()?;
+    let contacts: Vec<Option<Vec<dataset::layout::ContactRow>>> = match root_contact(&data)? {
+        Some(per_cut) => per_cut.into_iter().map(Some).collect(),
+        None => vec![None; data.cuts.len()],
+    };
     let synthetic = contacts.iter().any(Option::is_some);
-    if let Some(c) = data.cuts.iter().zip(&contacts).find(|(c, rows)| synthetic && rows.as_ref().is_none_or(|r| r.len() != c.time_s.len())) {
-        return Err(ExportError::Empty { path: c.0.path.clone(), problem: "contact.csv is missing or has another number of rows than the joint files".into() });
-    }
     let mut tasks: BTreeMap<(usize, usize), usize> = BTreeMap::new();
     for c in &data.cuts {
         let next = tasks.len();

@@ -20,7 +20,7 @@
 //! | `target_mean`, `target_std` | f8 (12) | |
 
 use super::{check_out, ExportArgs, ExportError};
-use crate::dataset::layout::{cut_dir, read_contact};
+use crate::dataset::layout::root_contact;
 use crate::dataset::{self, split, Fractions, Normalizer, Windows, CHANNELS, TARGET_DIM};
 use candle_core::{Device, Tensor};
 use serde::Serialize;
@@ -48,28 +48,9 @@ fn ints(v: impl Iterator<Item = usize>) -> Vec<i64> {
 }
 
 /// The ground-truth contact at each window's last row (`None` for a real root).
-fn contact_labels(root: &std::path::Path, data: &dataset::Dataset, w: &Windows) -> Result<Option<Vec<u8>>, ExportError> {
-    let mut per_cut = Vec::with_capacity(data.cuts.len());
-    for c in &data.cuts {
-        match read_contact(&cut_dir(root, c.specimen, c.repetition))? {
-            Some(rows) => per_cut.push(Some(rows)),
-            None => per_cut.push(None),
-        }
-    }
-    if per_cut.iter().all(Option::is_none) {
-        return Ok(None);
-    }
-    let mut out = Vec::with_capacity(w.len());
-    for i in 0..w.len() {
-        let c = &data.cuts[w.cut[i]];
-        let rows =
-            per_cut[w.cut[i]].as_ref().ok_or_else(|| ExportError::Empty { path: cut_dir(root, c.specimen, c.repetition), problem: "has no contact.csv although other cuts of the root do".into() })?;
-        let row = rows
-            .get(w.end_row[i])
-            .ok_or_else(|| ExportError::Empty { path: cut_dir(root, c.specimen, c.repetition), problem: format!("contact.csv has {} rows, the joint files more", rows.len()) })?;
-        out.push(row.contact as u8);
-    }
-    Ok(Some(out))
+fn contact_labels(data: &dataset::Dataset, w: &Windows) -> Result<Option<Vec<u8>>, ExportError> {
+    let Some(per_cut) = root_contact(data)? else { return Ok(None) };
+    Ok(Some((0..w.len()).map(|i| per_cut[w.cut[i]][w.end_row[i]].contact as u8).collect()))
 }
 
 /// Writes `OUT/windows.npz` and `OUT/windows.json`.
@@ -81,7 +62,7 @@ pub fn export(args: &ExportArgs) -> Result<NpzSummary, ExportError> {
     let train = all.subset(&s.train);
     let norm = Normalizer::fit(&train)
         .ok_or_else(|| ExportError::Empty { path: args.root.clone(), problem: format!("the {} split leaves no training window of H = {} rows", args.protocol.name(), args.window.history_steps) })?;
-    let contact = contact_labels(&args.root, &data, &all)?;
+    let contact = contact_labels(&data, &all)?;
     let (n, h) = (all.len(), all.history_steps);
     let mut split_of = vec![0u8; n];
     for &i in &s.val {

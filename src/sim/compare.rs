@@ -411,7 +411,9 @@ fn passes_section(s: &mut String, p: &BTreeMap<u32, (Option<super::passes::PassS
     use super::passes::PassStats;
     let _ = writeln!(
         s,
-        "\n## Passes (contact from the F/T windows; real: LVL cuts with an aligned fixture log, synthetic: the simulated F/T)\n\nAn event is a run of contact rows; a contact row moves forward or back when the blade's feed coordinate (forward kinematics, along its direction in the second before the first contact) changes faster than {:.0} mm/s. Medians over cuts (first to last) and over gaps; the back share and forces pool the contact rows.\n\n| specimen | cuts real / syn | events per cut real / syn | first to last contact (s) real / syn | gap between events (s) real / syn | contact rows moving back real / syn | mean \\|F\\| moving forward (N) real / syn | mean \\|F\\| moving back (N) real / syn |\n|---|---|---|---|---|---|---|---|",
+        "\n## Passes (contact from the F/T windows; real: LVL cuts with an aligned fixture log, synthetic: the simulated F/T)\n\nAn event is a run of contact rows, gaps of up to {} rows merged and runs shorter than {} rows dropped (as the blade-force events); a contact row of an event moves forward or back when the blade's feed coordinate (forward kinematics, along its direction in the second before the first contact) changes faster than {:.0} mm/s. Medians over cuts (first to last) and over gaps; the back share and forces pool the contact rows.\n\n| specimen | cuts real / syn | events per cut real / syn | first to last contact (s) real / syn | gap between events (s) real / syn | contact rows moving back real / syn | mean \\|F\\| moving forward (N) real / syn | mean \\|F\\| moving back (N) real / syn |\n|---|---|---|---|---|---|---|---|",
+        crate::sim2real::blade_force::EVENT_GAP_ROWS,
+        crate::sim2real::blade_force::EVENT_MIN_ROWS,
         super::passes::MOVING_M_PER_S * 1e3
     );
     let o = |v: Option<f64>, prec: usize| v.map_or("—".to_string(), |v| format!("{v:.prec$}"));
@@ -663,7 +665,7 @@ pub fn show_contact(real: &Dataset, synthetic: &Dataset, out: &Path) -> Result<(
         }
         let mut syn_traces = Vec::new();
         for c in synthetic.cuts.iter().filter(|c| c.specimen == spec) {
-            let rows = crate::dataset::layout::read_contact(&c.path)?;
+            let rows = crate::dataset::layout::cut_contact(c)?;
             if let Some(rows) = rows {
                 syn_traces.push(rows.iter().map(|r| (r.ft_force_n, r.ft_vibration_n)).collect());
             }

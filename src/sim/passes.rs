@@ -6,12 +6,15 @@
 //! Contact is judged per 10 Hz row by the F/T estimator of `crate::dataset::ft` on both
 //! sides: on a real root from the fixture log aligned to the cut
 //! (`crate::sim2real::detect::labels::ft_labels`, LVL only: the other specimens' logs hold no
-//! cutting force), on a synthetic root from the simulated F/T in `contact.csv`. An event is a
-//! run of contact rows. The blade's feed coordinate is its horizontal position (forward
-//! kinematics of the recorded joints) along the direction it moved in the second before the
-//! first contact; a contact row moves *forward* or *back* when that coordinate changes faster
-//! than [`MOVING_M_PER_S`] either way (central difference).
+//! cutting force), on a synthetic root from the simulated F/T in `contact.csv`. The events are
+//! those of the blade-force estimate ([`events`]: runs of contact rows, gaps of up to two rows
+//! merged, single rows dropped), so a one-window dropout does not split a pass. The blade's
+//! feed coordinate is its horizontal position (forward kinematics of the recorded joints) along
+//! the direction it moved in the second before the first contact; a contact row of an event
+//! moves *forward* or *back* when that coordinate changes faster than [`MOVING_M_PER_S`] either
+//! way (central difference).
 
+use crate::sim2real::blade_force::events;
 use serde::{Deserialize, Serialize};
 
 /// Feed speed above which a row counts as moving (either way), m/s.
@@ -35,13 +38,13 @@ pub struct CutTrace {
 /// What one cut's passes were.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct CutPasses {
-    /// Contact events, as (first row, last row).
+    /// Contact events, as (first row, last row) ([`events`]).
     pub events: Vec<(usize, usize)>,
     /// From the first contact row to the end of the last, s (`None` without contact).
     pub first_to_last_s: Option<f64>,
     /// Between consecutive events, s.
     pub gaps_s: Vec<f64>,
-    /// Contact rows with the blade moving forward / still / back.
+    /// Contact rows within the events with the blade moving forward / still / back.
     pub rows_forward_still_back: [usize; 3],
     /// Sum of the force over forward / back contact rows with a known force, N, and their counts.
     pub force_forward_n: (f64, usize),
@@ -52,20 +55,7 @@ pub struct CutPasses {
 /// The passes of one cut.
 pub fn cut_passes(c: &CutTrace) -> CutPasses {
     let n = c.time_s.len().min(c.contact.len()).min(c.force_n.len()).min(c.blade_xy_m.len());
-    let mut out = CutPasses::default();
-    let mut i = 0;
-    while i < n {
-        if c.contact[i] {
-            let mut j = i;
-            while j + 1 < n && c.contact[j + 1] {
-                j += 1;
-            }
-            out.events.push((i, j));
-            i = j + 1;
-        } else {
-            i += 1;
-        }
-    }
+    let mut out = CutPasses { events: events(&c.contact[..n]).into_iter().map(|(a, b)| (a, b - 1)).collect(), ..Default::default() };
     let (Some(&(first, _)), Some(&(_, last))) = (out.events.first(), out.events.last()) else { return out };
     let step = row_step_s(&c.time_s[..n]);
     out.first_to_last_s = Some(c.time_s[last] - c.time_s[first] + step);
@@ -77,8 +67,12 @@ pub fn cut_passes(c: &CutTrace) -> CutPasses {
         return out;
     }
     let feed: Vec<f64> = c.blade_xy_m[..n].iter().map(|p| (p[0] * d[0] + p[1] * d[1]) / norm).collect();
+    let mut in_event = vec![false; n];
+    for &(a, b) in &out.events {
+        in_event[a..=b].iter_mut().for_each(|x| *x = true);
+    }
     for k in 0..n {
-        if !c.contact[k] {
+        if !(c.contact[k] && in_event[k]) {
             continue;
         }
         let (a, b) = (k.saturating_sub(1), (k + 1).min(n - 1));
@@ -200,6 +194,22 @@ mod tests {
         assert_eq!(s.force_back_n, Some(10.0));
         assert!((s.first_to_last_s.unwrap() - 0.9).abs() < 1e-9, "the cut without contact does not enter the median");
         assert!((s.gap_s.unwrap() - 0.3).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_dropout_of_up_to_two_rows_does_not_split_a_pass_and_a_lone_row_is_no_event() {
+        let mut c = two_passes().contact;
+        c[4] = false; // a one-window dropout inside the first pass
+        let p = cut_passes(&CutTrace { contact: c.clone(), ..two_passes() });
+        assert_eq!(p.events, vec![(3, 5), (9, 11)], "three rows apart: two passes");
+        assert_eq!(p.rows_forward_still_back, [2, 0, 3], "only contact rows are counted");
+        let lone = cut_passes(&CutTrace { contact: (0..14).map(|k| k == 7).collect(), ..two_passes() });
+        assert!(lone.events.is_empty() && lone.first_to_last_s.is_none() && lone.rows_forward_still_back == [0; 3], "{lone:?}");
+        c[8] = true; // now two rows (6, 7) apart: one pass
+        let p = cut_passes(&CutTrace { contact: c, ..two_passes() });
+        assert_eq!(p.events, vec![(3, 11)]);
+        assert!(p.gaps_s.is_empty());
+        assert_eq!(p.rows_forward_still_back, [2, 0, 4]);
     }
 
     #[test]

@@ -61,15 +61,13 @@ pub fn agreement(cuts: &[(Vec<bool>, Vec<bool>)]) -> Agreement {
     }
 }
 
-/// Every cut's ground truth from `contact.csv` with its flag; cuts without one (real cuts) or
-/// whose rows do not match the joint files are skipped; a malformed file is an error.
+/// Every cut's ground truth from `contact.csv` with its flag; cuts without one (real cuts) are
+/// skipped; a malformed file, or one whose rows are not the joint files', is an error.
 pub fn ground_truth(ds: &Dataset) -> Result<BTreeMap<u32, Vec<(Vec<bool>, Vec<bool>)>>, crate::dataset::DatasetError> {
     let mut out: BTreeMap<u32, Vec<(Vec<bool>, Vec<bool>)>> = BTreeMap::new();
     for c in &ds.cuts {
-        let Some(rows) = crate::dataset::layout::read_contact(&c.path)? else { continue };
-        if rows.len() == c.len() {
-            out.entry(c.specimen).or_default().push((rows.iter().map(|r| r.contact).collect(), c.cutting.clone()));
-        }
+        let Some(rows) = crate::dataset::layout::cut_contact(c)? else { continue };
+        out.entry(c.specimen).or_default().push((rows.iter().map(|r| r.contact).collect(), c.cutting.clone()));
     }
     Ok(out)
 }

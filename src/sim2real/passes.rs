@@ -5,7 +5,7 @@
 
 use super::blade_force::{CutForce, ForceError};
 use super::detect::labels::ft_labels_of;
-use crate::dataset::layout::{read_contact, CONTACT_FILE};
+use crate::dataset::layout::synthetic_contact;
 use crate::dataset::{Dataset, DatasetError};
 use crate::robot::Kinematics;
 use crate::sim::passes::{cut_passes, stats, CutPasses, CutTrace, PassStats};
@@ -38,16 +38,7 @@ pub fn real_passes(forces: &[CutForce], kin: &Kinematics, ds: &Dataset) -> Resul
 /// The passes of every synthetic cut (each needs its `contact.csv`), by specimen.
 pub fn synthetic_passes(kin: &Kinematics, ds: &Dataset) -> Result<BTreeMap<u32, Vec<CutPasses>>, DatasetError> {
     let mut out: BTreeMap<u32, Vec<CutPasses>> = BTreeMap::new();
-    for c in &ds.cuts {
-        let path = c.path.join(CONTACT_FILE);
-        let rows = read_contact(&c.path)?.ok_or_else(|| DatasetError::Table {
-            path: path.clone(),
-            line: 0,
-            problem: "missing: a synthetic cut needs its contact.csv (written by `cutbench generate`)".into(),
-        })?;
-        if rows.len() != c.len() {
-            return Err(DatasetError::Table { path, line: 0, problem: format!("{} rows, the joint files have {}", rows.len(), c.len()) });
-        }
+    for (c, rows) in ds.cuts.iter().zip(synthetic_contact(ds)?) {
         let trace = CutTrace {
             time_s: c.time_s.clone(),
             contact: rows.iter().map(|r| crate::dataset::ft::is_contact(r.ft_force_n, r.ft_vibration_n)).collect(),

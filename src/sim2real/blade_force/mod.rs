@@ -413,9 +413,9 @@ fn check_ft(f: &CutForce, windows: &[(f64, f64)], al: Option<&Alignment>, scale:
 }
 
 /// The contact truth of a synthetic cut (`contact.csv`): `(contact, F/T-equivalent |F|)` per
-/// row, or None when the cut has none (a real root) or it does not match the rows.
+/// row, or None when the cut has none (a real root); an error when it does not match the rows.
 fn truth(cut: &Cut) -> Result<Option<Vec<(bool, f64)>>, DatasetError> {
-    Ok(crate::dataset::layout::read_contact(&cut.path)?.filter(|rows| rows.len() == cut.len()).map(|rows| rows.iter().map(|r| (r.contact, r.ft_force_n)).collect()))
+    Ok(crate::dataset::layout::cut_contact(cut)?.map(|rows| rows.iter().map(|r| (r.contact, r.ft_force_n)).collect()))
 }
 
 /// The held-out F/T check over `held` cuts, the estimate scaled by `s`.

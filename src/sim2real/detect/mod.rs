@@ -245,19 +245,7 @@ fn fit_svm(w: &Windows, vae: Option<std::rc::Rc<Model>>, max_rows: usize, seed: 
 
 /// The ground-truth contact of every cut of a synthetic root (`contact.csv`).
 fn synthetic_truth(ds: &Dataset) -> Result<Vec<Vec<bool>>, DetectError> {
-    use crate::dataset::layout::{read_contact, CONTACT_FILE};
-    ds.cuts
-        .iter()
-        .map(|c| {
-            let p = c.path.join(CONTACT_FILE);
-            let rows = read_contact(&c.path)?
-                .ok_or_else(|| DetectError::Data { path: p.clone(), problem: "missing: the synthetic root needs a contact.csv in every cut (written by `cutbench generate`)".into() })?;
-            if rows.len() != c.len() {
-                return Err(DetectError::Data { path: p, problem: format!("{} rows, the joint files have {}", rows.len(), c.len()) });
-            }
-            Ok(rows.iter().map(|r| r.contact).collect())
-        })
-        .collect()
+    Ok(crate::dataset::layout::synthetic_contact(ds)?.iter().map(|rows| rows.iter().map(|r| r.contact).collect()).collect())
 }
 
 /// Threshold on the causal force estimate with the best F1 on the synthetic ground truth.
