@@ -4,8 +4,8 @@
 Builds a small deterministic data set with exact IEEE arithmetic only (integer modular
 sequences, +, -, *, /), so tests/svm.rs rebuilds it bit for bit without any data file,
 fits SVC(kernel="rbf", C=1.0, gamma="scale") on a binary and a 3-class labelling and
-prints the numbers that the Rust test hard-codes; and a binary fit on the first 400 points of
-the same sequence with C = 1000, long enough for LIBSVM's shrinking to act.
+prints the numbers that the Rust test hard-codes; and binary fits on the first 400 (C = 1000)
+and 1000 (C = 100) points of the same sequence, long enough for LIBSVM's shrinking to act.
 
 Usage:  python3 scripts/svm_sklearn_reference.py
 """
@@ -14,7 +14,7 @@ import sklearn
 from sklearn.svm import SVC
 
 N = 60
-LONG_N, LONG_C = 400, 1000.0
+LONG = [(400, 1000.0), (1000, 100.0)]
 
 
 def frac(i, a, b, m):
@@ -72,13 +72,15 @@ def main():
     show("decision_query_ovo", clf3.decision_function(Q).ravel())
     print(f"predict_query = {clf3.predict(Q).tolist()}")
 
-    # Long enough for LIBSVM's shrinking to act (it runs every min(l, 1000) iterations).
-    Xl, ybl, _ = dataset(LONG_N)
-    clfl = SVC(kernel="rbf", C=LONG_C, gamma="scale").fit(Xl, ybl)
-    print(f"## binary, {LONG_N} points, C = {LONG_C}")
-    print(f"n_support = {clfl.n_support_.tolist()}  n_iter = {clfl.n_iter_.tolist()}")
-    show("rho", -clfl._intercept_)
-    show("decision_query", clfl.decision_function(Q))
+    # Long enough for LIBSVM's shrinking to act (it runs every min(l, 1000) iterations); the
+    # second fit has many variables at the upper bound.
+    for long_n, long_c in LONG:
+        Xl, ybl, _ = dataset(long_n)
+        clfl = SVC(kernel="rbf", C=long_c, gamma="scale").fit(Xl, ybl)
+        print(f"## binary, {long_n} points, C = {long_c}")
+        print(f"n_support = {clfl.n_support_.tolist()}  n_iter = {clfl.n_iter_.tolist()}")
+        show("rho", -clfl._intercept_)
+        show("decision_query", clfl.decision_function(Q))
 
 
 if __name__ == "__main__":

@@ -183,6 +183,9 @@ fn labels_out_of_range_are_rejected() {
         (2, "1.0,0.1,0.5,0.1,0.0,7.0,0.0", "material_label"),
         (2, "1.0,0.1,0.5,0.1,0.0,0.0,-1.0", "thickness_label"),
         (2, "1.0,0.1,0.5,0.1,0.0,0.5,0.0", "material_label"),
+        // One past the largest code, on the first row.
+        (2, "1.0,0.1,0.5,0.1,0.0,5.0,0.0", "material_label"),
+        (2, "1.0,0.1,0.5,0.1,0.0,0.0,5.0", "thickness_label"),
     ] {
         let d = tmp();
         let dir = write_cut(d.path(), 1, 1, 10, 0, 0);
@@ -393,6 +396,12 @@ fn the_dead_band_fit_weights_each_speed_bin_by_its_real_rows() {
     for (j, d) in band.iter().enumerate() {
         assert!((d - 0.0045).abs() <= 0.0003, "joint {}: band {d}, the row-weighted optimum 0.0045", j + 1);
     }
+    // The readings' RMS per bin, zeros included (compare's standing-still row): rows 0–898 are in
+    // the slowest bin (row 899's central difference reaches into the fast rows), 449 of them
+    // reading 0.05; the 100 fast rows all read 0.05.
+    let z = cutbench::dataset::zero_velocity::zero_bins(&[&real], [0.0; 6]);
+    assert_eq!((z.rows[0][0], z.rows[0][4]), (899, 100));
+    assert!((z.rms(0, 0) - 0.05 * (449.0f64 / 899.0).sqrt()).abs() < 1e-12 && (z.rms(0, 4) - 0.05).abs() < 1e-12, "{} {}", z.rms(0, 0), z.rms(0, 4));
 }
 
 /// A one-row cut of `specimen` starting at `q`.

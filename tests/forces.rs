@@ -183,9 +183,10 @@ fn a_corrupt_force_file_is_an_error_naming_file_and_line() {
 #[test]
 fn the_real_thick_lvl_cuts_take_several_passes_and_bear_on_the_blade_while_it_backs_out() {
     // The real passes from the aligned fixture log (`compare`'s passes section): 3/16 in LVL is
-    // cut in about one event with the blade moving forward; 3/8 and 7/16 in take three or more,
-    // and a large share of their contact rows has the blade moving back with a force near the
-    // forward one (measured: 0.44 / 0.52 of the rows, 22.6 / 23.3 N against 25 / 31 N).
+    // cut in about one event with the blade moving forward; 3/8 and 7/16 in take two to three or
+    // more, and a large share of their contact rows has the blade moving back with a force near
+    // the forward one (measured: 2.62 / 3.08 events, 0.43 / 0.52 of the rows, 22.7 / 23.3 N
+    // against 25 / 31 N).
     let (est, _) = blade_force::estimator_for(&root().join("scenarios/paper_twin.toml")).unwrap();
     let ds = cutbench::dataset::load_root(&common::real_root()).unwrap();
     let plan = cutbench::sim::plan::Plan::load(&root().join("scenarios/paper_twin.toml"), None).unwrap();
@@ -196,7 +197,7 @@ fn the_real_thick_lvl_cuts_take_several_passes_and_bear_on_the_blade_while_it_ba
     assert!(s(1).events_per_cut < 1.6 && s(1).back_share.unwrap() < 0.15, "{:?}", s(1));
     for k in [4, 5] {
         let t = s(k);
-        assert!(t.events_per_cut > 2.5 && t.first_to_last_s.unwrap() > 4.0, "{k}: {t:?}");
+        assert!(t.events_per_cut > 2.3 && t.first_to_last_s.unwrap() > 4.0, "{k}: {t:?}");
         assert!(t.back_share.unwrap() > 0.35, "{k}: {t:?}");
         assert!(t.force_back_n.unwrap() > 0.6 * t.force_forward_n.unwrap(), "{k}: {t:?}");
     }

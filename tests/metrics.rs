@@ -231,4 +231,6 @@ fn pearson_correlation_by_hand_on_series_with_a_mean() {
     assert!((pearson(&[1.0, 2.0, 4.0], &[105.0, 108.0, 114.0, -7.0]) - 1.0).abs() < 1e-12);
     assert!((pearson(&[1.0, 2.0, 4.0], &[-1.0, -3.0, -7.0]) + 1.0).abs() < 1e-12);
     assert!(pearson(&[1.0, 2.0], &[3.0, 3.0]).is_nan() && pearson(&[1.0], &[2.0]).is_nan());
+    // Two points are enough: they lie on a line (issue 15: `n < 2` → `n <= 2` survived).
+    assert!((pearson(&[1.0, 2.0], &[3.0, 5.0]) - 1.0).abs() < 1e-12 && (pearson(&[1.0, 2.0], &[5.0, 3.0]) + 1.0).abs() < 1e-12);
 }

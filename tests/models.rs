@@ -116,6 +116,11 @@ fn short_run(spec: &ModelSpec) -> (f64, f64, Model, candle_nn::VarMap) {
     let report = train(&model, &vm, tr, va, &cfg, 7, &ProgressBar::hidden()).unwrap();
     let after = evaluate_loss(&model, va).unwrap();
     assert!((after - report.best_val_loss).abs() < 1e-6 * after.max(1.0), "best epoch's weights are restored");
+    // The reported training loss is the epoch's window-weighted mean batch loss: positive and
+    // falling (issue 15: a mutant that multiplied instead of summing reported 0 throughout).
+    let tl = &report.train_loss;
+    assert_eq!(tl.len(), report.epochs_run);
+    assert!(tl.iter().all(|l| l.is_finite() && *l > 0.0) && tl[tl.len() - 1] < tl[0], "{}: {tl:?}", spec.label());
     (before, after, model, vm)
 }
 

@@ -112,6 +112,28 @@ fn resume_simulates_again_an_episode_whose_file_was_cut_short_or_edited() {
 }
 
 #[test]
+fn an_episode_record_without_checksums_is_checked_by_its_joint_files_row_counts() {
+    // A record from a cutbench that wrote no checksums: the folder is complete when every joint
+    // file has the record's number of rows, and is not when one is cut short (issue 15: a mutant
+    // that refused every such record survived).
+    use cutbench::sim::generate::check_episode;
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("o");
+    generate(&GenerateArgs { scenario: root().join("scenarios/smoke.toml"), out: out.clone(), seed: None, threads: Some(2), shard: None, progress: false, force: false }).unwrap();
+    let dir = out.join("data/cut_1/cut_1_1");
+    let json = dir.join("episode.json");
+    let mut record: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    record.as_object_mut().unwrap().remove("crc32").expect("the record has checksums");
+    std::fs::write(&json, serde_json::to_string_pretty(&record).unwrap()).unwrap();
+    assert!(check_episode(&dir).is_ok(), "{:?}", check_episode(&dir).err());
+    let f = dir.join("joint_4.csv");
+    let text = std::fs::read_to_string(&f).unwrap();
+    std::fs::write(&f, text.lines().take(text.lines().count() - 1).map(|l| format!("{l}\n")).collect::<String>()).unwrap();
+    let e = check_episode(&dir).unwrap_err();
+    assert!(e.contains("joint_4.csv"), "{e}");
+}
+
+#[test]
 fn a_scenario_resolves_its_paths_relative_to_its_own_file() {
     // A scenario copied into any folder, naming robots/ and specimens/ beside it.
     let d = tempfile::tempdir().unwrap();

@@ -349,6 +349,12 @@ fn bad_data_files_name_the_file_and_field() {
     assert!(scenario_text().contains(floor));
     let e = Scenario::parse(&scenario_text().replace(floor, "velocity_noise_floor_rad_per_s = [0.0079, -0.0111, 0.0233, 0.0110, 0.0120, 0.0086]"), sp).unwrap_err().to_string();
     assert!(e.contains("smoke.toml") && e.contains("velocity_noise_floor_rad_per_s") && e.contains(">= 0"), "{e}");
+    // A torque filter or drift correlation time of zero is refused, not only a negative one.
+    for (line, field) in [("torque_filter_hz = 20.0", "torque_filter_hz = 0.0"), ("torque_drift_corr_s = 1.0", "torque_drift_corr_s = 0.0")] {
+        assert!(scenario_text().contains(line), "{line}");
+        let e = Scenario::parse(&scenario_text().replace(line, field), sp).unwrap_err().to_string();
+        assert!(e.contains("smoke.toml") && e.contains("sensor") && e.contains("must be > 0"), "{field}: {e}");
+    }
     // A malformed URDF and a URDF without the arm joints.
     let e = RobotModel::parse("<robot name=\"x\"><link name=", Path::new("robots/bad.urdf"), &RobotSpec::default()).unwrap_err().to_string();
     assert!(e.contains("bad.urdf") && e.contains("malformed"), "{e}");

@@ -162,23 +162,29 @@ const SK_3_DECISION_QUERY_OVO: [f64; 15] = [
 const SK_3_PREDICT_QUERY: [usize; 5] = [0, 0, 1, 1, 1];
 
 #[test]
-fn a_fit_long_enough_to_shrink_follows_libsvm() {
-    // 400 points, C = 1000: LIBSVM takes 4,857 iterations, shrinking every 400 of them, so a
-    // wrong shrinking decision shows in the iteration count (issue 15: a mutant of
-    // `do_shrinking` survived, as the 60-point fits end before shrinking first runs).
-    let (x, yb, _) = dataset_of(400);
-    let params = SvmParams { c: 1000.0, ..SvmParams::default() };
-    let model = fit(&x, 3, &yb, &params).unwrap();
-    assert_eq!(model.n_support_per_class(), &[15, 22]);
-    assert!(model.iterations().abs_diff(4857) <= 5, "iterations {} vs sklearn 4857", model.iterations());
-    assert_close("rho", &model.rho(), &[7.969060336143e+00], 1e-3);
-    let q = queries();
-    let want = [1.705792972705e+01, 3.451293651699e+00, -7.413524121232e+00, -8.449085456151e+00, -6.402249606566e-02];
-    assert_close("decision(query)", &model.decision_function_binary(&q).unwrap(), &want, 1e-3);
-    // Without shrinking: the same optimum by another path.
-    let plain = fit(&x, 3, &yb, &SvmParams { shrinking: false, ..params }).unwrap();
-    assert_eq!(plain.n_support_per_class(), &[15, 22]);
-    assert_close("rho, no shrinking", &plain.rho(), &[7.969060336143e+00], 1e-3);
+fn fits_long_enough_to_shrink_follow_libsvm() {
+    // LIBSVM shrinks every min(l, 1000) iterations, so a wrong shrinking decision shows in the
+    // iteration count (issue 15: mutants of `do_shrinking` and `be_shrunk` survived, as the
+    // 60-point fits end before shrinking first runs). 400 points at C = 1000 (4,857 iterations
+    // in scikit-learn's LIBSVM, few variables at the bound) and 1000 at C = 100 (4,639, 75 at
+    // the bound); scripts/svm_sklearn_reference.py.
+    let cases: [(usize, f64, [usize; 2], usize, f64, [f64; 5]); 2] = [
+        (400, 1000.0, [15, 22], 4857, 7.969060336143e+00, [1.705792972705e+01, 3.451293651699e+00, -7.413524121232e+00, -8.449085456151e+00, -6.402249606566e-02]),
+        (1000, 100.0, [58, 58], 4639, 2.721966217950e+00, [8.464580334832e+00, 2.242261922668e-01, -5.344841793392e+00, -5.043716201576e+00, -2.286719884089e-01]),
+    ];
+    for (n, c, n_support, iterations, rho, decision) in cases {
+        let (x, yb, _) = dataset_of(n);
+        let params = SvmParams { c, ..SvmParams::default() };
+        let model = fit(&x, 3, &yb, &params).unwrap();
+        assert_eq!(model.n_support_per_class(), &n_support, "{n} points");
+        assert!(model.iterations().abs_diff(iterations) <= 5, "{n} points: iterations {} vs sklearn {iterations}", model.iterations());
+        assert_close("rho", &model.rho(), &[rho], 1e-3);
+        assert_close("decision(query)", &model.decision_function_binary(&queries()).unwrap(), &decision, 1e-3);
+        // Without shrinking: the same optimum by another path.
+        let plain = fit(&x, 3, &yb, &SvmParams { shrinking: false, ..params }).unwrap();
+        assert_eq!(plain.n_support_per_class(), &n_support);
+        assert_close("rho, no shrinking", &plain.rho(), &[rho], 1e-3);
+    }
 }
 
 #[test]

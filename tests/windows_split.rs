@@ -71,9 +71,10 @@ fn gaps_are_detected_and_can_be_skipped() {
     // target, (e→e+1): the 6→7 gap is inside the windows ending at rows 6, 7 and 8.
     let spanning: Vec<usize> = keep.end_row.iter().zip(&keep.spans_gap).filter(|(_, &g)| g).map(|(&e, _)| e).collect();
     assert_eq!(spanning, vec![6, 7, 8]);
+    assert!((keep.gap_fraction() - 3.0 / keep.len() as f64).abs() < 1e-12, "the share `reproduce` reports: {}", keep.gap_fraction());
     let skip = make_windows(&ds, &WindowConfig { history_steps: 3, gap_policy: GapPolicy::Skip, ..Default::default() });
     assert_eq!(skip.len(), keep.len() - 3);
-    assert!(skip.spans_gap.iter().all(|&g| !g));
+    assert!(skip.spans_gap.iter().all(|&g| !g) && skip.gap_fraction() == 0.0);
 }
 
 fn cuts_of(w: &Windows, idx: &[usize]) -> BTreeSet<usize> {
