@@ -92,11 +92,12 @@ impl Stats {
 pub fn export(root: &Path, out: &Path) -> Result<LerobotSummary, ExportError> {
     check_out(out)?;
     let data = dataset::load_root(root)?;
-    let contacts: Vec<Option<Vec<dataset::layout::ContactRow>>> = match root_contact(&data)? {
+    let per_cut = root_contact(&data)?;
+    let synthetic = per_cut.is_some();
+    let contacts: Vec<Option<Vec<dataset::layout::ContactRow>>> = match per_cut {
         Some(per_cut) => per_cut.into_iter().map(Some).collect(),
         None => vec![None; data.cuts.len()],
     };
-    let synthetic = contacts.iter().any(Option::is_some);
     let mut tasks: BTreeMap<(usize, usize), usize> = BTreeMap::new();
     for c in &data.cuts {
         let next = tasks.len();

@@ -67,14 +67,8 @@ pub fn cut_passes(c: &CutTrace) -> CutPasses {
         return out;
     }
     let feed: Vec<f64> = c.blade_xy_m[..n].iter().map(|p| (p[0] * d[0] + p[1] * d[1]) / norm).collect();
-    let mut in_event = vec![false; n];
-    for &(a, b) in &out.events {
-        in_event[a..=b].iter_mut().for_each(|x| *x = true);
-    }
-    for k in 0..n {
-        if !(c.contact[k] && in_event[k]) {
-            continue;
-        }
+    let rows: Vec<usize> = out.events.iter().flat_map(|&(a, b)| a..=b).filter(|&k| c.contact[k]).collect();
+    for k in rows {
         let (a, b) = (k.saturating_sub(1), (k + 1).min(n - 1));
         let dt = c.time_s[b] - c.time_s[a];
         let v = if dt > 0.0 { (feed[b] - feed[a]) / dt } else { 0.0 };
