@@ -65,6 +65,11 @@ pub fn events(on: &[bool]) -> Vec<(usize, usize)> {
     runs
 }
 
+/// Onsets (cut time, s) of the [`events`] of `on`.
+pub fn event_onsets(time_s: &[f64], on: &[bool]) -> Vec<f64> {
+    events(on).into_iter().map(|(a, _)| time_s[a]).collect()
+}
+
 /// Contact events of a group of cuts, from the estimate.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct EventStats {

@@ -3,7 +3,7 @@
 //! [`ONSET_WINDOW_S`]; events it never flags in that window are counted as missed).
 
 use crate::eval::uncertainty::{ci95, Interval};
-use crate::sim2real::blade_force::{events, onsets};
+use crate::sim2real::blade_force::event_onsets;
 use serde::{Deserialize, Serialize};
 
 /// A detector onset further than this from a reference onset does not match it, s.
@@ -67,17 +67,10 @@ impl Counts {
 /// Onset delays (detector − reference, s) of the reference events of one cut that the detector
 /// matches, and the number it misses. Events are runs merged like the blade-force events.
 pub fn onset_delays(time_s: &[f64], truth: &[bool], pred: &[bool]) -> (Vec<f64>, usize) {
-    let to_mask = |v: &[bool]| {
-        let mut m = vec![false; v.len()];
-        for (a, b) in events(v) {
-            m[a..b].iter_mut().for_each(|x| *x = true);
-        }
-        m
-    };
-    let det = onsets(time_s, &to_mask(pred));
+    let det = event_onsets(time_s, pred);
     let mut delays = Vec::new();
     let mut missed = 0;
-    for t in onsets(time_s, &to_mask(truth)) {
+    for t in event_onsets(time_s, truth) {
         match det.iter().map(|d| d - t).filter(|d| d.abs() <= ONSET_WINDOW_S).min_by(|a, b| a.abs().total_cmp(&b.abs())) {
             Some(d) => delays.push(d),
             None => missed += 1,
