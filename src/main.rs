@@ -556,6 +556,7 @@ fn run_compare(cmd: CompareCmd) -> Result<()> {
         c.passes = Some(cutbench::sim2real::passes::comparison(&real_forces, &kin, &real, &synthetic).context("the passes section")?);
     }
     c.cut_heights = Some(cutbench::sim::compare::cut_heights_of(&kin, &real, &synthetic));
+    c.lateral = Some(cutbench::sim::compare::lateral_of(&kin, &real, &synthetic));
     let files = cutbench::sim::compare::write_all(&c, &real, &synthetic, &cmd.out)?;
     println!("{}", cutbench::sim::compare::markdown(&c));
     eprintln!("wrote {} files into {}", files.len(), cmd.out.display());

@@ -464,3 +464,42 @@ fn the_start_pose_spread_is_recovered_and_a_correlated_fit_scores_held_out_cuts_
     assert!(start_spread(&three[..4]).is_none());
     assert_eq!(start_spread(&three).map(|s| (s.cuts, s.specimens)), Some((5, 3)));
 }
+
+fn lateral_cut(repetition: u32, x: &[f64], flags: &[bool]) -> cutbench::dataset::Cut {
+    cutbench::dataset::Cut {
+        specimen: 4,
+        repetition,
+        path: std::path::PathBuf::from("x"),
+        material: 0,
+        thickness: 3,
+        time_s: (0..x.len()).map(|i| 0.1 * i as f64).collect(),
+        position_rad: x.iter().map(|&v| [v, 0.0, 0.0, 0.0, 0.0, 0.0]).collect(),
+        velocity_rad_per_s: vec![[0.0; 6]; x.len()],
+        torque_nm: vec![[0.0; 6]; x.len()],
+        cutting: flags.to_vec(),
+    }
+}
+
+#[test]
+fn the_motion_across_the_feed_is_measured_from_the_first_to_the_last_flagged_row() {
+    use cutbench::dataset::lateral::{by_specimen, lateral_motion};
+    // x = j1 here; the big moves before and after the flagged span do not count, an unflagged row
+    // inside it does: range 0.03 − (−0.02) = 0.05 m, path 0.01 + 0.03 + 0.05 + 0.03 = 0.12 m over
+    // 0.4 s.
+    let x = [0.5, 0.4, 0.0, 0.01, -0.02, 0.03, 0.0, 0.9];
+    let f = [false, false, true, true, false, true, true, false];
+    let a = lateral_cut(1, &x, &f);
+    let b = lateral_cut(2, &[0.0, 0.0, 0.01, 0.0], &[false, true, true, false]);
+    let single = lateral_cut(3, &x, &[false, false, false, true, false, false, false, false]);
+    let none = lateral_cut(5, &x, &[false; 8]);
+    let m = lateral_motion(&[&a, &b, &single, &none], |q| q[0]);
+    assert_eq!(m.len(), 2, "a cut needs two flagged rows: {m:?}");
+    assert!((m[0].range_m - 0.05).abs() < 1e-12 && (m[0].speed_m_per_s - 0.3).abs() < 1e-12, "{:?}", m[0]);
+    assert!((m[1].range_m - 0.01).abs() < 1e-12 && (m[1].speed_m_per_s - 0.1).abs() < 1e-12, "{:?}", m[1]);
+    let s = &by_specimen(&m)[&4];
+    assert_eq!(s.cuts, 2);
+    assert!((s.range_median_m - 0.03).abs() < 1e-12 && (s.speed_median_m_per_s - 0.2).abs() < 1e-12, "{s:?}");
+    assert_eq!(s.range_odd_even_m, (Some(m[0].range_m), Some(m[1].range_m)));
+    let only_odd = by_specimen(&m[..1]);
+    assert_eq!(only_odd[&4].range_odd_even_m.1, None);
+}

@@ -204,3 +204,25 @@ fn loading_a_broken_checkpoint_is_an_error_naming_the_file() {
     };
     assert!(e.contains("model.json"), "{e}");
 }
+
+#[test]
+fn the_reported_training_loss_is_the_window_weighted_mean_over_the_epochs_batches() {
+    // With a zero learning rate the weights never move, so an epoch's reported training loss is
+    // the loss of the training windows, each window counted once: 300 windows in batches of
+    // 128, 128 and 44 (the short last batch weighs 44/300, not a third). The LSTM's loss has no
+    // sampling noise. (Issue 15: a mutant adding the batch size to each batch's loss, instead of
+    // weighting by it, survived: its report was positive and fell like the real one.)
+    let (xtr, ytr) = data(300, 0);
+    let (xva, yva) = data(64, 10_000);
+    let tr = Data { x: &xtr, y: &ytr, input_dim: DIM, target_dim: 12 };
+    let va = Data { x: &xva, y: &yva, input_dim: DIM, target_dim: 12 };
+    let spec = ModelSpec::Lstm(LstmConfig { history_steps: H, ..LstmConfig::default() });
+    let (model, vm) = build(&spec, 3).unwrap();
+    let want = evaluate_loss(&model, tr).unwrap();
+    let cfg = TrainConfig { max_epochs: 2, patience: 5, batch_size: 128, learning_rate: 0.0 };
+    let report = train(&model, &vm, tr, va, &cfg, 3, &ProgressBar::hidden()).unwrap();
+    assert_eq!(report.train_loss.len(), 2);
+    for l in &report.train_loss {
+        assert!((l - want).abs() < 1e-5 * want, "reported {l}, the training windows' loss {want}");
+    }
+}

@@ -706,6 +706,41 @@ fn the_face_force_lies_along_the_unit_disc_axis_whatever_its_length_or_sense() {
 }
 
 #[test]
+fn the_face_force_turns_the_blade_about_the_engaged_rim_of_a_tilted_disc() {
+    // With no spin friction, the in-plane force is radial (no torque about the disc centre) and
+    // the torque is that of the face force alone, applied at the engaged rim r = R n (n the
+    // outward rim normal, opposite the in-plane force): τ = r × F_face, every component, for a
+    // disc tilted about both horizontal axes (issue 15: a sign flip in τ_z survived, as the
+    // face tests looked at the force only).
+    let t = 0.009525;
+    let radius = 0.0159;
+    let mut c = contact(3e5, 1e12, 1e9);
+    c.tangential_coeff = 0.0;
+    c.face_force_ratio = 0.4;
+    let mut cut = Cut::new(c, rod(t));
+    let y = -0.1 + 0.5 * t + radius - 0.002;
+    let mut rng = cutbench::seed::rng(0, "test");
+    let raw = [0.3f64, 0.5, 2.0];
+    let o = cut.step([-0.004, y, 0.0], [0.0; 3], raw, 0.001, &mut rng);
+    assert!(o.normal_force_n > 1.0, "the tilted disc is in the wood: {o:?}");
+    let len = (raw[0] * raw[0] + raw[1] * raw[1] + raw[2] * raw[2]).sqrt();
+    let a = raw.map(|v| v / len);
+    // The face force is the part along the axis; the in-plane force has no z component.
+    let face = a.map(|v| v * o.force_n[2] / a[2]);
+    let inplane = [o.force_n[0] - face[0], o.force_n[1] - face[1]];
+    let h = inplane[0].hypot(inplane[1]);
+    assert!((face.iter().map(|v| v * v).sum::<f64>().sqrt() - 0.4 * h).abs() < 1e-9 * h, "face force μ_v |F_h|");
+    // The rim point: the force-weighted mean of the engaged strips' rim points, R Σ fᵢ nᵢ / Σ fᵢ
+    // (the in-plane force is −Σ fᵢ nᵢ).
+    let r = [-radius * inplane[0] / o.normal_force_n, -radius * inplane[1] / o.normal_force_n, 0.0];
+    let want = [r[1] * face[2] - r[2] * face[1], r[2] * face[0] - r[0] * face[2], r[0] * face[1] - r[1] * face[0]];
+    assert!(want[2].abs() > 1e-3 * want[0].abs().max(want[1].abs()), "the case has a z torque to check: {want:?}");
+    for i in 0..3 {
+        assert!((o.torque_nm[i] - want[i]).abs() < 1e-9, "torque {:?}, want r × F_face = {want:?}", o.torque_nm);
+    }
+}
+
+#[test]
 fn each_rows_contact_force_is_the_mean_normal_force_since_the_previous_row() {
     // `contact_force_n` (contact.csv) averages the normal force over the row's physics steps: a
     // row with no contact since the previous one reads 0, and the rows in the wood read forces of
@@ -1508,4 +1543,112 @@ fn a_folder_holding_only_another_shards_write_probe_is_taken_as_ours() {
     std::fs::write(d.path().join("notes.txt"), "mine").unwrap();
     let e = cutbench::sim::generate::check_output(d.path(), false).unwrap_err().to_string();
     assert!(e.contains("not empty"), "{e}");
+}
+
+#[test]
+fn a_recorded_command_stream_is_read_at_the_control_rate_and_held_between_ticks() {
+    // The joystick stream is sampled at `control_rate_hz` (100 Hz in the scenarios) and held: a
+    // stream that repeats a 2 ms burst at the start of every 10 ms period drives the arm exactly as
+    // the burst held all the time (issue 15: a mutant that made the control period `1/rate % dt`,
+    // i.e. every physics step, survived).
+    use cutbench::sim::episode::{place, run_with, Driver};
+    let plan = cutbench::sim::generate::Plan::load(&root().join("scenarios/smoke.toml"), None).unwrap();
+    assert_eq!(plan.scenario.physics.control_rate_hz, 100.0);
+    let kin = Kinematics::new(&plan.robot).unwrap();
+    let mut params = plan.scenario.sample_episode(&plan.catalogue, &plan.specimens[0], 1);
+    place(&mut params, &kin);
+    // No wood: free motion only.
+    params.rod.center_xy_m = [10.0, 10.0];
+    // The hand-set controller uses the command it is given at every physics step (the identified
+    // firmware samples it again at its own 100 Hz loop, which would hide the control rate).
+    params.controller.identified = None;
+    let v = [0.04, 0.0, 0.0, 0.0, 0.0, 0.0];
+    let duration_s = 1.0;
+    let held = vec![(0.0, v)];
+    let mut bursts = Vec::new();
+    for k in 0..100 {
+        let t = 0.01 * k as f64;
+        bursts.push(((t - 0.0005).max(0.0), v));
+        bursts.push((t + 0.002, [0.0; 6]));
+    }
+    let run = |commands: &[(f64, [f64; 6])]| run_with(&plan.scenario, &plan.robot, &kin, params.clone(), Driver::Recorded { commands, duration_s });
+    let (a, b) = (run(&held), run(&bursts));
+    let moved = kin.blade(&a.raw_rows.last().unwrap().position_rad).position[0] - kin.blade(&a.raw_rows[0].position_rad).position[0];
+    assert!(moved > 0.01, "the held command moves the blade along +x: {moved:.4} m");
+    assert_eq!(a.raw_rows.len(), b.raw_rows.len());
+    for (ra, rb) in a.raw_rows.iter().zip(&b.raw_rows) {
+        assert_eq!(ra.position_rad, rb.position_rad, "row at {:.1} s differs", ra.time_s);
+    }
+}
+
+#[test]
+fn a_materials_corrective_moves_replace_the_scenarios_of_the_same_axis_and_phase() {
+    use cutbench::sim::operator::{AdjustPhase, Axis};
+    let path = root().join("scenarios/paper_twin.toml");
+    let scenario = Scenario::from_file(&path).unwrap();
+    let mut catalogue = Catalogue::from_dir(&root().join("specimens")).unwrap();
+    let base = scenario.operator.adjustments.clone();
+    let x_feed = base.iter().position(|a| a.axis == Axis::X && a.phase == AdjustPhase::Feed).expect("paper_twin has an x adjustment in the feed");
+    let mut wider = base[x_feed].clone();
+    wider.max_excursion = 0.03;
+    wider.rate_per_s = 1.5;
+    let mut extra = base.iter().find(|a| a.axis == Axis::Wx).unwrap().clone();
+    extra.phase = AdjustPhase::Feed;
+    assert!(!base.iter().any(|a| a.axis == Axis::Wx && a.phase == AdjustPhase::Feed), "paper_twin has no wx adjustment in the feed");
+    let lvl = catalogue.materials.iter().position(|m| m.name == "LVL").unwrap();
+    catalogue.materials[lvl].feed.adjustments = vec![wider.clone(), extra.clone()];
+    let specimens = scenario.selected_specimens(&catalogue, &path).unwrap();
+    let of = |material: &str| {
+        let spec = specimens.iter().find(|s| s.material_name == material).unwrap();
+        scenario.sample_episode(&catalogue, spec, 1).operator.adjustments
+    };
+    let mut want = base.clone();
+    want[x_feed] = wider;
+    want.push(extra);
+    assert_eq!(of("LVL"), want, "LVL: the x feed adjustment replaced in place, the wx one added");
+    assert_eq!(of("Maple"), base, "a material without its own keeps the scenario's");
+}
+
+#[test]
+fn a_bad_corrective_move_in_a_material_file_names_the_file_and_field() {
+    let lvl = std::fs::read_to_string(root().join("specimens/lvl.toml")).unwrap();
+    let p = Path::new("specimens/lvl.toml");
+    let adjustment = |axis: &str, fraction: f64| {
+        format!("\n[[feed.adjustments]]\naxis = \"{axis}\"\nphase = \"feed\"\nrate_per_s = 0.9\nduration_s = {{ dist = \"lognormal\", median = 0.3, sigma = 0.7, max = 3.0 }}\nspeed_fraction_of_joystick = {{ dist = \"uniform\", min = 0.5, max = 1.0 }}\npositive_fraction = {fraction}\nmax_excursion = 0.03\n")
+    };
+    let good = format!("{lvl}{}", adjustment("x", 0.5));
+    let m = Material::parse(&good, p).unwrap();
+    assert_eq!(m.feed.adjustments.len(), 1);
+    assert_eq!(m.feed.adjustments[0].max_excursion, 0.03);
+    let e = Material::parse(&format!("{lvl}{}", adjustment("x", 1.5)), p).unwrap_err().to_string();
+    assert!(e.contains("lvl.toml") && e.contains("feed.adjustments[0]") && e.contains("positive_fraction"), "{e}");
+    let e = Material::parse(&format!("{good}{}", adjustment("x", 0.4)), p).unwrap_err().to_string();
+    assert!(e.contains("feed.adjustments[1]") && e.contains("feed.adjustments[0]"), "one per axis and phase: {e}");
+    let e = Material::parse(&format!("{lvl}{}", adjustment("wx", 0.5)), p).unwrap_err().to_string();
+    assert!(e.contains("feed.adjustments[0]") && e.contains("speed_rad_per_s"), "an angular axis needs an angular speed: {e}");
+}
+
+#[test]
+fn the_torque_noise_scale_multiplies_every_joints_noise() {
+    // `sensor.torque_noise_scale` scales the per-joint noise of `torque_noise_nm` (issue 15: a
+    // mutant dividing by it survived, as the shipped 0.8–1.2 range cannot tell the two apart).
+    let path = root().join("scenarios/smoke.toml");
+    let text = scenario_text();
+    let line = "torque_noise_scale = { dist = \"uniform\", min = 0.8, max = 1.2 }";
+    assert!(text.contains(line));
+    let catalogue = Catalogue::from_dir(&root().join("specimens")).unwrap();
+    let noise = |scale: &str| {
+        let s = Scenario::parse(&text.replace(line, &format!("torque_noise_scale = {scale}")), &path).unwrap();
+        let spec = s.selected_specimens(&catalogue, &path).unwrap()[0].clone();
+        (s.sensor.torque_noise_nm, s.sample_episode(&catalogue, &spec, 1).sensor.torque_noise_nm)
+    };
+    let (base, doubled) = noise("2.0");
+    assert!(base.iter().all(|&v| v > 0.0), "{base:?}");
+    for (b, d) in base.iter().zip(&doubled) {
+        assert!((d - 2.0 * b).abs() < 1e-15, "scale 2: {doubled:?} from {base:?}");
+    }
+    let (_, quiet) = noise("0.25");
+    for (b, q) in base.iter().zip(&quiet) {
+        assert!((q - 0.25 * b).abs() < 1e-15, "scale 0.25: {quiet:?} from {base:?}");
+    }
 }

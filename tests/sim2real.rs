@@ -106,9 +106,11 @@ fn sim2real_runs_end_to_end_with_stable_keys() {
     let scenario = d.path().join("s.toml");
     std::fs::write(
         &scenario,
-        "name = \"tiny\"\nseeds = [0, 1]\nfractions = [0.0, 0.5, 1.0]\nvae_latent_dim = 3\nvae_beta = 0.01\nvqvae_code = [2, 4, 1]\nlstm = true\n[train]\nmax_epochs = 2\npatience = 2\n[fine_tune]\nmax_epochs = 2\npatience = 2\n",
+        "name = \"tiny\"\nseeds = [0, 1]\nfractions = [0.0, 0.5, 1.0]\nvae_latent_dim = 3\nvae_beta = 0.01\nvqvae_code = [2, 4, 1]\nlstm = true\n[window]\nhistory_steps = 3\n[train]\nmax_epochs = 2\npatience = 2\n[fine_tune]\nmax_epochs = 2\npatience = 2\n",
     )
     .unwrap();
+    // A window of 3 rows, not the default 5: every model, the LSTM included, is built for the
+    // experiment's window (issue 15: an LSTM left at the default history survived).
     let run = |out: &std::path::Path, threads: &str| {
         let o = std::process::Command::new(env!("CARGO_BIN_EXE_cutbench"))
             .args(["sim2real", "--no-progress", "--synthetic"])

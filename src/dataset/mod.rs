@@ -6,6 +6,7 @@ pub mod error;
 pub mod ft;
 pub mod heuristic;
 pub mod labels;
+pub mod lateral;
 pub mod layout;
 pub mod loader;
 pub mod normalize;

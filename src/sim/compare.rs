@@ -5,6 +5,7 @@
 
 use crate::dataset::cut_heights::{self, HeightMoves, LevelsFit, LevelsHeldOut};
 use crate::dataset::ft::FtEpisode;
+use crate::dataset::lateral::{self, LateralStats};
 use crate::dataset::start_pose::{self, StartHeldOut, StartSpread};
 use crate::dataset::zero_velocity::{self, ZeroBins, SPEED_BINS_RAD_PER_S};
 use crate::dataset::{Cut, Dataset, N_JOINTS};
@@ -207,6 +208,18 @@ pub struct Comparison {
     /// who has the F/T alignment and the kinematics: `crate::sim2real::passes`).
     #[serde(default)]
     pub passes: Option<BTreeMap<u32, (Option<super::passes::PassStats>, Option<super::passes::PassStats>)>>,
+    /// How far the blade moves across the feed over the flagged span, per specimen (real,
+    /// synthetic) (filled by the caller, who has the kinematics: [`lateral_of`]).
+    #[serde(default)]
+    pub lateral: Option<BTreeMap<u32, (Option<LateralStats>, Option<LateralStats>)>>,
+}
+
+/// The lateral-motion section of two roots; `kin` gives the blade's base-frame x.
+pub fn lateral_of(kin: &crate::robot::Kinematics, real: &Dataset, synthetic: &Dataset) -> BTreeMap<u32, (Option<LateralStats>, Option<LateralStats>)> {
+    let x = |q: &[f64; N_JOINTS]| kin.blade(q).position[0];
+    let of = |d: &Dataset| lateral::by_specimen(&lateral::lateral_motion(&d.cuts.iter().collect::<Vec<_>>(), x));
+    let (r, y) = (of(real), of(synthetic));
+    r.keys().chain(y.keys()).map(|k| (*k, (r.get(k).cloned(), y.get(k).cloned()))).collect()
 }
 
 /// The blade's move from start to cut height in both roots, and the rod's cut levels fitted on
@@ -311,6 +324,7 @@ pub fn compare(real: &Dataset, synthetic: &Dataset) -> Result<Comparison, crate:
         start_pose: start,
         cut_heights: None,
         passes: None,
+        lateral: None,
     })
 }
 
@@ -398,6 +412,9 @@ pub fn markdown(c: &Comparison) -> String {
     if let Some(p) = &c.passes {
         passes_section(&mut s, p);
     }
+    if let Some(l) = &c.lateral {
+        lateral_section(&mut s, l);
+    }
     let _ = writeln!(
         s,
         "\nRows per cut overall: real {:.1} ± {:.1}, synthetic {:.1} ± {:.1}; cutting fraction real {:.3}, synthetic {:.3}.",
@@ -436,6 +453,29 @@ fn passes_section(s: &mut String, p: &BTreeMap<u32, (Option<super::passes::PassS
             f(y, &|g| o(g.force_forward_n, 1)),
             f(r, &|g| o(g.force_back_n, 1)),
             f(y, &|g| o(g.force_back_n, 1)),
+        );
+    }
+}
+
+/// The lateral-motion table (`crate::dataset::lateral`).
+fn lateral_section(s: &mut String, l: &BTreeMap<u32, (Option<LateralStats>, Option<LateralStats>)>) {
+    let _ = writeln!(
+        s,
+        "\n## Across the feed (the blade's base-frame x over the flagged span, forward kinematics of the joint states)\n\nMedians over cuts: the range of x from the first to the last flagged row, the real cuts' odd / even repetitions apart (how much two halves of one session differ), and the mean speed across the feed (summed |Δx| over the span).\n\n| specimen | cuts real / syn | x range (mm) real / syn | real odd / even (mm) | speed across (mm/s) real / syn |\n|---|---|---|---|---|"
+    );
+    let mm = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{:.1}", 1e3 * v));
+    for (k, (r, y)) in l {
+        let f = |g: &Option<LateralStats>, w: &dyn Fn(&LateralStats) -> String| g.as_ref().map(w).unwrap_or_else(|| "—".into());
+        let _ = writeln!(
+            s,
+            "| {k} | {} / {} | {} / {} | {} | {} / {} |",
+            f(r, &|g| g.cuts.to_string()),
+            f(y, &|g| g.cuts.to_string()),
+            f(r, &|g| mm(Some(g.range_median_m))),
+            f(y, &|g| mm(Some(g.range_median_m))),
+            f(r, &|g| format!("{} / {}", mm(g.range_odd_even_m.0), mm(g.range_odd_even_m.1))),
+            f(r, &|g| mm(Some(g.speed_median_m_per_s))),
+            f(y, &|g| mm(Some(g.speed_median_m_per_s))),
         );
     }
 }

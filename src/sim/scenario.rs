@@ -569,7 +569,7 @@ impl Scenario {
             max_passes: o.max_passes,
             // Random corrective moves are part of the operator's timing: with that family fixed
             // at its centre the operator makes none.
-            adjustments: if set.contains("operator_timing") { o.adjustments.clone() } else { Vec::new() },
+            adjustments: if set.contains("operator_timing") { f.adjustments_over(&o.adjustments) } else { Vec::new() },
         };
         let k = &self.controller;
         let (gxy, gz, ga) = (d(&k.gain_xy, "controller"), d(&k.gain_z, "controller"), d(&k.gain_angular, "controller"));

@@ -8,6 +8,7 @@
 //! an empty range or an unknown field is an error naming the file and the field.
 
 use super::dist::Param;
+use super::operator::Adjustment;
 use crate::data_file::{self, DataFileError};
 use crate::dataset::labels::{N_MATERIALS, N_THICKNESSES, THICKNESS_M, THICKNESS_NAMES};
 use serde::{Deserialize, Serialize};
@@ -48,6 +49,23 @@ pub struct FeedParams {
     pub approach_speed_m_per_s: Param,
     /// Commanded feed speed while cutting, m/s.
     pub feed_speed_m_per_s: Param,
+    /// The operator's corrective moves on this material (`[[feed.adjustments]]`, the fields of a
+    /// scenario's `[[operator.adjustments]]`): each replaces the scenario's adjustment of the same
+    /// axis and phase, or adds one. (default: the scenario's)
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub adjustments: Vec<Adjustment>,
+}
+
+impl FeedParams {
+    /// The corrective moves of an operator on this material: the scenario's `base`, each
+    /// replaced by this material's adjustment of the same axis and phase, then this material's
+    /// others.
+    pub fn adjustments_over(&self, base: &[Adjustment]) -> Vec<Adjustment> {
+        let mine = |a: &Adjustment| self.adjustments.iter().find(|m| m.axis == a.axis && m.phase == a.phase);
+        let mut out: Vec<Adjustment> = base.iter().map(|a| mine(a).unwrap_or(a).clone()).collect();
+        out.extend(self.adjustments.iter().filter(|m| !base.iter().any(|a| a.axis == m.axis && a.phase == m.phase)).cloned());
+        out
+    }
 }
 
 /// One thickness a material comes in.
@@ -178,6 +196,14 @@ impl Material {
         check(path, "feed.approach_speed_m_per_s", &m.feed.approach_speed_m_per_s, Some(0.0), None)?;
         check(path, "feed.feed_speed_m_per_s", &m.feed.feed_speed_m_per_s, Some(0.0), None)?;
         let invalid = |field: &str, problem: String| SpecimenError::from(DataFileError::invalid(path, field, problem));
+        for (i, a) in m.feed.adjustments.iter().enumerate() {
+            if let Some(problem) = a.problem() {
+                return Err(invalid(&format!("feed.adjustments[{i}]"), problem));
+            }
+            if let Some(k) = m.feed.adjustments[..i].iter().position(|o| o.axis == a.axis && o.phase == a.phase) {
+                return Err(invalid(&format!("feed.adjustments[{i}]"), format!("the same axis and phase as feed.adjustments[{k}]: one adjustment per axis and phase")));
+            }
+        }
         if m.material_label >= N_MATERIALS {
             return Err(invalid("material_label", format!("{} is not a material label (0..={})", m.material_label, N_MATERIALS - 1)));
         }
