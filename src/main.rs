@@ -377,6 +377,10 @@ fn run_replay(cmd: ReplayCmd) -> Result<()> {
                 }
             }
         }
+        println!("across the feed (blade x range over the flagged span, median per specimen), recorded / simulated:");
+        for (k, (r, s)) in replay::across_feed_by_specimen(&per_cut) {
+            println!("  cut_{k}: {:.1} / {:.1} mm ({} cuts)", 1e3 * r.range_median_m, 1e3 * s.range_median_m, r.cuts);
+        }
         eprintln!("replayed {} cuts into {} in {:.1} s", per_cut.len(), cmd.out.display(), start.elapsed().as_secs_f64());
         return Ok(());
     }
@@ -398,7 +402,7 @@ fn run_replay(cmd: ReplayCmd) -> Result<()> {
     let r = replay::replay(&plan, &bag, &specimen, rep, &bag_path).with_context(|| format!("{}: no joint states to replay", bag_path.display()))?;
     std::fs::create_dir_all(&cmd.out)?;
     cutbench::sim::compare::show_episode(&r.recorded, &r.simulated, &cmd.out.join(format!("replay_cut_{spec_no}_{rep}.png")))?;
-    replay::write(&cmd.out, &r.errors, &[replay::CutReplay { cut: format!("cut_{spec_no}_{rep}"), rmse: r.errors.rmse(), rows: r.errors.rows.clone() }])?;
+    replay::write(&cmd.out, &r.errors, &[replay::CutReplay::of(format!("cut_{spec_no}_{rep}"), &r)])?;
     for (ch, phases) in r.errors.rmse() {
         for (ph, v) in phases {
             println!("{ch:8} {ph:7} RMSE j1..j6: {}", v.iter().map(|x| format!("{x:.4}")).collect::<Vec<_>>().join(" "));

@@ -218,6 +218,15 @@ fn replay_takes_the_cut_from_the_file_name_or_the_flags_and_checks_the_bag() {
     let o = cutbench(&["replay", "--bag", bag_path.to_str().unwrap(), "--real", real.to_str().unwrap(), "--out", d.path().join("b").to_str().unwrap()], &root());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success() && err.contains("as cut_4_2 (from the file name") && err.contains("match the real export"), "{err}");
+    // replay.json carries the cut's motion across the feed and its specimen's medians.
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.path().join("b/replay.json")).unwrap()).unwrap();
+    let cut = &json["per_cut"][0]["across_feed"];
+    let spec = &json["across_feed_by_specimen"]["cut_4"];
+    for side in ["recorded", "simulated"] {
+        assert!(cut[side]["range_m"].as_f64().unwrap() > 0.01, "{json}");
+        assert_eq!(spec[side]["range_median_m"], cut[side]["range_m"], "one cut: its median is its range");
+        assert_eq!(spec[side]["cuts"], 1);
+    }
 }
 
 #[test]

@@ -249,6 +249,11 @@ fn replaying_a_real_bag_tracks_the_recorded_arm() {
     // Phases: cut_4_2 has 17 flagged rows, 45 more in its cut phase, 27 outside it.
     assert!(r.errors.rows["contact"] > 5 && r.errors.rows["free"] > 20 && r.errors.rows["cut_unflagged"] > 20, "{:?}", r.errors.rows);
     assert_eq!(r.recorded.len(), r.simulated.len());
+    // The replayed arm carries the blade sideways as the real one did under the same commands:
+    // cut_4_2's blade crosses 72 mm of base x over its flagged span, recorded and simulated.
+    let a = r.across_feed.expect("cut_4_2 has a flagged span");
+    assert!((a.recorded.range_m - 0.0722).abs() < 0.0005, "{a:?}");
+    assert!((a.simulated.range_m / a.recorded.range_m - 1.0).abs() < 0.25 && (a.simulated.speed_m_per_s / a.recorded.speed_m_per_s - 1.0).abs() < 0.25, "{a:?}");
 }
 
 #[test]

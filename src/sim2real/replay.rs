@@ -12,6 +12,7 @@
 
 use super::bag::{read_bag, Bag, BagError};
 use crate::dataset::heuristic::{cutting_flag, kept_rows};
+use crate::dataset::lateral::{by_specimen, lateral_motion, LateralMotion, LateralStats};
 use crate::dataset::{Cut, N_JOINTS};
 use crate::robot::Kinematics;
 use crate::sim::episode::{self, Driver};
@@ -88,6 +89,20 @@ pub struct Replayed {
     pub errors: Errors,
     /// The simulated episode's summary (contact force statistics among them).
     pub summary: crate::sim::episode::EpisodeSummary,
+    /// How far the blade moves across the feed over the recorded flagged span, recorded and
+    /// simulated (`None` with fewer than two flagged rows).
+    pub across_feed: Option<AcrossFeed>,
+}
+
+/// The blade's motion across the feed over a cut's flagged span ([`crate::dataset::lateral`]),
+/// recorded and replayed: whether the simulated arm carries the blade sideways as the real one
+/// did under the same commands.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AcrossFeed {
+    /// The recorded joint states.
+    pub recorded: LateralMotion,
+    /// The simulated ones.
+    pub simulated: LateralMotion,
 }
 
 fn cut_of(name_specimen: u32, repetition: u32, path: &Path, material: usize, thickness: usize) -> Cut {
@@ -229,7 +244,12 @@ pub fn replay(plan: &Plan, bag: &Bag, specimen: &Specimen, repetition: u32, path
             c.cutting.push(flag);
         }
     }
-    Some(Replayed { recorded: rec, simulated: sim, errors, summary: ep.summary })
+    let x = |q: &[f64; N_JOINTS]| kin.blade(q).position[0];
+    let across_feed = match (lateral_motion(&[&rec], x).first(), lateral_motion(&[&sim], x).first()) {
+        (Some(&recorded), Some(&simulated)) => Some(AcrossFeed { recorded, simulated }),
+        _ => None,
+    };
+    Some(Replayed { recorded: rec, simulated: sim, errors, summary: ep.summary, across_feed })
 }
 
 /// One replayed cut in `replay.json`.
@@ -241,6 +261,23 @@ pub struct CutReplay {
     pub rmse: BTreeMap<String, BTreeMap<String, [f64; N_JOINTS]>>,
     /// Rows compared per phase.
     pub rows: BTreeMap<String, usize>,
+    /// The blade's motion across the feed, recorded and simulated.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub across_feed: Option<AcrossFeed>,
+}
+
+impl CutReplay {
+    /// The `replay.json` entry of a replayed cut.
+    pub fn of(cut: String, r: &Replayed) -> CutReplay {
+        CutReplay { cut, rmse: r.errors.rmse(), rows: r.errors.rows.clone(), across_feed: r.across_feed }
+    }
+}
+
+/// Per specimen, the median motion across the feed of the replayed cuts: (recorded, simulated).
+pub fn across_feed_by_specimen(per_cut: &[CutReplay]) -> BTreeMap<u32, (LateralStats, LateralStats)> {
+    let (rec, sim): (Vec<LateralMotion>, Vec<LateralMotion>) = per_cut.iter().filter_map(|c| c.across_feed).map(|a| (a.recorded, a.simulated)).unzip();
+    let (rec, sim) = (by_specimen(&rec), by_specimen(&sim));
+    rec.into_iter().filter_map(|(k, r)| sim.get(&k).map(|s| (k, (r, s.clone())))).collect()
 }
 
 /// Which bags `replay --all` replays.
@@ -282,7 +319,7 @@ pub fn replay_all(plan: &Plan, real: &Path, which: BagSelection, progress: bool)
             let Some(s) = specimens.iter().find(|s| s.number == *spec) else { return Ok(None) };
             let r = replay(plan, &bag, s, *rep, path);
             pb.inc(1);
-            Ok(r.map(|r| (CutReplay { cut: format!("cut_{spec}_{rep}"), rmse: r.errors.rmse(), rows: r.errors.rows.clone() }, r.errors)))
+            Ok(r.map(|r| (CutReplay::of(format!("cut_{spec}_{rep}"), &r), r.errors)))
         })
         .collect();
     pb.finish_and_clear();
@@ -306,6 +343,7 @@ pub fn write(out: &Path, pooled: &Errors, per_cut: &[CutReplay]) -> Result<(), G
         "rows": pooled.rows,
         "units": "position rad, velocity rad/s, torque N·m; phase contact = the export's heuristic flag, free = outside the cut phase (first flag − 1 s … last flag + 1 s), cut_unflagged = inside it, not flagged",
         "per_cut": per_cut,
+        "across_feed_by_specimen": across_feed_by_specimen(per_cut).into_iter().map(|(k, (r, s))| (format!("cut_{k}"), serde_json::json!({ "recorded": r, "simulated": s }))).collect::<serde_json::Map<_, _>>(),
     });
     let p = out.join("replay.json");
     crate::io::write_atomic(&p, serde_json::to_string_pretty(&json).expect("serialisable").as_bytes()).map_err(|source| GenerateError::Io { path: p, source })
