@@ -583,7 +583,16 @@ fn compare_and_show_episode_write_their_outputs() {
     std::fs::write(&short, text.lines().take(text.lines().count() - 1).map(|l| format!("{l}\n")).collect::<String>()).unwrap();
     for e in [cutbench::sim2real::passes::synthetic_passes(&kin, &synthetic).unwrap_err().to_string(), cutbench::sim2real::labels::study(&synthetic).unwrap_err().to_string()] {
         assert!(e.contains(&synthetic.cuts[1].name()) && e.contains("contact.csv") && e.contains("rows"), "{e}");
+        assert!(!e.contains("line"), "a whole-file problem names no line: {e}");
     }
+    // A bad value names its line (the header is line 1).
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    let mut fields: Vec<String> = lines[2].split(',').map(String::from).collect();
+    fields[1] = "2".into();
+    lines[2] = fields.join(",");
+    std::fs::write(&short, lines.iter().map(|l| format!("{l}\n")).collect::<String>()).unwrap();
+    let e = cutbench::sim2real::labels::study(&synthetic).unwrap_err().to_string();
+    assert!(e.contains("contact.csv, line 3") && e.contains("expected 0 or 1"), "{e}");
     std::fs::write(&short, text).unwrap();
     std::fs::remove_file(synthetic.cuts[0].path.join("contact.csv")).unwrap();
     let e = cutbench::sim2real::passes::synthetic_passes(&kin, &synthetic).unwrap_err().to_string();

@@ -70,12 +70,12 @@ pub enum DatasetError {
         found: usize,
     },
     /// A table file (with a header) is malformed.
-    #[error("{path}, line {line}: {problem}")]
+    #[error("{}{}: {problem}", .path.display(), .line.map_or(String::new(), |l| format!(", line {l}")))]
     Table {
         /// The file.
         path: PathBuf,
-        /// 1-based line (0: the file as a whole).
-        line: usize,
+        /// 1-based line (`None`: the file as a whole).
+        line: Option<usize>,
         /// What is wrong.
         problem: String,
     },

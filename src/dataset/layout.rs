@@ -69,15 +69,15 @@ pub fn read_contact(dir: &Path) -> Result<Option<Vec<ContactRow>>, DatasetError>
     if !path.is_file() {
         return Ok(None);
     }
-    let bad = |line: u64, problem: String| DatasetError::Table { path: path.clone(), line: line as usize, problem };
-    let mut r = csv::Reader::from_path(&path).map_err(|e| bad(0, e.to_string()))?;
-    let header = r.headers().map_err(|e| bad(1, e.to_string()))?.iter().collect::<Vec<_>>().join(",");
+    let bad = |line: Option<u64>, problem: String| DatasetError::Table { path: path.clone(), line: line.map(|l| l as usize), problem };
+    let mut r = csv::Reader::from_path(&path).map_err(|e| bad(None, e.to_string()))?;
+    let header = r.headers().map_err(|e| bad(Some(1), e.to_string()))?.iter().collect::<Vec<_>>().join(",");
     if header != CONTACT_HEADER {
-        return Err(bad(1, format!("header `{header}`, expected `{CONTACT_HEADER}`")));
+        return Err(bad(Some(1), format!("header `{header}`, expected `{CONTACT_HEADER}`")));
     }
     let mut rows = Vec::new();
     for rec in r.deserialize::<ContactRow>() {
-        let row = rec.map_err(|e| bad(e.position().map_or(0, |p| p.line()), e.to_string()))?;
+        let row = rec.map_err(|e| bad(e.position().map(|p| p.line()), e.to_string()))?;
         rows.push(row);
     }
     Ok(Some(rows))
@@ -88,7 +88,7 @@ pub fn read_contact(dir: &Path) -> Result<Option<Vec<ContactRow>>, DatasetError>
 pub fn cut_contact(cut: &super::Cut) -> Result<Option<Vec<ContactRow>>, DatasetError> {
     let Some(rows) = read_contact(&cut.path)? else { return Ok(None) };
     if rows.len() != cut.len() {
-        return Err(DatasetError::Table { path: cut.path.join(CONTACT_FILE), line: 0, problem: format!("{} rows, the joint files have {}", rows.len(), cut.len()) });
+        return Err(DatasetError::Table { path: cut.path.join(CONTACT_FILE), line: None, problem: format!("{} rows, the joint files have {}", rows.len(), cut.len()) });
     }
     Ok(Some(rows))
 }
@@ -107,7 +107,7 @@ pub fn root_contact(ds: &super::Dataset) -> Result<Option<Vec<Vec<ContactRow>>>,
         .map(|(rows, c)| {
             rows.ok_or_else(|| DatasetError::Table {
                 path: c.path.join(CONTACT_FILE),
-                line: 0,
+                line: None,
                 problem: "missing, although other cuts of the root have one (a synthetic root written by `cutbench generate` has one in every cut)".into(),
             })
         })
@@ -120,7 +120,7 @@ pub fn root_contact(ds: &super::Dataset) -> Result<Option<Vec<Vec<ContactRow>>>,
 pub fn synthetic_contact(ds: &super::Dataset) -> Result<Vec<Vec<ContactRow>>, DatasetError> {
     root_contact(ds)?.ok_or_else(|| DatasetError::Table {
         path: ds.root.join(DATA_DIR),
-        line: 0,
+        line: None,
         problem: format!("no cut has a {CONTACT_FILE}: a synthetic root (written by `cutbench generate`) is needed here"),
     })
 }
