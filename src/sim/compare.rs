@@ -338,16 +338,15 @@ pub fn markdown(c: &Comparison) -> String {
     let _ = writeln!(s, "# Real vs synthetic\n\nReal: `{}`; synthetic: `{}`.\n", c.real, c.synthetic);
     let _ = writeln!(s, "## Per specimen\n\n| specimen | cuts real / syn | rows per cut real / syn | cutting fraction real / syn |\n|---|---|---|---|");
     for (k, (r, y)) in &c.specimens {
-        let f = |g: &Option<GroupStats>, w: &dyn Fn(&GroupStats) -> String| g.as_ref().map(w).unwrap_or_else(|| "—".into());
         let _ = writeln!(
             s,
             "| {k} | {} / {} | {} / {} | {} / {} |",
-            f(r, &|g| g.cuts.to_string()),
-            f(y, &|g| g.cuts.to_string()),
-            f(r, &|g| format!("{:.1} ± {:.1}", g.rows_mean, g.rows_std)),
-            f(y, &|g| format!("{:.1} ± {:.1}", g.rows_mean, g.rows_std)),
-            f(r, &|g| format!("{:.3}", g.cutting_fraction)),
-            f(y, &|g| format!("{:.3}", g.cutting_fraction)),
+            cell(r, &|g| g.cuts.to_string()),
+            cell(y, &|g| g.cuts.to_string()),
+            cell(r, &|g| format!("{:.1} ± {:.1}", g.rows_mean, g.rows_std)),
+            cell(y, &|g| format!("{:.1} ± {:.1}", g.rows_mean, g.rows_std)),
+            cell(r, &|g| format!("{:.3}", g.cutting_fraction)),
+            cell(y, &|g| format!("{:.3}", g.cutting_fraction)),
         );
     }
     let (r, y) = &c.overall;
@@ -370,24 +369,23 @@ pub fn markdown(c: &Comparison) -> String {
     let _ = writeln!(s, "| mean speed, synthetic / real | | {} |", j6(&ratio(&r.speed_mean_rad_per_s, &y.speed_mean_rad_per_s), 2));
     let _ = writeln!(s, "\n## Blade contact force per specimen (real: fixture F/T, LVL only; synthetic: force on the blade)\n\n| specimen | episodes real / syn | mean \\|F\\| in contact (N) real / syn | per mm (N/mm) real / syn | vibration RMS (N) real / syn | vibration lag-1 at 200 Hz real / syn | down / across (−Fz / \\|Fxy\\|) real / syn | contact time (s) real / syn |\n|---|---|---|---|---|---|---|---|");
     for (k, (r, y)) in &c.contact {
-        let f = |g: &Option<ContactStats>, w: &dyn Fn(&ContactStats) -> String| g.as_ref().map(w).unwrap_or_else(|| "—".into());
         let _ = writeln!(
             s,
             "| {k} | {} / {} | {} / {} | {} / {} | {} / {} | {} / {} | {} / {} | {} / {} |",
-            f(r, &|g| g.episodes.to_string()),
-            f(y, &|g| g.episodes.to_string()),
-            f(r, &|g| format!("{:.1}", g.force_mean_n)),
-            f(y, &|g| format!("{:.1}", g.force_mean_n)),
-            f(r, &|g| format!("{:.2}", g.force_per_mm_n)),
-            f(y, &|g| format!("{:.2}", g.force_per_mm_n)),
-            f(r, &|g| format!("{:.1}", g.vibration_rms_n)),
-            f(y, &|g| format!("{:.1}", g.vibration_rms_n)),
-            f(r, &|g| g.vibration_lag1.map_or("—".into(), |v| format!("{v:.2}"))),
-            f(y, &|g| g.vibration_lag1.map_or("—".into(), |v| format!("{v:.2}"))),
-            f(r, &|g| g.vertical_share.map_or("—".into(), |v| format!("{v:.2}"))),
-            f(y, &|g| g.vertical_share.map_or("—".into(), |v| format!("{v:.2}"))),
-            f(r, &|g| format!("{:.2}", g.contact_time_s)),
-            f(y, &|g| format!("{:.2}", g.contact_time_s)),
+            cell(r, &|g| g.episodes.to_string()),
+            cell(y, &|g| g.episodes.to_string()),
+            cell(r, &|g| format!("{:.1}", g.force_mean_n)),
+            cell(y, &|g| format!("{:.1}", g.force_mean_n)),
+            cell(r, &|g| format!("{:.2}", g.force_per_mm_n)),
+            cell(y, &|g| format!("{:.2}", g.force_per_mm_n)),
+            cell(r, &|g| format!("{:.1}", g.vibration_rms_n)),
+            cell(y, &|g| format!("{:.1}", g.vibration_rms_n)),
+            cell(r, &|g| g.vibration_lag1.map_or("—".into(), |v| format!("{v:.2}"))),
+            cell(y, &|g| g.vibration_lag1.map_or("—".into(), |v| format!("{v:.2}"))),
+            cell(r, &|g| g.vertical_share.map_or("—".into(), |v| format!("{v:.2}"))),
+            cell(y, &|g| g.vertical_share.map_or("—".into(), |v| format!("{v:.2}"))),
+            cell(r, &|g| format!("{:.2}", g.contact_time_s)),
+            cell(y, &|g| format!("{:.2}", g.contact_time_s)),
         );
     }
     if let Some(tf) = &c.torque_force {
@@ -425,7 +423,6 @@ pub fn markdown(c: &Comparison) -> String {
 
 /// The passes table (`super::passes`).
 fn passes_section(s: &mut String, p: &BTreeMap<u32, (Option<super::passes::PassStats>, Option<super::passes::PassStats>)>) {
-    use super::passes::PassStats;
     let _ = writeln!(
         s,
         "\n## Passes (contact from the F/T windows; real: LVL cuts with an aligned fixture log, synthetic: the simulated F/T)\n\nAn event is a run of contact rows, gaps of up to {} rows merged and runs shorter than {} rows dropped (as the blade-force events); a contact row of an event moves forward or back when the blade's feed coordinate (forward kinematics, along its direction in the second before the first contact) changes faster than {:.0} mm/s. Medians over cuts (first to last) and over gaps; the back share and forces pool the contact rows.\n\n| specimen | cuts real / syn | events per cut real / syn | first to last contact (s) real / syn | gap between events (s) real / syn | contact rows moving back real / syn | mean \\|F\\| moving forward (N) real / syn | mean \\|F\\| moving back (N) real / syn |\n|---|---|---|---|---|---|---|---|",
@@ -435,26 +432,30 @@ fn passes_section(s: &mut String, p: &BTreeMap<u32, (Option<super::passes::PassS
     );
     let o = |v: Option<f64>, prec: usize| v.map_or("—".to_string(), |v| format!("{v:.prec$}"));
     for (k, (r, y)) in p {
-        let f = |g: &Option<PassStats>, w: &dyn Fn(&PassStats) -> String| g.as_ref().map(w).unwrap_or_else(|| "—".into());
         let _ = writeln!(
             s,
             "| {k} | {} / {} | {} / {} | {} / {} | {} / {} | {} / {} | {} / {} | {} / {} |",
-            f(r, &|g| g.cuts.to_string()),
-            f(y, &|g| g.cuts.to_string()),
-            f(r, &|g| format!("{:.2}", g.events_per_cut)),
-            f(y, &|g| format!("{:.2}", g.events_per_cut)),
-            f(r, &|g| o(g.first_to_last_s, 1)),
-            f(y, &|g| o(g.first_to_last_s, 1)),
-            f(r, &|g| o(g.gap_s, 2)),
-            f(y, &|g| o(g.gap_s, 2)),
-            f(r, &|g| o(g.back_share, 2)),
-            f(y, &|g| o(g.back_share, 2)),
-            f(r, &|g| o(g.force_forward_n, 1)),
-            f(y, &|g| o(g.force_forward_n, 1)),
-            f(r, &|g| o(g.force_back_n, 1)),
-            f(y, &|g| o(g.force_back_n, 1)),
+            cell(r, &|g| g.cuts.to_string()),
+            cell(y, &|g| g.cuts.to_string()),
+            cell(r, &|g| format!("{:.2}", g.events_per_cut)),
+            cell(y, &|g| format!("{:.2}", g.events_per_cut)),
+            cell(r, &|g| o(g.first_to_last_s, 1)),
+            cell(y, &|g| o(g.first_to_last_s, 1)),
+            cell(r, &|g| o(g.gap_s, 2)),
+            cell(y, &|g| o(g.gap_s, 2)),
+            cell(r, &|g| o(g.back_share, 2)),
+            cell(y, &|g| o(g.back_share, 2)),
+            cell(r, &|g| o(g.force_forward_n, 1)),
+            cell(y, &|g| o(g.force_forward_n, 1)),
+            cell(r, &|g| o(g.force_back_n, 1)),
+            cell(y, &|g| o(g.force_back_n, 1)),
         );
     }
+}
+
+/// A table cell: `w` of a side's statistics, or a dash when that root lacks the group.
+fn cell<T>(g: &Option<T>, w: &dyn Fn(&T) -> String) -> String {
+    g.as_ref().map(w).unwrap_or_else(|| "—".into())
 }
 
 /// The lateral-motion table (`crate::dataset::lateral`).
@@ -465,17 +466,16 @@ fn lateral_section(s: &mut String, l: &BTreeMap<u32, (Option<LateralStats>, Opti
     );
     let mm = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{:.1}", 1e3 * v));
     for (k, (r, y)) in l {
-        let f = |g: &Option<LateralStats>, w: &dyn Fn(&LateralStats) -> String| g.as_ref().map(w).unwrap_or_else(|| "—".into());
         let _ = writeln!(
             s,
             "| {k} | {} / {} | {} / {} | {} | {} / {} |",
-            f(r, &|g| g.cuts.to_string()),
-            f(y, &|g| g.cuts.to_string()),
-            f(r, &|g| mm(Some(g.range_median_m))),
-            f(y, &|g| mm(Some(g.range_median_m))),
-            f(r, &|g| format!("{} / {}", mm(g.range_odd_even_m.0), mm(g.range_odd_even_m.1))),
-            f(r, &|g| mm(Some(g.speed_median_m_per_s))),
-            f(y, &|g| mm(Some(g.speed_median_m_per_s))),
+            cell(r, &|g| g.cuts.to_string()),
+            cell(y, &|g| g.cuts.to_string()),
+            cell(r, &|g| mm(Some(g.range_median_m))),
+            cell(y, &|g| mm(Some(g.range_median_m))),
+            cell(r, &|g| format!("{} / {}", mm(g.range_odd_even_m.0), mm(g.range_odd_even_m.1))),
+            cell(r, &|g| mm(Some(g.speed_median_m_per_s))),
+            cell(y, &|g| mm(Some(g.speed_median_m_per_s))),
         );
     }
 }

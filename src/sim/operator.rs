@@ -73,6 +73,12 @@ pub struct Adjustment {
 }
 
 impl Adjustment {
+    /// Whether `other` moves the same axis in the same phase (what a material's adjustment
+    /// replaces in a scenario's).
+    pub fn same_slot(&self, other: &Adjustment) -> bool {
+        self.axis == other.axis && self.phase == other.phase
+    }
+
     /// What is wrong with it, if anything.
     pub fn problem(&self) -> Option<String> {
         if !(self.rate_per_s >= 0.0 && self.rate_per_s.is_finite()) {

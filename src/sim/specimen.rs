@@ -61,9 +61,8 @@ impl FeedParams {
     /// replaced by this material's adjustment of the same axis and phase, then this material's
     /// others.
     pub fn adjustments_over(&self, base: &[Adjustment]) -> Vec<Adjustment> {
-        let mine = |a: &Adjustment| self.adjustments.iter().find(|m| m.axis == a.axis && m.phase == a.phase);
-        let mut out: Vec<Adjustment> = base.iter().map(|a| mine(a).unwrap_or(a).clone()).collect();
-        out.extend(self.adjustments.iter().filter(|m| !base.iter().any(|a| a.axis == m.axis && a.phase == m.phase)).cloned());
+        let mut out: Vec<Adjustment> = base.iter().map(|a| self.adjustments.iter().find(|m| m.same_slot(a)).unwrap_or(a).clone()).collect();
+        out.extend(self.adjustments.iter().filter(|m| !base.iter().any(|a| a.same_slot(m))).cloned());
         out
     }
 }
@@ -200,7 +199,7 @@ impl Material {
             if let Some(problem) = a.problem() {
                 return Err(invalid(&format!("feed.adjustments[{i}]"), problem));
             }
-            if let Some(k) = m.feed.adjustments[..i].iter().position(|o| o.axis == a.axis && o.phase == a.phase) {
+            if let Some(k) = m.feed.adjustments[..i].iter().position(|o| o.same_slot(a)) {
                 return Err(invalid(&format!("feed.adjustments[{i}]"), format!("the same axis and phase as feed.adjustments[{k}]: one adjustment per axis and phase")));
             }
         }
