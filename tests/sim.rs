@@ -285,6 +285,44 @@ fn a_stalled_saw_does_not_cut_through_in_one_short_pass() {
     assert!(cut.progress() > 0.0 && cut.progress() < 1.0);
 }
 
+#[test]
+fn a_blade_backed_out_of_the_kerf_leaves_the_cut_wood_cut_and_the_next_pass_resumes_at_the_front() {
+    // A first pass stops part of the way through; the operator backs the blade out along the
+    // kerf (the disc still inside the rod's volume for most of it) and feeds again.
+    let (t, v, dt) = (0.009525, 0.04, 0.001);
+    let mut cut = Cut::new(contact(3e5, 37_500.0, 1e9), rod(t));
+    let mut rng = cutbench::seed::rng(0, "test");
+    let axis = [0.0, 0.0, 1.0];
+    let feed_of = |y: f64| -(y + 0.1);
+    let mut y = -0.1 + 0.5 * t + 0.0159 + 0.001;
+    for _ in 0..300 {
+        cut.step([0.0, y, 0.0], [0.0, -v, 0.0], axis, dt, &mut rng);
+        y -= v * dt;
+    }
+    let progress = cut.progress();
+    assert!(progress > 0.1 && progress < 0.9 && !cut.severed, "a partial first pass: progress {progress:.2}");
+    let (mut in_kerf, mut front) = (0, cut.front_m);
+    for _ in 0..500 {
+        y += v * dt;
+        in_kerf += cut.overlaps([0.0, y, 0.0], axis) as usize;
+        cut.step([0.0, y, 0.0], [0.0, v, 0.0], axis, dt, &mut rng);
+        assert!(cut.front_m >= front, "backing out at {:.1} mm, the cut front moved back from {:.2} to {:.2} mm", feed_of(y) * 1e3, front * 1e3, cut.front_m * 1e3);
+        front = cut.front_m;
+    }
+    assert!(in_kerf > 100 && feed_of(y) < front - 0.01, "the disc backed out through the kerf ({in_kerf} steps inside the rod's volume) and clear of the front");
+    let mut first_contact = None;
+    for _ in 0..1000 {
+        let o = cut.step([0.0, y, 0.0], [0.0, -v, 0.0], axis, dt, &mut rng);
+        if o.engaged_width_m > 0.0 && first_contact.is_none() {
+            first_contact = Some(feed_of(y));
+        }
+        y -= v * dt;
+    }
+    let at = first_contact.expect("the second pass reaches the wood");
+    assert!((at - front).abs() <= v * dt + 1e-9, "the second pass meets the wood at the front ({:.2} mm), not at {:.2} mm", front * 1e3, at * 1e3);
+    assert!(cut.progress() > progress, "and cuts on from there");
+}
+
 fn scenario_text() -> String {
     std::fs::read_to_string(root().join("scenarios/smoke.toml")).unwrap()
 }

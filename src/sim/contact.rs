@@ -31,7 +31,11 @@
 //! magnitude uses the 2-D strip model above in the plane of the blade centre.
 //!
 //! Limitation: the cut front is one scalar along the feed, so lateral drift between passes
-//! is approximated (the envelope is taken at the current lateral offset).
+//! is approximated (the envelope is taken at the current lateral offset): a disc moved sideways
+//! in the kerf counts strips it never reached as cut. Judging the strips only while the disc is
+//! in the wood severs 104 instead of 170 of `paper_twin`'s 180 cuts, the rest then missing the
+//! wood left on a re-approach along the start line; per-strip cut surfaces are the fix
+//! (docs/results.md, sessions 16 and 19).
 
 use parry3d::math::{Pose, Vector};
 use parry3d::query;
@@ -201,7 +205,10 @@ impl Cut {
         // Cut-front advance from the mean normal force (soft stall: capped at the stall force).
         let f_eff = normal.min(p.stall_force_n);
         self.front_speed_m_per_s = if width > 0.0 { ((f_eff / width - p.edge_force_n_per_m) / p.cutting_resistance_n_s_per_m2).max(0.0) } else { 0.0 };
-        self.front_m = (self.front_m + self.front_speed_m_per_s * dt_s).min(feed);
+        // The front is the furthest the kerf has reached: it advances no further than the blade
+        // and never back with it (a disc backing out along its kerf leaves the cut wood cut, so
+        // the next pass resumes there).
+        self.front_m = self.front_m.max((self.front_m + self.front_speed_m_per_s * dt_s).min(feed));
         if width == 0.0 {
             return ContactOutput { stalled, ..Default::default() };
         }
