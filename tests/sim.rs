@@ -563,6 +563,12 @@ fn compare_and_show_episode_write_their_outputs() {
         assert_eq!(r, s);
     }
     assert_eq!(c.overall.0.rows_mean, c.overall.1.rows_mean);
+    let mut rows: Vec<usize> = synthetic.cuts.iter().map(|c| c.len()).collect();
+    rows.sort();
+    let n = rows.len();
+    let middle = if n % 2 == 1 { rows[n / 2] as f64 } else { 0.5 * (rows[n / 2 - 1] + rows[n / 2]) as f64 };
+    assert_eq!(c.overall.1.rows_median, middle, "{n} cuts: {rows:?}");
+    assert_eq!(compare::specimen_bands(&c.specimens), compare::Bands { specimens: 2, rows_within: 2, flags_within: 2 });
     // Contact statistics come from episode.json on the synthetic side.
     assert!(c.contact.values().all(|(_, s)| s.as_ref().is_some_and(|s| s.force_mean_n > 0.0)));
     let lag1: Vec<f64> = c.contact.values().filter_map(|(_, s)| s.as_ref().and_then(|s| s.vibration_lag1)).collect();
@@ -635,6 +641,23 @@ fn compare_and_show_episode_write_their_outputs() {
     std::fs::remove_file(synthetic.cuts[0].path.join("contact.csv")).unwrap();
     let e = cutbench::sim2real::passes::synthetic_passes(&kin, &synthetic).unwrap_err().to_string();
     assert!(e.contains("contact.csv") && e.contains(&synthetic.cuts[0].name()), "{e}");
+}
+
+#[test]
+fn issue_9s_bars_count_the_specimens_within_them_by_median_rows_and_flagged_fraction() {
+    use cutbench::sim::compare::{specimen_bands, Bands, GroupStats};
+    // The real specimen: median 100 rows (mean 140: a long tail), 10 % of its rows flagged.
+    let g = |median: f64, mean: f64, flagged: f64| GroupStats { cuts: 5, rows_median: median, rows_mean: mean, cutting_fraction: flagged, ..Default::default() };
+    let real = g(100.0, 140.0, 0.10);
+    let specimens = std::collections::BTreeMap::from([
+        (1, (Some(real.clone()), Some(g(80.0, 100.0, 0.071)))),  // both just inside
+        (2, (Some(real.clone()), Some(g(125.0, 125.0, 0.142)))), // both just inside
+        (3, (Some(real.clone()), Some(g(79.0, 140.0, 0.069)))),  // both just outside (the mean would be in)
+        (4, (Some(real.clone()), Some(g(126.0, 100.0, 0.144)))), // both just outside
+        (5, (Some(real.clone()), Some(g(100.0, 100.0, 0.30)))),  // rows in, flags out
+        (6, (Some(real.clone()), None)),                         // not in both roots: not counted
+    ]);
+    assert_eq!(specimen_bands(&specimens), Bands { specimens: 5, rows_within: 3, flags_within: 2 });
 }
 
 #[test]

@@ -25,6 +25,9 @@ pub struct GroupStats {
     pub rows_mean: f64,
     /// Std of rows per cut.
     pub rows_std: f64,
+    /// Median rows per cut.
+    #[serde(default)]
+    pub rows_median: f64,
     /// Fraction of rows flagged cutting.
     pub cutting_fraction: f64,
     /// Minimum joint position, rad.
@@ -55,6 +58,7 @@ pub fn group_stats(cuts: &[&Cut]) -> GroupStats {
     let rows: Vec<f64> = cuts.iter().map(|c| c.len() as f64).collect();
     s.rows_mean = rows.iter().sum::<f64>() / rows.len() as f64;
     s.rows_std = (rows.iter().map(|r| (r - s.rows_mean).powi(2)).sum::<f64>() / rows.len() as f64).sqrt();
+    s.rows_median = median(rows);
     let total: usize = cuts.iter().map(|c| c.len()).sum();
     s.cutting_fraction = cuts.iter().flat_map(|c| &c.cutting).filter(|&&f| f).count() as f64 / total.max(1) as f64;
     for j in 0..N_JOINTS {
@@ -336,19 +340,31 @@ fn j6(v: &[f64; N_JOINTS], prec: usize) -> String {
 pub fn markdown(c: &Comparison) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# Real vs synthetic\n\nReal: `{}`; synthetic: `{}`.\n", c.real, c.synthetic);
-    let _ = writeln!(s, "## Per specimen\n\n| specimen | cuts real / syn | rows per cut real / syn | cutting fraction real / syn |\n|---|---|---|---|");
+    let _ = writeln!(s, "## Per specimen\n\n| specimen | cuts real / syn | rows per cut real / syn | median rows real / syn | cutting fraction real / syn | synthetic / real: median rows, cutting fraction |\n|---|---|---|---|---|---|");
     for (k, (r, y)) in &c.specimens {
+        let ratios = match (r, y) {
+            (Some(r), Some(y)) => format!("{:.2}, {:.2}", y.rows_median / r.rows_median, y.cutting_fraction / r.cutting_fraction),
+            _ => "—".into(),
+        };
         let _ = writeln!(
             s,
-            "| {k} | {} / {} | {} / {} | {} / {} |",
+            "| {k} | {} / {} | {} / {} | {} / {} | {} / {} | {ratios} |",
             cell(r, &|g| g.cuts.to_string()),
             cell(y, &|g| g.cuts.to_string()),
             cell(r, &|g| format!("{:.1} ± {:.1}", g.rows_mean, g.rows_std)),
             cell(y, &|g| format!("{:.1} ± {:.1}", g.rows_mean, g.rows_std)),
+            cell(r, &|g| format!("{:.1}", g.rows_median)),
+            cell(y, &|g| format!("{:.1}", g.rows_median)),
             cell(r, &|g| format!("{:.3}", g.cutting_fraction)),
             cell(y, &|g| format!("{:.3}", g.cutting_fraction)),
         );
     }
+    let b = specimen_bands(&c.specimens);
+    let _ = writeln!(
+        s,
+        "\nWithin issue 9's bars (median rows per cut {:.2}–{:.2}× and cutting fraction {:.2}–{:.2}× the real specimen's): rows {} of {} specimens, cutting fraction {} of {}.",
+        ROWS_BAND.0, ROWS_BAND.1, FLAG_BAND.0, FLAG_BAND.1, b.rows_within, b.specimens, b.flags_within, b.specimens
+    );
     let (r, y) = &c.overall;
     let _ = writeln!(s, "\n## Per joint, all cuts (j1 / … / j6)\n\n| statistic | real | synthetic |\n|---|---|---|");
     let rows: [(&str, &dyn Fn(&GroupStats) -> String); 8] = [
@@ -454,6 +470,34 @@ fn passes_section(s: &mut String, p: &BTreeMap<u32, (Option<super::passes::PassS
 }
 
 /// A table cell: `w` of a side's statistics, or a dash when that root lacks the group.
+/// Issue 9's bar on a specimen's median episode length, synthetic / real.
+pub const ROWS_BAND: (f64, f64) = (0.8, 1.25);
+/// Issue 9's bar on a specimen's flagged (cutting) fraction, synthetic / real.
+pub const FLAG_BAND: (f64, f64) = (0.7, 1.43);
+
+/// How many specimens (of those in both roots) are within [`ROWS_BAND`] and [`FLAG_BAND`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Bands {
+    /// Specimens in both roots.
+    pub specimens: usize,
+    /// Of them, median rows per cut within [`ROWS_BAND`] of the real.
+    pub rows_within: usize,
+    /// Of them, cutting fraction within [`FLAG_BAND`] of the real.
+    pub flags_within: usize,
+}
+
+/// Counts the specimens within issue 9's bars.
+pub fn specimen_bands(specimens: &BTreeMap<u32, (Option<GroupStats>, Option<GroupStats>)>) -> Bands {
+    let within = |x: f64, (lo, hi): (f64, f64)| x >= lo && x <= hi;
+    let mut b = Bands::default();
+    for (r, y) in specimens.values().filter_map(|(r, y)| r.as_ref().zip(y.as_ref())) {
+        b.specimens += 1;
+        b.rows_within += within(y.rows_median / r.rows_median, ROWS_BAND) as usize;
+        b.flags_within += within(y.cutting_fraction / r.cutting_fraction, FLAG_BAND) as usize;
+    }
+    b
+}
+
 fn cell<T>(g: &Option<T>, w: &dyn Fn(&T) -> String) -> String {
     g.as_ref().map(w).unwrap_or_else(|| "—".into())
 }
