@@ -362,7 +362,7 @@ pub fn markdown(c: &Comparison) -> String {
     let b = specimen_bands(&c.specimens);
     let _ = writeln!(
         s,
-        "\nWithin issue 9's bars (median rows per cut {:.2}–{:.2}× and cutting fraction {:.2}–{:.2}× the real specimen's): rows {} of {} specimens, cutting fraction {} of {}.",
+        "\nWithin the target bands (median rows per cut {:.2}–{:.2}× and cutting fraction {:.2}–{:.2}× the real specimen's; issue 9): rows {} of {} specimens, cutting fraction {} of {}.",
         ROWS_BAND.0, ROWS_BAND.1, FLAG_BAND.0, FLAG_BAND.1, b.rows_within, b.specimens, b.flags_within, b.specimens
     );
     let (r, y) = &c.overall;
@@ -469,7 +469,6 @@ fn passes_section(s: &mut String, p: &BTreeMap<u32, (Option<super::passes::PassS
     }
 }
 
-/// A table cell: `w` of a side's statistics, or a dash when that root lacks the group.
 /// Issue 9's bar on a specimen's median episode length, synthetic / real.
 pub const ROWS_BAND: (f64, f64) = (0.8, 1.25);
 /// Issue 9's bar on a specimen's flagged (cutting) fraction, synthetic / real.
@@ -498,6 +497,7 @@ pub fn specimen_bands(specimens: &BTreeMap<u32, (Option<GroupStats>, Option<Grou
     b
 }
 
+/// A table cell: `w` of a side's statistics, or a dash when that root lacks the group.
 fn cell<T>(g: &Option<T>, w: &dyn Fn(&T) -> String) -> String {
     g.as_ref().map(w).unwrap_or_else(|| "—".into())
 }
