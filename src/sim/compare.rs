@@ -222,8 +222,12 @@ pub struct Comparison {
 pub fn lateral_of(kin: &crate::robot::Kinematics, real: &Dataset, synthetic: &Dataset) -> BTreeMap<u32, (Option<LateralStats>, Option<LateralStats>)> {
     let x = |q: &[f64; N_JOINTS]| kin.blade(q).position[0];
     let of = |d: &Dataset| lateral::by_specimen(&lateral::lateral_motion(&d.cuts.iter().collect::<Vec<_>>(), x));
-    let (r, y) = (of(real), of(synthetic));
-    r.keys().chain(y.keys()).map(|k| (*k, (r.get(k).cloned(), y.get(k).cloned()))).collect()
+    side_by_side(&of(real), &of(synthetic))
+}
+
+/// Two roots' per-specimen values side by side; a specimen appears when either root has it.
+fn side_by_side<T: Clone>(real: &BTreeMap<u32, T>, synthetic: &BTreeMap<u32, T>) -> BTreeMap<u32, (Option<T>, Option<T>)> {
+    real.keys().chain(synthetic.keys()).map(|k| (*k, (real.get(k).cloned(), synthetic.get(k).cloned()))).collect()
 }
 
 /// The blade's move from start to cut height in both roots, and the rod's cut levels fitted on
@@ -301,10 +305,7 @@ pub struct TorqueForce {
 pub fn compare(real: &Dataset, synthetic: &Dataset) -> Result<Comparison, crate::dataset::DatasetError> {
     let (rp, ra) = dataset_stats(real);
     let (sp, sa) = dataset_stats(synthetic);
-    let mut specimens = BTreeMap::new();
-    for k in rp.keys().chain(sp.keys()) {
-        specimens.insert(*k, (rp.get(k).cloned(), sp.get(k).cloned()));
-    }
+    let specimens = side_by_side(&rp, &sp);
     let contact = contact_comparison(real, synthetic)?;
     let (r, y): (Vec<&Cut>, Vec<&Cut>) = (real.cuts.iter().collect(), synthetic.cuts.iter().collect());
     let mut zero = ZeroVelocity { real: zero_velocity::zero_bins(&r, [0.0; N_JOINTS]), synthetic: zero_velocity::zero_bins(&y, [0.0; N_JOINTS]), fit: None };
