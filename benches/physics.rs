@@ -24,7 +24,7 @@ fn main() {
     // Peer: the bare plant, holding its start pose with gravity torques, single thread.
     let model = RobotModel::load(&RobotSpec::default(), &root.join("scenarios")).unwrap();
     let q0 = plan.scenario.start.joint_positions_rad;
-    let mut arm = Arm::new(&model, &q0, dt);
+    let mut arm = Arm::new(&model, &q0, dt, plan.scenario.physics.solver_substeps);
     arm.step(&[0.0; 6], [0.0; 3], [0.0; 3]);
     let n_bare = 20_000;
     let t0 = Instant::now();

@@ -27,7 +27,7 @@ fn a_known_force_on_the_simulated_blade_is_recovered_from_the_held_torques() {
     let q0 = plan.scenario.start.joint_positions_rad;
     for on_blade in [[6.0, -9.0, 14.0], [-20.0, 5.0, 0.0], [0.0, 0.0, -25.0]] {
         // Hold the pose with a stiff PD plus gravity compensation while the force acts.
-        let mut arm = Arm::new(&plan.robot, &q0, 0.001);
+        let mut arm = Arm::new(&plan.robot, &q0, 0.001, 4);
         arm.step(&[0.0; 6], [0.0; 3], [0.0; 3]);
         arm.set_q(&q0);
         // Gains from each joint's inertia (5 Hz, critically damped; the damping is the solver's

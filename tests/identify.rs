@@ -107,7 +107,7 @@ fn inverse_dynamics_at_rest_equals_the_physics_engines_gravity_torque() {
     let m = model();
     let d = Dynamics::new(&m).unwrap();
     for q in [Q0, [4.8047, 2.9248, 1.0020, 4.2032, 1.4458, 1.3233]] {
-        let mut arm = Arm::new(&m, &q, 0.001);
+        let mut arm = Arm::new(&m, &q, 0.001, 4);
         arm.step(&[0.0; 6], [0.0; 3], [0.0; 3]);
         arm.set_q(&q);
         let g = arm.gravity_torque();

@@ -27,7 +27,7 @@ fn every_robot_folder_holds_its_model_readme_changelog_and_license() {
         let spec = RobotSpec { urdf: urdfs[0].clone(), ..RobotSpec::default() };
         let model = RobotModel::load(&spec, &dir).unwrap_or_else(|e| panic!("robots/{name}: {e}"));
         Kinematics::new(&model).unwrap_or_else(|e| panic!("robots/{name}: {e}"));
-        let mut arm = Arm::new(&model, &[4.3, 3.2, 2.0, 5.4, 2.3, -0.5], 0.001);
+        let mut arm = Arm::new(&model, &[4.3, 3.2, 2.0, 5.4, 2.3, -0.5], 0.001, 4);
         for _ in 0..100 {
             let g = arm.gravity_torque();
             arm.step(&g, [0.0; 3], [0.0; 3]);

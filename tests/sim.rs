@@ -50,7 +50,7 @@ fn rapier_plant_and_k_model_agree_on_the_blade_pose() {
     let m = model();
     let kin = Kinematics::new(&m).unwrap();
     for q in [Q_START, Q_HOME, [4.0, 3.0, 2.0, 5.0, 2.0, -1.0]] {
-        let arm = Arm::new(&m, &q, 0.001);
+        let arm = Arm::new(&m, &q, 0.001, 4);
         let (c, _) = arm.blade_frame();
         let k = kin.blade(&q).position;
         assert!(close3(c, k, 1e-4), "rapier {c:?} vs k {k:?}");
@@ -81,7 +81,7 @@ fn tool_jacobian_matches_finite_differences() {
 /// episode with the given command gains, at dt = 1 ms.
 /// The arm of `m` at the start pose, at rest, stepped once (so its inertias are valid).
 fn settled_arm(m: &RobotModel) -> Arm {
-    let mut arm = Arm::new(m, &Q_START, 0.001);
+    let mut arm = Arm::new(m, &Q_START, 0.001, 4);
     arm.step(&[0.0; 6], [0.0; 3], [0.0; 3]);
     arm.set_q(&Q_START);
     arm
@@ -378,6 +378,12 @@ fn bad_data_files_name_the_file_and_field() {
     let sp = Path::new("scenarios/smoke.toml");
     let e = Scenario::parse(&scenario_text().replace("dt_s = 0.001 ", "dt_s = -0.001 "), sp).unwrap_err().to_string();
     assert!(e.contains("smoke.toml") && e.contains("physics.dt_s"), "{e}");
+    for bad in ["0", "17"] {
+        let e = Scenario::parse(&scenario_text().replace("dt_s = 0.001 ", &format!("solver_substeps = {bad}\ndt_s = 0.001 ")), sp).unwrap_err().to_string();
+        assert!(e.contains("smoke.toml") && e.contains("physics.solver_substeps") && e.contains("1 to 16"), "{bad}: {e}");
+    }
+    let two = Scenario::parse(&scenario_text().replace("dt_s = 0.001 ", "solver_substeps = 2\ndt_s = 0.001 "), sp).unwrap();
+    assert_eq!((two.physics.solver_substeps, Scenario::parse(&scenario_text(), sp).unwrap().physics.solver_substeps), (2, 1), "read when given, 1 when not");
     let e = Scenario::parse(&scenario_text().replace("randomize = [\"contact_stiffness\",", "randomize = [\"stiffnes\","), sp).unwrap_err().to_string();
     assert!(e.contains("stiffnes"), "{e}");
     let e = Scenario::parse(&scenario_text().replace("[rod]", "[rod]\nradius = 1.0"), sp).unwrap_err().to_string();

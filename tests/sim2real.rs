@@ -257,6 +257,40 @@ fn replaying_a_real_bag_tracks_the_recorded_arm() {
 }
 
 #[test]
+fn one_solver_substep_replays_a_real_cut_as_rapiers_four_do() {
+    // The default `physics.solver_substeps` (1) against rapier's own 4 over a whole replayed cut
+    // with contact (cut_4_2, dt 1 ms): measured max |Δq| 0.9 mrad, torque RMS 0.04 N·m, the same
+    // contact time (over the 72 held-out cuts: median max |Δq| 0.3 mrad, 70 of 72 under 4 mrad).
+    // The bounds sit below the servo's stiction band (1.1–4 mrad) and the replay's own error.
+    use cutbench::sim2real::{bag::read_bag, replay::replay};
+    let root = common::real_root();
+    let path = root.join("robot_data/cut_4/cut_4_2.bag");
+    let bag = read_bag(&path).unwrap();
+    let run = |substeps: usize| {
+        let mut plan = cutbench::sim::generate::Plan::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/paper_twin.toml"), None).unwrap();
+        plan.scenario.physics.solver_substeps = substeps;
+        let spec = plan.catalogue.specimens().into_iter().find(|s| s.number == 4).unwrap();
+        replay(&plan, &bag, &spec, 2, &path).unwrap()
+    };
+    let (one, four) = (run(1), run(4));
+    let (a, b) = (&one.simulated, &four.simulated);
+    assert_eq!(a.len(), b.len());
+    assert!(a.len() > 80, "a whole cut: {} rows", a.len());
+    let (mut dq, mut dtau2) = (0.0f64, [0.0f64; 6]);
+    for i in 0..a.len() {
+        for j in 0..6 {
+            dq = dq.max((a.position_rad[i][j] - b.position_rad[i][j]).abs());
+            dtau2[j] += (a.torque_nm[i][j] - b.torque_nm[i][j]).powi(2);
+        }
+    }
+    let dtau = dtau2.map(|s| (s / a.len() as f64).sqrt());
+    assert!(dq > 0.0, "the substep count reaches the plant");
+    assert!(dq < 0.003, "max |Δq| {dq:.5} rad");
+    assert!(dtau.iter().all(|&t| t < 0.15), "torque RMS {dtau:?} N·m");
+    assert!((one.summary.contact_time_s - four.summary.contact_time_s).abs() < 0.15, "{} vs {} s in contact", one.summary.contact_time_s, four.summary.contact_time_s);
+}
+
+#[test]
 fn the_calibration_optimiser_finds_a_known_optimum() {
     use cutbench::sim2real::calibrate::nelder_mead;
     // A shifted, scaled quadratic bowl with its minimum at (3, −1).

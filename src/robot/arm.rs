@@ -41,6 +41,9 @@ pub struct Arm {
     mean_fraction: [f64; 6],
     /// Torque each motor delivered in the last step, N·m.
     motor_nm: [f64; 6],
+    /// Per arm joint, the bodies distal of it (the links whose kinematic branch contains the
+    /// joint's link), in the multibody's link order: fixed by the topology, so found once.
+    distal: Vec<Vec<RigidBodyHandle>>,
 }
 
 impl std::fmt::Debug for Arm {
@@ -58,13 +61,18 @@ fn vec(a: [f64; 3]) -> Vector {
 }
 
 impl Arm {
-    /// Builds the multibody of `model` at joint positions `q` (rad), at rest, step `dt_s`.
+    /// Builds the multibody of `model` at joint positions `q` (rad), at rest, step `dt_s`, each
+    /// step solved in `substeps` substeps (rapier's `num_solver_iterations`, at least 1).
+    ///
+    /// No colliders are made: the blade contact is the simulator's own ([`crate::sim::contact`])
+    /// and the URDF's collision shapes (density 0, self-contacts disabled) would only cost the
+    /// broad and narrow phase their work every step.
     ///
     /// # Panics
     /// Never for a model accepted by [`RobotModel::parse`]; the joint and link names were
     /// checked there.
-    pub fn new(model: &RobotModel, q: &[f64; 6], dt_s: f64) -> Arm {
-        let opts = UrdfLoaderOptions { make_roots_fixed: true, ..Default::default() };
+    pub fn new(model: &RobotModel, q: &[f64; 6], dt_s: f64, substeps: usize) -> Arm {
+        let opts = UrdfLoaderOptions { make_roots_fixed: true, create_colliders_from_collision_shapes: false, ..Default::default() };
         let robot = UrdfRobot::from_robot(&model.urdf, opts, std::path::Path::new("."));
         let urdf = &model.urdf;
         let link_names: Vec<String> = robot.links.iter().map(|l| urdf.links[l.urdf_link_index].name.clone()).collect();
@@ -72,6 +80,9 @@ impl Arm {
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -9.81);
         world.integration_parameters.dt = dt_s as f32;
+        world.integration_parameters.num_solver_iterations = substeps.max(1);
+        // Nothing collides (no colliders): continuous collision detection has nothing to do.
+        world.integration_parameters.max_ccd_substeps = 0;
         let handles = robot.insert_using_multibody_joints(&mut world.bodies, &mut world.colliders, &mut world.multibody_joints, UrdfMultibodyOptions::DISABLE_SELF_CONTACTS);
         let body_of = |name: &str| link_names.iter().position(|n| n == name).map(|i| handles.links[i].body);
         let first = handles.joints.iter().find_map(|j| j.joint).expect("a URDF with arm joints has multibody joints");
@@ -110,6 +121,11 @@ impl Arm {
             qd_after: [0.0; 6],
             mean_fraction: [0.0; 6],
             motor_nm: [0.0; 6],
+            distal: Vec::new(),
+        };
+        arm.distal = {
+            let mb = arm.mb();
+            arm.dofs.iter().map(|d| mb.links().filter(|l| mb.kinematic_branch(l.link_id()).contains(&d.link_id)).map(|l| l.rigid_body_handle()).collect()).collect()
         };
         arm.set_per_dof(&armature_kg_m2, Multibody::armature_mut);
         arm.mean_fraction = [arm.substep_mean_fraction(0.0, 1.0); 6];
@@ -174,17 +190,14 @@ impl Arm {
     /// arm still, `τ_i = −a_i · Σ_{links distal of i} (c_b − p_i) × m_b g`, from rapier's own
     /// body masses and world centres of mass (valid once the world has stepped).
     pub fn gravity_torque(&self) -> [f64; 6] {
-        let mb = self.mb();
         let g = self.world.gravity;
         let mut out = [0.0; 6];
         for (i, o) in out.iter_mut().enumerate() {
             let (a, p) = self.joint_axis_point(i);
             let mut t = Vector::ZERO;
-            for link in mb.links() {
-                if mb.kinematic_branch(link.link_id()).contains(&self.dofs[i].link_id) {
-                    let rb = &self.world.bodies[link.rigid_body_handle()];
-                    t += (rb.center_of_mass() - p).cross(g * rb.mass());
-                }
+            for &h in &self.distal[i] {
+                let rb = &self.world.bodies[h];
+                t += (rb.center_of_mass() - p).cross(g * rb.mass());
             }
             *o = -(a.dot(t)) as f64;
         }
@@ -200,13 +213,10 @@ impl Arm {
         let mut point = [0.0; 6];
         for (i, o) in point.iter_mut().enumerate() {
             let (a, p) = self.joint_axis_point(i);
-            let mb = self.mb();
-            for link in mb.links() {
-                if mb.kinematic_branch(link.link_id()).contains(&dofs[i].link_id) {
-                    let rb = &self.world.bodies[link.rigid_body_handle()];
-                    let r = a.cross(rb.center_of_mass() - p);
-                    *o += (rb.mass() * r.length_squared()) as f64;
-                }
+            for &h in &self.distal[i] {
+                let rb = &self.world.bodies[h];
+                let r = a.cross(rb.center_of_mass() - p);
+                *o += (rb.mass() * r.length_squared()) as f64;
             }
         }
         let (mb, _) = self.world.multibody_joints.get_mut(dofs[0].handle).expect("arm multibody");
@@ -396,7 +406,7 @@ mod tests {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
         let spec = RobotSpec::default();
         let model = RobotModel::load(&spec, &root.join("scenarios")).expect("the shipped URDF");
-        Arm::new(&model, &[4.4, 3.2, 2.0, 5.5, 2.2, -0.5], 0.001)
+        Arm::new(&model, &[4.4, 3.2, 2.0, 5.5, 2.2, -0.5], 0.001, 4)
     }
 
     #[test]

@@ -158,7 +158,7 @@ pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut p
     params.rod.top_z_m = params.rod.bottom_z_m + rod_cfg.slice_height_m;
     params.rod.bottom_z_m -= rod_cfg.clamp_depth_m;
     let mut rng = crate::seed::rng(params.seed, "episode");
-    let mut arm = Arm::new(model, &params.start_q_rad, dt);
+    let mut arm = Arm::new(model, &params.start_q_rad, dt, scenario.physics.solver_substeps);
     // One settling step so rapier's mass properties are in place, then hold the start pose.
     arm.step(&[0.0; 6], [0.0; 3], [0.0; 3]);
     arm.set_q(&params.start_q_rad);

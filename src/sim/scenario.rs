@@ -49,6 +49,19 @@ pub struct PhysicsConfig {
     pub control_rate_hz: f64,
     /// Longest episode, s.
     pub max_duration_s: f64,
+    /// Substeps rapier's solver splits each physics step into (its `num_solver_iterations`):
+    /// the multibody's mass matrix, forward kinematics and velocities are updated once per
+    /// substep, most of a step's cost. The arm's servo torques are held over the step whatever
+    /// the count, so more substeps only refine the integration of gravity, inertia and the
+    /// implicit damping inside it. (default: 1; rapier's own default, 4, doubles generation time
+    /// for trajectories within 0.5 mrad and 0.03 N·m RMS of it in free motion — docs/results.md
+    /// "Physics speed")
+    #[serde(default = "default_solver_substeps")]
+    pub solver_substeps: usize,
+}
+
+fn default_solver_substeps() -> usize {
+    1
 }
 
 /// Start poses.
@@ -381,6 +394,9 @@ impl Scenario {
             return bad("repetitions", "0: expected at least 1".into());
         }
         let p = &self.physics;
+        if !(1..=16).contains(&p.solver_substeps) {
+            return bad("physics.solver_substeps", format!("{}: expected 1 to 16", p.solver_substeps));
+        }
         if !(p.dt_s > 0.0 && p.dt_s <= 0.01) {
             return bad("physics.dt_s", format!("{} s: expected 0 < dt_s <= 0.01", p.dt_s));
         }
