@@ -7,7 +7,6 @@
 
 use super::Loss;
 use candle_core::{Result, Tensor};
-use candle_nn::rnn::{lstm, LSTMConfig, LSTM, RNN};
 use candle_nn::{linear, Linear, Module, VarBuilder};
 use serde::{Deserialize, Serialize};
 
@@ -33,10 +32,61 @@ impl Default for LstmConfig {
     }
 }
 
+/// One LSTM layer (PyTorch's gate order i, f, g, o and variable names, so checkpoints and the
+/// seeded initialisation are those of `candle_nn::rnn::LSTM`), computed with fewer tensor
+/// operations than candle's step-by-step cell: the sum of the two biases once, the gates' element-wise part and the bias as one fused operation
+/// ([`super::lstm_cell`]), the first step (zero state) without the recurrent matmul, and the
+/// layers chained step by step without stacking their outputs.
+#[derive(Clone, Debug)]
+struct Layer {
+    w_ih: Tensor,
+    w_hh: Tensor,
+    b_ih: Tensor,
+    b_hh: Tensor,
+    hidden: usize,
+}
+
+impl Layer {
+    fn new(input: usize, hidden: usize, vb: VarBuilder) -> Result<Self> {
+        let init = candle_nn::init::DEFAULT_KAIMING_UNIFORM;
+        let zero = candle_nn::Init::Const(0.0);
+        Ok(Self {
+            w_ih: vb.get_with_hints((4 * hidden, input), "weight_ih_l0", init)?,
+            w_hh: vb.get_with_hints((4 * hidden, hidden), "weight_hh_l0", init)?,
+            b_ih: vb.get_with_hints(4 * hidden, "bias_ih_l0", zero)?,
+            b_hh: vb.get_with_hints(4 * hidden, "bias_hh_l0", zero)?,
+            hidden,
+        })
+    }
+
+    /// Hidden states of every step, `(batch, hidden)` each, from the inputs of every step,
+    /// `(batch, in)` each. Each step's input projection is its own matmul: slicing one
+    /// projection of all steps would give each step's gradient the full sequence's size.
+    fn seq(&self, xs: &[Tensor]) -> Result<Vec<Tensor>> {
+        let Some(first) = xs.first() else { return Ok(Vec::new()) };
+        let b = first.dim(0)?;
+        let bias = (&self.b_ih + &self.b_hh)?;
+        let (w_ih_t, w_hh_t) = (self.w_ih.t()?, self.w_hh.t()?);
+        let mut out: Vec<Tensor> = Vec::with_capacity(xs.len());
+        let mut c = Tensor::zeros((b, self.hidden), first.dtype(), first.device())?;
+        for x_t in xs {
+            let projected = x_t.matmul(&w_ih_t)?;
+            let projected = match out.last() {
+                None => projected,
+                Some(h_prev) => (projected + h_prev.matmul(&w_hh_t)?)?,
+            };
+            let (h_t, c_t) = super::lstm_cell::step(&projected, &bias, &c)?;
+            out.push(h_t);
+            c = c_t;
+        }
+        Ok(out)
+    }
+}
+
 /// The LSTM baseline.
 #[derive(Clone, Debug)]
 pub struct Lstm {
-    layers: Vec<LSTM>,
+    layers: Vec<Layer>,
     head: Linear,
     cfg: LstmConfig,
 }
@@ -47,7 +97,7 @@ impl Lstm {
         let layers = (0..cfg.layers)
             .map(|i| {
                 let input = if i == 0 { cfg.input_channels } else { cfg.hidden };
-                lstm(input, cfg.hidden, LSTMConfig::default(), vb.pp(format!("lstm{i}")))
+                Layer::new(input, cfg.hidden, vb.pp(format!("lstm{i}")))
             })
             .collect::<Result<Vec<_>>>()?;
         let head = linear(cfg.hidden, cfg.target_dim, vb.pp("head"))?;
@@ -62,13 +112,12 @@ impl Lstm {
     /// Predicted normalised deltas `(batch, 12)`.
     pub fn predict(&self, x: &Tensor) -> Result<Tensor> {
         let b = x.dim(0)?;
-        let mut seq = x.reshape((b, self.cfg.history_steps, self.cfg.input_channels))?;
-        let mut last = None;
+        let x = x.reshape((b, self.cfg.history_steps, self.cfg.input_channels))?;
+        let mut seq = (0..self.cfg.history_steps).map(|t| x.narrow(1, t, 1)?.squeeze(1)?.contiguous()).collect::<Result<Vec<_>>>()?;
         for layer in &self.layers {
-            let states = layer.seq(&seq)?;
-            last = states.last().map(|s| s.h.clone());
-            seq = layer.states_to_tensor(&states)?;
+            seq = layer.seq(&seq)?;
         }
+        let last = seq.pop();
         let h = last.ok_or_else(|| candle_core::Error::Msg("LSTM over an empty window".into()))?;
         self.head.forward(&h)
     }
@@ -77,5 +126,56 @@ impl Lstm {
     pub fn loss(&self, x: &Tensor, y: &Tensor) -> Result<Loss> {
         let l = candle_nn::loss::mse(&self.predict(x)?, y)?;
         Ok(Loss { total: l.clone(), parts: vec![("prediction", l)] })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use candle_core::{DType, Device};
+    use candle_nn::rnn::{LSTMConfig, RNN};
+    use candle_nn::VarMap;
+
+    #[test]
+    fn the_fused_layers_compute_what_candles_lstm_computes_with_the_same_weights() {
+        let cfg = LstmConfig::default();
+        let vm = VarMap::new();
+        let vb = VarBuilder::from_varmap(&vm, DType::F32, &Device::Cpu);
+        let model = Lstm::new(&cfg, vb.clone()).unwrap();
+        crate::models::init::seeded_init(&vm, 7).unwrap();
+        // candle's own cells on the same variables (looked up by name in the same map).
+        let reference: Vec<candle_nn::rnn::LSTM> = (0..cfg.layers)
+            .map(|i| {
+                let input = if i == 0 { cfg.input_channels } else { cfg.hidden };
+                candle_nn::rnn::lstm(input, cfg.hidden, LSTMConfig::default(), vb.pp(format!("lstm{i}"))).unwrap()
+            })
+            .collect();
+        let head = linear(cfg.hidden, cfg.target_dim, vb.pp("head")).unwrap();
+        let b = 9;
+        let x = Tensor::randn(0f32, 1.0, (b, cfg.history_steps * cfg.input_channels), &Device::Cpu).unwrap();
+        let mut seq = x.reshape((b, cfg.history_steps, cfg.input_channels)).unwrap();
+        let mut last = None;
+        for layer in &reference {
+            let states = layer.seq(&seq).unwrap();
+            last = states.last().map(|s| s.h.clone());
+            seq = layer.states_to_tensor(&states).unwrap();
+        }
+        let want = head.forward(&last.unwrap()).unwrap();
+        let got = model.predict(&x).unwrap();
+        let diff = (got - &want).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+        let scale = want.abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+        assert!(scale > 0.01, "a non-trivial output: {scale}");
+        assert!(diff < 1e-5, "largest difference {diff}");
+        // The fused backward: the same gradient of a loss for every variable, both layers'
+        // gates, biases and the head included.
+        let (g_want, g_got) = (want.sqr().unwrap().sum_all().unwrap().backward().unwrap(), model.predict(&x).unwrap().sqr().unwrap().sum_all().unwrap().backward().unwrap());
+        let vars = vm.data().lock().unwrap();
+        assert_eq!(vars.len(), 4 * cfg.layers + 2);
+        for (name, var) in vars.iter() {
+            let (a, b) = (g_want.get(var.as_tensor()).unwrap(), g_got.get(var.as_tensor()).unwrap_or_else(|| panic!("no gradient for {name}")));
+            let d = (a - b).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+            let m = a.abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+            assert!(m > 1e-4 && d <= 1e-4 * m.max(1.0), "{name}: gradient differs by {d} (largest {m})");
+        }
     }
 }

@@ -8,6 +8,7 @@ pub mod checkpoint;
 pub mod heads;
 pub mod init;
 pub mod lstm;
+mod lstm_cell;
 pub mod mlp;
 pub mod train;
 pub mod vae;

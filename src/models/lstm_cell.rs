@@ -1,0 +1,124 @@
+//! The LSTM cell's element-wise part as one candle operation, forward and backward.
+//!
+//! Given the projections of a step, `x Wᵢₕᵀ + h₋ Wₕₕᵀ`, `(batch, 4·hidden)` in PyTorch's gate
+//! order i, f, g, o, the summed biases `bᵢₕ + bₕₕ` `(4·hidden)` and the previous cell state
+//! `c₋` `(batch, hidden)`: with `a = projections + b`,
+//! `c = σ(a_f) c₋ + σ(a_i) tanh(a_g)`, `h = σ(a_o) tanh(c)`. Written with candle's tensor
+//! operations that is a dozen graph nodes per step, each allocating its output and, in the
+//! backward pass, its gradient (the bias's a reduction over the batch); at 40 hidden units that
+//! bookkeeping, not the arithmetic, is the cost of training the LSTM. Here it is one node, which
+//! keeps the gate activations in its output so that its backward is one loop without a single
+//! `exp`.
+
+use candle_core::{CpuStorage, CustomOp3, Layout, Result, Shape, Tensor};
+
+fn sigmoid(x: f32) -> f32 {
+    1.0 / (1.0 + (-x).exp())
+}
+
+/// `tanh x = 1 − 2 / (e^{2x} + 1)`: through `exp`, several times faster than libm's `tanhf`
+/// (which goes through `expm1f`) and within 1e-7 of it absolutely; saturates cleanly at ±1.
+fn tanh(x: f32) -> f32 {
+    1.0 - 2.0 / ((2.0 * x).exp() + 1.0)
+}
+
+/// Contiguous `f32` data of a CPU tensor argument.
+fn data<'a>(s: &'a CpuStorage, l: &Layout, what: &str) -> Result<&'a [f32]> {
+    let CpuStorage::F32(v) = s else { return Err(candle_core::Error::Msg(format!("lstm cell: {what} must be f32"))) };
+    match l.contiguous_offsets() {
+        Some((a, b)) => Ok(&v[a..b]),
+        None => Err(candle_core::Error::Msg(format!("lstm cell: {what} must be contiguous"))),
+    }
+}
+
+/// The forward node: `(projections (b, 4h), c₋ (b, h), bias (4h))` → flat
+/// `[h (b·h), c (b·h), σ(a_i), σ(a_f), tanh(a_g), σ(a_o) (b·4h)]`.
+struct Cell {
+    hidden: usize,
+}
+
+impl CustomOp3 for Cell {
+    fn name(&self) -> &'static str {
+        "lstm-cell"
+    }
+
+    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> Result<(CpuStorage, Shape)> {
+        let (p, c_prev, bias) = (data(s1, l1, "projections")?, data(s2, l2, "cell state")?, data(s3, l3, "bias")?);
+        let h = self.hidden;
+        let b = c_prev.len() / h;
+        let mut out = vec![0f32; 6 * b * h];
+        let (hc, act) = out.split_at_mut(2 * b * h);
+        let (h_out, c_out) = hc.split_at_mut(b * h);
+        for r in 0..b {
+            let a = &p[r * 4 * h..(r + 1) * 4 * h];
+            let s = &mut act[r * 4 * h..(r + 1) * 4 * h];
+            for k in 0..h {
+                let (i, f, g, o) = (sigmoid(a[k] + bias[k]), sigmoid(a[h + k] + bias[h + k]), tanh(a[2 * h + k] + bias[2 * h + k]), sigmoid(a[3 * h + k] + bias[3 * h + k]));
+                let c = f * c_prev[r * h + k] + i * g;
+                c_out[r * h + k] = c;
+                h_out[r * h + k] = o * tanh(c);
+                (s[k], s[h + k], s[2 * h + k], s[3 * h + k]) = (i, f, g, o);
+            }
+        }
+        Ok((CpuStorage::F32(out), Shape::from(6 * b * h)))
+    }
+
+    fn bwd(&self, _p: &Tensor, c_prev: &Tensor, _bias: &Tensor, res: &Tensor, grad_res: &Tensor) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+        let (b, h) = c_prev.dims2()?;
+        let flat = res.apply_op3_no_bwd(&c_prev.contiguous()?, &grad_res.contiguous()?, &CellGrad { hidden: h })?;
+        let grad_p = flat.narrow(0, 0, b * 4 * h)?.reshape((b, 4 * h))?;
+        let grad_c = flat.narrow(0, b * 4 * h, b * h)?.reshape((b, h))?;
+        let grad_bias = flat.narrow(0, b * 5 * h, 4 * h)?;
+        Ok((Some(grad_p), Some(grad_c), Some(grad_bias)))
+    }
+}
+
+/// The backward node: `(the forward's output, c₋, ∂L/∂output)` → flat
+/// `[∂L/∂projections (b·4h), ∂L/∂c₋ (b·h), ∂L/∂bias (4h)]`.
+struct CellGrad {
+    hidden: usize,
+}
+
+impl CustomOp3 for CellGrad {
+    fn name(&self) -> &'static str {
+        "lstm-cell-grad"
+    }
+
+    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> Result<(CpuStorage, Shape)> {
+        let (res, c_prev, grad) = (data(s1, l1, "cell output")?, data(s2, l2, "cell state")?, data(s3, l3, "gradient")?);
+        let h = self.hidden;
+        let b = c_prev.len() / h;
+        let (c_all, act) = (&res[b * h..2 * b * h], &res[2 * b * h..]);
+        let (dh_in, dc_in) = (&grad[..b * h], &grad[b * h..2 * b * h]);
+        let mut out = vec![0f32; 5 * b * h + 4 * h];
+        let (da, rest) = out.split_at_mut(4 * b * h);
+        let (dc_prev, dbias) = rest.split_at_mut(b * h);
+        for r in 0..b {
+            let s = &act[r * 4 * h..(r + 1) * 4 * h];
+            let d = &mut da[r * 4 * h..(r + 1) * 4 * h];
+            for k in 0..h {
+                let n = r * h + k;
+                let (i, f, g, o) = (s[k], s[h + k], s[2 * h + k], s[3 * h + k]);
+                let tc = tanh(c_all[n]);
+                let dc = dc_in[n] + dh_in[n] * o * (1.0 - tc * tc);
+                d[k] = dc * g * i * (1.0 - i);
+                d[h + k] = dc * c_prev[n] * f * (1.0 - f);
+                d[2 * h + k] = dc * i * (1.0 - g * g);
+                d[3 * h + k] = dh_in[n] * tc * o * (1.0 - o);
+                dc_prev[n] = dc * f;
+            }
+            for (acc, v) in dbias.iter_mut().zip(d.iter()) {
+                *acc += v;
+            }
+        }
+        Ok((CpuStorage::F32(out), Shape::from(5 * b * h + 4 * h)))
+    }
+}
+
+/// One LSTM step: `(h, c)` from the step's summed projections `(b, 4h)`, the summed biases
+/// `(4h)` and the previous cell state `(b, h)`.
+pub fn step(projections: &Tensor, bias: &Tensor, c_prev: &Tensor) -> Result<(Tensor, Tensor)> {
+    let (b, h) = c_prev.dims2()?;
+    let out = projections.contiguous()?.apply_op3(&c_prev.contiguous()?, bias, Cell { hidden: h })?;
+    Ok((out.narrow(0, 0, b * h)?.reshape((b, h))?, out.narrow(0, b * h, b * h)?.reshape((b, h))?))
+}
