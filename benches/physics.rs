@@ -4,6 +4,11 @@
 //! MuJoCo stepping the same URDF with position servos (`mujoco_arm.py`, when
 //! `CUTBENCH_PEER_PYTHON` has `mujoco`). Writes `target/bench/physics.json`.
 //!
+//! Then the cost of generation against the number of episodes (12, 24, 48, 96 of
+//! paper_twin's, evenly spaced over its specimens) on one thread and on all: wall time and
+//! core-seconds per 1,000 cuts, plotted in `target/bench/scaling.svg` (a straight line through
+//! the origin when the cost is linear in episodes).
+//!
 //! Run: `cargo bench --bench physics`.
 
 mod common;
@@ -69,6 +74,39 @@ fn main() {
         }
         Err(why) => println!("\nMuJoCo peer {why}"),
     }
+    // Scaling: wall time against episodes, one thread and all (episodes evenly spaced over the
+    // plan, so every size holds every specimen).
+    let all_eps = plan.episodes();
+    let sizes = [12usize, 24, 48, 96];
+    let mut scaling = Vec::new();
+    let mut series = Vec::new();
+    println!("\n| episodes | threads | wall (s) | core-s per 1,000 cuts |");
+    println!("|---|---|---|---|");
+    for t in [1usize, threads] {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap();
+        let mut points = Vec::new();
+        for &n in &sizes {
+            let eps: Vec<_> = (0..n.min(all_eps.len())).map(|i| all_eps[i * all_eps.len() / n].clone()).collect();
+            let t0 = Instant::now();
+            pool.install(|| eps.par_iter().for_each(|(s, r)| drop(plan.simulate(s, *r).unwrap())));
+            let wall = t0.elapsed().as_secs_f64();
+            let core_s_per_1000 = wall * t as f64 / eps.len() as f64 * 1000.0;
+            println!("| {} | {t} | {wall:.2} | {core_s_per_1000:.0} |", eps.len());
+            points.push((eps.len() as f64, wall));
+            scaling.push(serde_json::json!({ "episodes": eps.len(), "threads": t, "wall_s": wall, "core_s_per_1000_cuts": core_s_per_1000 }));
+        }
+        series.push(cutbench::plot::Series { name: format!("{t} thread{}", if t == 1 { "" } else { "s" }), points, errors: Vec::new() });
+        if threads == 1 {
+            break;
+        }
+    }
+    let chart = cutbench::plot::LineChart { title: "generation cost against episodes (paper_twin)".into(), x_label: "episodes".into(), y_label: "wall time (s)".into(), series, log_y: false, y_range: None };
+    let svg = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/bench/scaling.svg");
+    std::fs::create_dir_all(svg.parent().unwrap()).unwrap();
+    match cutbench::plot::line_chart(&svg, &chart) {
+        Ok(()) => println!("wrote {}", svg.display()),
+        Err(e) => println!("scaling plot not written: {e}"),
+    }
     common::write_json(
         "physics",
         &serde_json::json!({
@@ -76,6 +114,7 @@ fn main() {
             "threads": threads,
             "steps_per_s": { "bare_1t": bare, "generator_1t": single.1, "generator_all": all.1, "mujoco_1t": mujoco.as_ref().ok().and_then(|v| v["steps_per_s"].as_f64()) },
             "peer_note": mujoco.as_ref().err(),
+            "scaling": scaling,
         }),
     );
 }
