@@ -100,7 +100,8 @@ fn main() {
             break;
         }
     }
-    let chart = cutbench::plot::LineChart { title: "generation cost against episodes (paper_twin)".into(), x_label: "episodes".into(), y_label: "wall time (s)".into(), series, log_y: false, y_range: None };
+    let chart =
+        cutbench::plot::LineChart { title: "generation cost against episodes (paper_twin)".into(), x_label: "episodes".into(), y_label: "wall time (s)".into(), series, log_y: false, y_range: None };
     let svg = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/bench/scaling.svg");
     std::fs::create_dir_all(svg.parent().unwrap()).unwrap();
     match cutbench::plot::line_chart(&svg, &chart) {

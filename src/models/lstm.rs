@@ -34,9 +34,10 @@ impl Default for LstmConfig {
 
 /// One LSTM layer (PyTorch's gate order i, f, g, o and variable names, so checkpoints and the
 /// seeded initialisation are those of `candle_nn::rnn::LSTM`), computed with fewer tensor
-/// operations than candle's step-by-step cell: the sum of the two biases once, the gates' element-wise part and the bias as one fused operation
-/// ([`super::lstm_cell`]), the first step (zero state) without the recurrent matmul, and the
-/// layers chained step by step without stacking their outputs.
+/// operations than candle's step-by-step cell: the two biases summed once, the gates'
+/// element-wise part and the bias as one fused operation ([`super::lstm_cell`]), the first step
+/// (zero state) without the recurrent matmul, and the layers chained step by step without
+/// stacking their outputs.
 #[derive(Clone, Debug)]
 struct Layer {
     w_ih: Tensor,
@@ -152,7 +153,8 @@ mod tests {
             .collect();
         let head = linear(cfg.hidden, cfg.target_dim, vb.pp("head")).unwrap();
         let b = 9;
-        let x = Tensor::randn(0f32, 1.0, (b, cfg.history_steps * cfg.input_channels), &Device::Cpu).unwrap();
+        let n = b * cfg.history_steps * cfg.input_channels;
+        let x = Tensor::from_vec((0..n).map(|i| (i as f32 * 0.37).sin() * 1.5).collect::<Vec<f32>>(), (b, cfg.history_steps * cfg.input_channels), &Device::Cpu).unwrap();
         let mut seq = x.reshape((b, cfg.history_steps, cfg.input_channels)).unwrap();
         let mut last = None;
         for layer in &reference {
