@@ -46,10 +46,10 @@ fn main() {
         } else {
             episodes.iter().map(|(s, r)| plan.simulate(s, *r).map(|e| (e.summary.steps, e.summary.duration_s)).unwrap()).collect()
         };
-        let wall = t0.elapsed().as_secs_f64();
+        let wall_s = t0.elapsed().as_secs_f64();
         let steps: usize = sims.iter().map(|s| s.0).sum();
         let sim_s: f64 = sims.iter().map(|s| s.1).sum();
-        (steps, steps as f64 / wall, sim_s / wall)
+        (steps, steps as f64 / wall_s, sim_s / wall_s)
     };
     let single = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap().install(|| run(false));
     let all = run(true);
@@ -89,11 +89,11 @@ fn main() {
             let eps: Vec<_> = (0..n.min(all_eps.len())).map(|i| all_eps[i * all_eps.len() / n].clone()).collect();
             let t0 = Instant::now();
             pool.install(|| eps.par_iter().for_each(|(s, r)| drop(plan.simulate(s, *r).unwrap())));
-            let wall = t0.elapsed().as_secs_f64();
-            let core_s_per_1000 = wall * t as f64 / eps.len() as f64 * 1000.0;
-            println!("| {} | {t} | {wall:.2} | {core_s_per_1000:.0} |", eps.len());
-            points.push((eps.len() as f64, wall));
-            scaling.push(serde_json::json!({ "episodes": eps.len(), "threads": t, "wall_s": wall, "core_s_per_1000_cuts": core_s_per_1000 }));
+            let wall_s = t0.elapsed().as_secs_f64();
+            let core_s_per_1000 = wall_s * t as f64 / eps.len() as f64 * 1000.0;
+            println!("| {} | {t} | {wall_s:.2} | {core_s_per_1000:.0} |", eps.len());
+            points.push((eps.len() as f64, wall_s));
+            scaling.push(serde_json::json!({ "episodes": eps.len(), "threads": t, "wall_s": wall_s, "core_s_per_1000_cuts": core_s_per_1000 }));
         }
         series.push(cutbench::plot::Series { name: format!("{t} thread{}", if t == 1 { "" } else { "s" }), points, errors: Vec::new() });
         if threads == 1 {

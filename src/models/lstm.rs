@@ -177,7 +177,7 @@ mod tests {
             let (a, b) = (g_want.get(var.as_tensor()).unwrap(), g_got.get(var.as_tensor()).unwrap_or_else(|| panic!("no gradient for {name}")));
             let d = (a - b).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
             let m = a.abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
-            assert!(m > 1e-4 && d <= 1e-4 * m.max(1.0), "{name}: gradient differs by {d} (largest {m})");
+            assert!(m > 1e-4 && d <= 1e-4 * m + 1e-7, "{name}: gradient differs by {d} (largest {m})");
         }
     }
 }

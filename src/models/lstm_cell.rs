@@ -7,8 +7,8 @@
 //! operations that is a dozen graph nodes per step, each allocating its output and, in the
 //! backward pass, its gradient (the bias's a reduction over the batch); at 40 hidden units that
 //! bookkeeping, not the arithmetic, is the cost of training the LSTM. Here it is one node, which
-//! keeps the gate activations in its output so that its backward is one loop without a single
-//! `exp`.
+//! keeps the gate activations in its output so that its backward is one loop that recomputes
+//! only `tanh c`.
 
 use candle_core::{CpuStorage, CustomOp3, Layout, Result, Shape, Tensor};
 
@@ -31,6 +31,15 @@ fn data<'a>(s: &'a CpuStorage, l: &Layout, what: &str) -> Result<&'a [f32]> {
     }
 }
 
+/// Checks that `len` is `want` (`what` names the argument).
+fn check_len(len: usize, want: usize, what: &str) -> Result<()> {
+    if len == want {
+        Ok(())
+    } else {
+        Err(candle_core::Error::Msg(format!("lstm cell: {what} has {len} values, expected {want}")))
+    }
+}
+
 /// The forward node: `(projections (b, 4h), c₋ (b, h), bias (4h))` → flat
 /// `[h (b·h), c (b·h), σ(a_i), σ(a_f), tanh(a_g), σ(a_o) (b·4h)]`.
 struct Cell {
@@ -44,8 +53,11 @@ impl CustomOp3 for Cell {
 
     fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> Result<(CpuStorage, Shape)> {
         let (p, c_prev, bias) = (data(s1, l1, "projections")?, data(s2, l2, "cell state")?, data(s3, l3, "bias")?);
-        let h = self.hidden;
+        let h = self.hidden.max(1);
         let b = c_prev.len() / h;
+        check_len(c_prev.len(), b * h, "cell state")?;
+        check_len(p.len(), 4 * b * h, "projections")?;
+        check_len(bias.len(), 4 * h, "bias")?;
         let mut out = vec![0f32; 6 * b * h];
         let (hc, act) = out.split_at_mut(2 * b * h);
         let (h_out, c_out) = hc.split_at_mut(b * h);
@@ -86,8 +98,10 @@ impl CustomOp3 for CellGrad {
 
     fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> Result<(CpuStorage, Shape)> {
         let (res, c_prev, grad) = (data(s1, l1, "cell output")?, data(s2, l2, "cell state")?, data(s3, l3, "gradient")?);
-        let h = self.hidden;
+        let h = self.hidden.max(1);
         let b = c_prev.len() / h;
+        check_len(res.len(), 6 * b * h, "cell output")?;
+        check_len(grad.len(), 6 * b * h, "gradient")?;
         let (c_all, act) = (&res[b * h..2 * b * h], &res[2 * b * h..]);
         let (dh_in, dc_in) = (&grad[..b * h], &grad[b * h..2 * b * h]);
         let mut out = vec![0f32; 5 * b * h + 4 * h];

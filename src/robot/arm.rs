@@ -80,6 +80,7 @@ impl Arm {
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -9.81);
         world.integration_parameters.dt = dt_s as f32;
+        debug_assert!(substeps >= 1, "a scenario's solver_substeps are validated to 1..=16");
         world.integration_parameters.num_solver_iterations = substeps.max(1);
         // Nothing collides (no colliders): continuous collision detection has nothing to do.
         world.integration_parameters.max_ccd_substeps = 0;

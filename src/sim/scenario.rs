@@ -53,15 +53,19 @@ pub struct PhysicsConfig {
     /// the multibody's mass matrix, forward kinematics and velocities are updated once per
     /// substep, most of a step's cost. The arm's servo torques are held over the step whatever
     /// the count, so more substeps only refine the integration of gravity, inertia and the
-    /// implicit damping inside it. (default: 1; rapier's own default, 4, doubles generation time
-    /// for trajectories within 0.5 mrad and 0.03 N·m RMS of it in free motion — docs/results.md
-    /// "Physics speed")
+    /// implicit damping inside it. (default: [`DEFAULT_SOLVER_SUBSTEPS`]; rapier's own 4 costs
+    /// 2.5–3× the generation time; one substep's trajectories are within 0.5 mrad and 0.03 N·m
+    /// RMS of eight substeps' in free motion, and replayed real cuts within 4 mrad of four
+    /// substeps' in 70 of 72 — docs/results.md "One solver substep")
     #[serde(default = "default_solver_substeps")]
     pub solver_substeps: usize,
 }
 
+/// The solver substeps of a scenario that does not name them.
+pub const DEFAULT_SOLVER_SUBSTEPS: usize = 1;
+
 fn default_solver_substeps() -> usize {
-    1
+    DEFAULT_SOLVER_SUBSTEPS
 }
 
 /// Start poses.
