@@ -1482,9 +1482,9 @@ fn the_blade_velocity_is_the_rate_of_the_blade_position() {
     // reported after each step must give it. At the default single substep this holds without
     // the bound (measured: 0.99–1.01) and in joint space with it (q1 − q0 = q̇1 dt to 0.5 %), but
     // in blade space with j4 held at the bound the fraction falls from 1.0 to 0.15 over 30 steps
-    // as the arm speeds up (session 20, measured and not traced: in how the blade's pose or
-    // velocity is read after the bound's correction, not in the joint integration), so the test
-    // runs at 4.
+    // as the arm speeds up (session 20, measured and not traced: the blade pose agrees with the
+    // `k` forward kinematics of q to 0.4 µm, so it is `blade_velocity` after the bound's
+    // correction that is off, by up to 4 % of the speed), so the test runs at 4.
     const SUBSTEPS: usize = 4;
     let mut arm = settled_arm_at(&model_with(RobotSpec::default()), SUBSTEPS);
     arm.set_joint_damping(&[0.0; 6]);
