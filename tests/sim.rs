@@ -1479,12 +1479,12 @@ fn the_blade_velocity_is_the_rate_of_the_blade_position() {
     // constant over the step, so each of rapier's n substeps adds the same velocity and moves
     // the positions with its end velocity — the blade's displacement over a step is its start
     // velocity plus (n + 1) / 2n of the step's change (5/8 at rapier's 4 substeps). The velocity
-    // reported after each step must give it. At the default single substep this holds without
-    // the bound (measured: 0.99–1.01) and in joint space with it (q1 − q0 = q̇1 dt to 0.5 %), but
-    // in blade space with j4 held at the bound the fraction falls from 1.0 to 0.15 over 30 steps
-    // as the arm speeds up (session 20, measured and not traced: the blade pose agrees with the
-    // `k` forward kinematics of q to 0.4 µm, so it is `blade_velocity` after the bound's
-    // correction that is off, by up to 4 % of the speed), so the test runs at 4.
+    // reported after each step must give it. The formula takes the blade's path as straight over
+    // a step; at one substep, where it predicts the end velocity itself, the path's curvature
+    // (this blow spins j3 up to 6 rad/s) shows: the displacement rate is the forward-kinematics
+    // tangent at the step's mid configuration and `blade_velocity` the tangent at its end, both
+    // to 5 digits (session 20, checked against `k`), which differ by more than the tolerance. At
+    // rapier's 4 substeps the formula holds within it, so the test runs at 4.
     const SUBSTEPS: usize = 4;
     let mut arm = settled_arm_at(&model_with(RobotSpec::default()), SUBSTEPS);
     arm.set_joint_damping(&[0.0; 6]);
