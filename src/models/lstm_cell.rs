@@ -40,6 +40,14 @@ fn check_len(len: usize, want: usize, what: &str) -> Result<()> {
     }
 }
 
+/// `(hidden, batch)` of a step whose cell state has `cell_len` values, checked to be whole rows.
+fn rows(hidden: usize, cell_len: usize) -> Result<(usize, usize)> {
+    let h = hidden.max(1);
+    let b = cell_len / h;
+    check_len(cell_len, b * h, "cell state")?;
+    Ok((h, b))
+}
+
 /// The forward node: `(projections (b, 4h), c₋ (b, h), bias (4h))` → flat
 /// `[h (b·h), c (b·h), σ(a_i), σ(a_f), tanh(a_g), σ(a_o) (b·4h)]`.
 struct Cell {
@@ -53,9 +61,7 @@ impl CustomOp3 for Cell {
 
     fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> Result<(CpuStorage, Shape)> {
         let (p, c_prev, bias) = (data(s1, l1, "projections")?, data(s2, l2, "cell state")?, data(s3, l3, "bias")?);
-        let h = self.hidden.max(1);
-        let b = c_prev.len() / h;
-        check_len(c_prev.len(), b * h, "cell state")?;
+        let (h, b) = rows(self.hidden, c_prev.len())?;
         check_len(p.len(), 4 * b * h, "projections")?;
         check_len(bias.len(), 4 * h, "bias")?;
         let mut out = vec![0f32; 6 * b * h];
@@ -98,8 +104,7 @@ impl CustomOp3 for CellGrad {
 
     fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> Result<(CpuStorage, Shape)> {
         let (res, c_prev, grad) = (data(s1, l1, "cell output")?, data(s2, l2, "cell state")?, data(s3, l3, "gradient")?);
-        let h = self.hidden.max(1);
-        let b = c_prev.len() / h;
+        let (h, b) = rows(self.hidden, c_prev.len())?;
         check_len(res.len(), 6 * b * h, "cell output")?;
         check_len(grad.len(), 6 * b * h, "gradient")?;
         let (c_all, act) = (&res[b * h..2 * b * h], &res[2 * b * h..]);

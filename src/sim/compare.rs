@@ -344,7 +344,10 @@ pub fn markdown(c: &Comparison) -> String {
     let _ = writeln!(s, "## Per specimen\n\n| specimen | cuts real / syn | rows per cut real / syn | median rows real / syn | cutting fraction real / syn | synthetic / real: median rows, cutting fraction |\n|---|---|---|---|---|---|");
     for (k, (r, y)) in &c.specimens {
         let ratios = match (r, y) {
-            (Some(r), Some(y)) => format!("{:.2}, {:.2}", y.rows_median / r.rows_median, y.cutting_fraction / r.cutting_fraction),
+            (Some(r), Some(y)) => {
+                let (rows, flags) = ratios(r, y);
+                format!("{rows:.2}, {flags:.2}")
+            }
             _ => "—".into(),
         };
         let _ = writeln!(
@@ -486,14 +489,20 @@ pub struct Bands {
     pub flags_within: usize,
 }
 
+/// A specimen's synthetic / real median rows per cut and cutting fraction.
+fn ratios(real: &GroupStats, synthetic: &GroupStats) -> (f64, f64) {
+    (synthetic.rows_median / real.rows_median, synthetic.cutting_fraction / real.cutting_fraction)
+}
+
 /// Counts the specimens within issue 9's bars.
 pub fn specimen_bands(specimens: &BTreeMap<u32, (Option<GroupStats>, Option<GroupStats>)>) -> Bands {
     let within = |x: f64, (lo, hi): (f64, f64)| x >= lo && x <= hi;
     let mut b = Bands::default();
     for (r, y) in specimens.values().filter_map(|(r, y)| r.as_ref().zip(y.as_ref())) {
+        let (rows, flags) = ratios(r, y);
         b.specimens += 1;
-        b.rows_within += within(y.rows_median / r.rows_median, ROWS_BAND) as usize;
-        b.flags_within += within(y.cutting_fraction / r.cutting_fraction, FLAG_BAND) as usize;
+        b.rows_within += within(rows, ROWS_BAND) as usize;
+        b.flags_within += within(flags, FLAG_BAND) as usize;
     }
     b
 }
