@@ -21,3 +21,4 @@ pub mod robot;
 pub mod seed;
 pub mod sim;
 pub mod sim2real;
+pub mod threads;

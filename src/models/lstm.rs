@@ -71,7 +71,7 @@ impl Layer {
         let mut out: Vec<Tensor> = Vec::with_capacity(xs.len());
         let mut c = Tensor::zeros((b, self.hidden), first.dtype(), first.device())?;
         for x_t in xs {
-            let projected = x_t.matmul(&w_ih_t)?;
+            let projected = super::lstm_cell::project(x_t, &w_ih_t)?;
             let projected = match out.last() {
                 None => projected,
                 Some(h_prev) => (projected + h_prev.matmul(&w_hh_t)?)?,

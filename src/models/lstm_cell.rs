@@ -6,11 +6,14 @@
 //! `c = σ(a_f) c₋ + σ(a_i) tanh(a_g)`, `h = σ(a_o) tanh(c)`. Written with candle's tensor
 //! operations that is a dozen graph nodes per step, each allocating its output and, in the
 //! backward pass, its gradient (the bias's a reduction over the batch); at 40 hidden units that
-//! bookkeeping, not the arithmetic, is the cost of training the LSTM. Here it is one node, which
-//! keeps the gate activations in its output so that its backward is one loop that recomputes
-//! only `tanh c`.
+//! bookkeeping, not the arithmetic, is the cost of training the LSTM. Here it is one node whose
+//! output is `[h, c]`; it keeps `tanh c` and the gate activations beside the graph, in the
+//! node itself, so that its backward is one loop with no `exp` at all, and the
+//! gradients flowing into the node (zero-filled by candle's `narrow` backward) span `h` and `c`
+//! only.
 
-use candle_core::{CpuStorage, CustomOp3, Layout, Result, Shape, Tensor};
+use candle_core::{CpuStorage, CustomOp3, Device, Layout, Result, Shape, Tensor};
+use std::sync::Mutex;
 
 fn sigmoid(x: f32) -> f32 {
     1.0 / (1.0 + (-x).exp())
@@ -48,10 +51,11 @@ fn rows(hidden: usize, cell_len: usize) -> Result<(usize, usize)> {
     Ok((h, b))
 }
 
-/// The forward node: `(projections (b, 4h), c₋ (b, h), bias (4h))` → flat
-/// `[h (b·h), c (b·h), σ(a_i), σ(a_f), tanh(a_g), σ(a_o) (b·4h)]`.
+/// The forward node: `(projections (b, 4h), c₋ (b, h), bias (4h))` → flat `[h (b·h), c (b·h)]`.
+/// `saved` keeps, for the backward, `[tanh c (b·h), σ(a_i), σ(a_f), tanh(a_g), σ(a_o) (b·4h)]`.
 struct Cell {
     hidden: usize,
+    saved: Mutex<Option<Tensor>>,
 }
 
 impl CustomOp3 for Cell {
@@ -64,9 +68,9 @@ impl CustomOp3 for Cell {
         let (h, b) = rows(self.hidden, c_prev.len())?;
         check_len(p.len(), 4 * b * h, "projections")?;
         check_len(bias.len(), 4 * h, "bias")?;
-        let mut out = vec![0f32; 6 * b * h];
-        let (hc, act) = out.split_at_mut(2 * b * h);
-        let (h_out, c_out) = hc.split_at_mut(b * h);
+        let (mut out, mut saved) = (vec![0f32; 2 * b * h], vec![0f32; 5 * b * h]);
+        let (h_out, c_out) = out.split_at_mut(b * h);
+        let (tanh_c, act) = saved.split_at_mut(b * h);
         for r in 0..b {
             let a = &p[r * 4 * h..(r + 1) * 4 * h];
             let s = &mut act[r * 4 * h..(r + 1) * 4 * h];
@@ -74,16 +78,20 @@ impl CustomOp3 for Cell {
                 let (i, f, g, o) = (sigmoid(a[k] + bias[k]), sigmoid(a[h + k] + bias[h + k]), tanh(a[2 * h + k] + bias[2 * h + k]), sigmoid(a[3 * h + k] + bias[3 * h + k]));
                 let c = f * c_prev[r * h + k] + i * g;
                 c_out[r * h + k] = c;
-                h_out[r * h + k] = o * tanh(c);
+                tanh_c[r * h + k] = tanh(c);
+                h_out[r * h + k] = o * tanh_c[r * h + k];
                 (s[k], s[h + k], s[2 * h + k], s[3 * h + k]) = (i, f, g, o);
             }
         }
-        Ok((CpuStorage::F32(out), Shape::from(6 * b * h)))
+        *self.saved.lock().map_err(|_| candle_core::Error::Msg("lstm cell: poisoned lock".into()))? = Some(Tensor::from_vec(saved, 5 * b * h, &Device::Cpu)?);
+        Ok((CpuStorage::F32(out), Shape::from(2 * b * h)))
     }
 
-    fn bwd(&self, _p: &Tensor, c_prev: &Tensor, _bias: &Tensor, res: &Tensor, grad_res: &Tensor) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+    fn bwd(&self, _p: &Tensor, c_prev: &Tensor, _bias: &Tensor, _res: &Tensor, grad_res: &Tensor) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
         let (b, h) = c_prev.dims2()?;
-        let flat = res.apply_op3_no_bwd(&c_prev.contiguous()?, &grad_res.contiguous()?, &CellGrad { hidden: h })?;
+        let saved = self.saved.lock().map_err(|_| candle_core::Error::Msg("lstm cell: poisoned lock".into()))?.clone();
+        let saved = saved.ok_or_else(|| candle_core::Error::Msg("lstm cell: backward before forward".into()))?;
+        let flat = saved.apply_op3_no_bwd(&c_prev.contiguous()?, &grad_res.contiguous()?, &CellGrad { hidden: h })?;
         let grad_p = flat.narrow(0, 0, b * 4 * h)?.reshape((b, 4 * h))?;
         let grad_c = flat.narrow(0, b * 4 * h, b * h)?.reshape((b, h))?;
         let grad_bias = flat.narrow(0, b * 5 * h, 4 * h)?;
@@ -91,7 +99,7 @@ impl CustomOp3 for Cell {
     }
 }
 
-/// The backward node: `(the forward's output, c₋, ∂L/∂output)` → flat
+/// The backward node: `(the forward's saved values, c₋, ∂L/∂output)` → flat
 /// `[∂L/∂projections (b·4h), ∂L/∂c₋ (b·h), ∂L/∂bias (4h)]`.
 struct CellGrad {
     hidden: usize,
@@ -103,11 +111,11 @@ impl CustomOp3 for CellGrad {
     }
 
     fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> Result<(CpuStorage, Shape)> {
-        let (res, c_prev, grad) = (data(s1, l1, "cell output")?, data(s2, l2, "cell state")?, data(s3, l3, "gradient")?);
+        let (saved, c_prev, grad) = (data(s1, l1, "saved values")?, data(s2, l2, "cell state")?, data(s3, l3, "gradient")?);
         let (h, b) = rows(self.hidden, c_prev.len())?;
-        check_len(res.len(), 6 * b * h, "cell output")?;
-        check_len(grad.len(), 6 * b * h, "gradient")?;
-        let (c_all, act) = (&res[b * h..2 * b * h], &res[2 * b * h..]);
+        check_len(saved.len(), 5 * b * h, "saved values")?;
+        check_len(grad.len(), 2 * b * h, "gradient")?;
+        let (tanh_c, act) = saved.split_at(b * h);
         let (dh_in, dc_in) = (&grad[..b * h], &grad[b * h..2 * b * h]);
         let mut out = vec![0f32; 5 * b * h + 4 * h];
         let (da, rest) = out.split_at_mut(4 * b * h);
@@ -118,7 +126,7 @@ impl CustomOp3 for CellGrad {
             for k in 0..h {
                 let n = r * h + k;
                 let (i, f, g, o) = (s[k], s[h + k], s[2 * h + k], s[3 * h + k]);
-                let tc = tanh(c_all[n]);
+                let tc = tanh_c[n];
                 let dc = dc_in[n] + dh_in[n] * o * (1.0 - tc * tc);
                 d[k] = dc * g * i * (1.0 - i);
                 d[h + k] = dc * c_prev[n] * f * (1.0 - f);
@@ -138,6 +146,38 @@ impl CustomOp3 for CellGrad {
 /// `(4h)` and the previous cell state `(b, h)`.
 pub fn step(projections: &Tensor, bias: &Tensor, c_prev: &Tensor) -> Result<(Tensor, Tensor)> {
     let (b, h) = c_prev.dims2()?;
-    let out = projections.contiguous()?.apply_op3(&c_prev.contiguous()?, bias, Cell { hidden: h })?;
+    let out = projections.contiguous()?.apply_op3(&c_prev.contiguous()?, bias, Cell { hidden: h, saved: Mutex::new(None) })?;
     Ok((out.narrow(0, 0, b * h)?.reshape((b, h))?, out.narrow(0, b * h, b * h)?.reshape((b, h))?))
+}
+
+/// `x wᵀ` for an input `x` that needs no gradient (the data fed to the first layer): candle's
+/// matmul backward computes the gradient of both factors, and that of `x` (its matmul, a
+/// zero-filled buffer and an add per step) would be thrown away. The forward and the weight
+/// gradient are candle's own matmuls on the same operands, so the results are unchanged.
+struct InputProjection;
+
+impl candle_core::CustomOp2 for InputProjection {
+    fn name(&self) -> &'static str {
+        "lstm-input-projection"
+    }
+
+    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> Result<(CpuStorage, Shape)> {
+        use candle_core::backend::BackendStorage;
+        let ((m, k), (k2, n)) = (l1.shape().dims2()?, l2.shape().dims2()?);
+        check_len(k2, k, "projection weight rows")?;
+        Ok((s1.matmul(s2, (1, m, n, k), l1, l2)?, Shape::from((m, n))))
+    }
+
+    fn bwd(&self, x: &Tensor, _w_t: &Tensor, _res: &Tensor, grad_res: &Tensor) -> Result<(Option<Tensor>, Option<Tensor>)> {
+        Ok((None, Some(x.t()?.matmul(grad_res)?)))
+    }
+}
+
+/// `x w_t`, with no gradient computed for `x` when `x` needs none.
+pub fn project(x: &Tensor, w_t: &Tensor) -> Result<Tensor> {
+    if x.track_op() {
+        x.matmul(w_t)
+    } else {
+        x.apply_op2(w_t, InputProjection)
+    }
 }

@@ -30,6 +30,7 @@ use crate::sim::generate::{generate_plan, GenerateArgs, Manifest, Plan};
 use crate::sim::scenario::{family_values, EpisodeParams, SpecimenSelection};
 use crate::sim2real::error::Sim2RealError;
 use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -328,6 +329,23 @@ fn load_probed(g: &Generated, window: &WindowConfig) -> Result<Probed, Sim2RealE
     Ok(Probed { windows, params })
 }
 
+/// One training job of an ablation: per seed, the real-only model, the base scenario's
+/// pretrained-and-fine-tuned model, and per family the model pretrained on the family alone
+/// (probed) and the one pretrained without it (fine-tuned and scored).
+#[derive(Clone, Copy, Debug)]
+enum Job {
+    RealOnly,
+    Base,
+    Alone(usize),
+    Without(usize),
+}
+
+/// What a [`Job`] returns: test scores, or the model whose latent is probed.
+enum Done {
+    Scores(Scores),
+    Probe(Box<crate::models::Model>),
+}
+
 /// Runs the experiment.
 pub fn run(args: &AblateArgs) -> Result<AblateResults, Sim2RealError> {
     let cfg = &args.config;
@@ -387,33 +405,55 @@ pub fn run(args: &AblateArgs) -> Result<AblateResults, Sim2RealError> {
     let dim = bench.windows.input_dim();
     let spec = vae_spec(dim, cfg.vae_latent_dim, cfg.vae_beta);
     let pb = trainings_bar("ablate", (cfg.seeds.len() * (3 + 3 * prepared.len())) as u64, args.progress);
+    // Every training of every seed is its own job, run in parallel (rayon); a job depends only
+    // on its own seeds, and the results are gathered in (seed, job) order, so they are the same
+    // for any thread count.
+    let mut jobs: Vec<(u64, Job)> = Vec::new();
+    for &seed_value in &cfg.seeds {
+        jobs.extend([Job::RealOnly, Job::Base].map(|j| (seed_value, j)));
+        jobs.extend((0..prepared.len()).flat_map(|k| [Job::Alone(k), Job::Without(k)]).map(|j| (seed_value, j)));
+    }
+    let done: Vec<Done> = jobs
+        .par_iter()
+        .map(|&(seed_value, job)| {
+            let model_seed = derive_seed(seed_value, "ablate/vae");
+            let rf = bench.fraction(cfg.fraction, seed_value);
+            let tuned = |syn: &SyntheticBench| -> Result<Done, Sim2RealError> {
+                let (_, vm) = pretrain(&spec, syn, &cfg.train, model_seed)?;
+                pb.inc(1);
+                let m = fine_tune(&spec, &vm, &syn.norm, &rf, &bench.val, &cfg.fine_tune, model_seed)?;
+                pb.inc(1);
+                Ok(Done::Scores(score(&m, &syn.norm, &rf, &bench)?))
+            };
+            match job {
+                Job::RealOnly => {
+                    let norm_f = Normalizer::fit(&rf).ok_or_else(|| Sim2RealError::data(&args.real, "the real training fraction holds no windows"))?;
+                    let (m_r, _) = train_from_scratch(&spec, &norm_f, &rf, &bench.val, &cfg.train, model_seed)?;
+                    pb.inc(1);
+                    Ok(Done::Scores(score(&m_r, &norm_f, &rf, &bench)?))
+                }
+                Job::Base => tuned(&base_bench),
+                Job::Alone(k) => {
+                    let (m_a, _) = pretrain(&spec, &prepared[k].3, &cfg.train, model_seed)?;
+                    pb.inc(1);
+                    Ok(Done::Probe(Box::new(m_a)))
+                }
+                Job::Without(k) => tuned(&prepared[k].4),
+            }
+        })
+        .collect::<Result<_, Sim2RealError>>()?;
     // Probe rows, targets and the seed-independent peers, per (family label, parameter).
     let mut probes: BTreeMap<(usize, usize), Probe> = BTreeMap::new();
-    for &seed_value in &cfg.seeds {
-        let model_seed = derive_seed(seed_value, "ablate/vae");
-        let rf = bench.fraction(cfg.fraction, seed_value);
-        pb.set_message(format!("seed {seed_value}: real only"));
-        let norm_f = Normalizer::fit(&rf).ok_or_else(|| Sim2RealError::data(&args.real, "the real training fraction holds no windows"))?;
-        let (m_r, _) = train_from_scratch(&spec, &norm_f, &rf, &bench.val, &cfg.train, model_seed)?;
-        results.real_only.push(score(&m_r, &norm_f, &rf, &bench)?);
-        pb.inc(1);
-        pb.set_message(format!("seed {seed_value}: base"));
-        let (_, vm) = pretrain(&spec, &base_bench, &cfg.train, model_seed)?;
-        pb.inc(1);
-        let m = fine_tune(&spec, &vm, &base_bench.norm, &rf, &bench.val, &cfg.fine_tune, model_seed)?;
-        results.base.push(score(&m, &base_bench.norm, &rf, &bench)?);
-        pb.inc(1);
-        for (k, (label, fams, probed, probe_bench, without_bench)) in prepared.iter().enumerate() {
-            pb.set_message(format!("seed {seed_value}: {label} alone (probe)"));
-            let (m_a, _) = pretrain(&spec, probe_bench, &cfg.train, model_seed)?;
-            pb.inc(1);
-            probe_family(k, fams, label, probed, &m_a, &probe_bench.norm, &mut probes)?;
-            pb.set_message(format!("seed {seed_value}: without {label}"));
-            let (_, vm_w) = pretrain(&spec, without_bench, &cfg.train, model_seed)?;
-            pb.inc(1);
-            let m_w = fine_tune(&spec, &vm_w, &without_bench.norm, &rf, &bench.val, &cfg.fine_tune, model_seed)?;
-            results.without.entry(label.clone()).or_default().push(score(&m_w, &without_bench.norm, &rf, &bench)?);
-            pb.inc(1);
+    for (&(_, job), d) in jobs.iter().zip(done) {
+        match (job, d) {
+            (Job::RealOnly, Done::Scores(s)) => results.real_only.push(s),
+            (Job::Base, Done::Scores(s)) => results.base.push(s),
+            (Job::Alone(k), Done::Probe(m)) => {
+                let (label, fams, probed, probe_bench, _) = &prepared[k];
+                probe_family(k, fams, label, probed, &m, &probe_bench.norm, &mut probes)?;
+            }
+            (Job::Without(k), Done::Scores(s)) => results.without.entry(prepared[k].0.clone()).or_default().push(s),
+            _ => unreachable!("every job returns its own kind of result"),
         }
     }
     pb.finish_and_clear();

@@ -322,7 +322,10 @@ pub fn trainings_bar(what: &str, total: u64, show: bool) -> ProgressBar {
 }
 
 /// One model and seed: pretrained on the synthetic root, then per fraction the real-only and
-/// the fine-tuned model; returns `(regime, fraction, scores)` in that order.
+/// the fine-tuned model; returns `(regime, fraction, scores)`. The real-only models run beside
+/// the pretraining and the fine-tunings beside each other (rayon), so a short job's core is not
+/// left idle while a long one finishes; each training depends only on its own seeds, so the
+/// results are the same for any thread count.
 fn run_job(
     cfg: &Sim2RealConfig,
     bench: &RealBench,
@@ -332,32 +335,47 @@ fn run_job(
     seed_value: u64,
     pb: &ProgressBar,
 ) -> Result<Vec<(&'static str, String, Scores)>, Sim2RealError> {
-    let mut out = Vec::new();
     let model_seed = derive_seed(seed_value, &format!("sim2real/{name}"));
-    pb.set_message(format!("{name} seed {seed_value}: synthetic"));
-    let (m_syn, vm_syn) = pretrain(spec, syn, &cfg.train, model_seed)?;
-    pb.inc(1);
-    for &f in &cfg.fractions {
-        let key = format!("{f}");
-        let rf = bench.fraction(f, seed_value);
-        let zero_shot = score(&m_syn, &syn.norm, if f > 0.0 { &rf } else { &syn.train }, bench)?;
+    let fractions: Vec<(String, Windows)> = cfg.fractions.iter().filter(|&&f| f > 0.0).map(|&f| (format!("{f}"), bench.fraction(f, seed_value))).collect();
+    let (pretrained, real_only) = rayon::join(
+        || -> Result<_, Sim2RealError> {
+            let r = pretrain(spec, syn, &cfg.train, model_seed)?;
+            pb.inc(1);
+            Ok(r)
+        },
+        || -> Result<Vec<(&'static str, String, Scores)>, Sim2RealError> {
+            // Real only, normalised with the fraction's own statistics.
+            fractions
+                .par_iter()
+                .map(|(key, rf)| {
+                    let norm_f = Normalizer::fit(rf).expect("non-empty");
+                    let (m_r, _) = train_from_scratch(spec, &norm_f, rf, &bench.val, &cfg.train, model_seed)?;
+                    pb.inc(1);
+                    Ok(("real_only", key.clone(), score(&m_r, &norm_f, rf, bench)?))
+                })
+                .collect()
+        },
+    );
+    let (m_syn, vm_syn) = pretrained?;
+    let mut out = real_only?;
+    if cfg.fractions.iter().any(|&f| f <= 0.0) {
+        let zero_shot = score(&m_syn, &syn.norm, &syn.train, bench)?;
+        let key = format!("{}", cfg.fractions.iter().copied().find(|&f| f <= 0.0).unwrap_or(0.0));
         out.push(("synthetic_only", key.clone(), zero_shot.clone()));
-        if f <= 0.0 {
-            out.push(("pretrained", key, zero_shot));
-            continue;
-        }
-        // Real only, normalised with the fraction's own statistics.
-        pb.set_message(format!("{name} seed {seed_value}: real only {f}"));
-        let norm_f = Normalizer::fit(&rf).expect("non-empty");
-        let (m_r, _) = train_from_scratch(spec, &norm_f, &rf, &bench.val, &cfg.train, model_seed)?;
-        pb.inc(1);
-        out.push(("real_only", key.clone(), score(&m_r, &norm_f, &rf, bench)?));
-        // Pretrained on synthetic, fine-tuned on the fraction with the synthetic statistics.
-        pb.set_message(format!("{name} seed {seed_value}: fine-tune {f}"));
-        let m_p = fine_tune(spec, &vm_syn, &syn.norm, &rf, &bench.val, &cfg.fine_tune, model_seed)?;
-        pb.inc(1);
-        out.push(("pretrained", key, score(&m_p, &syn.norm, &rf, bench)?));
+        out.push(("pretrained", key, zero_shot));
     }
+    // Per fraction: the synthetic encoder with an SVM fitted on the fraction's latents, and the
+    // synthetic model fine-tuned on the fraction with the synthetic statistics.
+    let tuned: Vec<Vec<(&'static str, String, Scores)>> = fractions
+        .par_iter()
+        .map(|(key, rf)| {
+            let zero_shot = score(&m_syn, &syn.norm, rf, bench)?;
+            let m_p = fine_tune(spec, &vm_syn, &syn.norm, rf, &bench.val, &cfg.fine_tune, model_seed)?;
+            pb.inc(1);
+            Ok(vec![("synthetic_only", key.clone(), zero_shot), ("pretrained", key.clone(), score(&m_p, &syn.norm, rf, bench)?)])
+        })
+        .collect::<Result<_, Sim2RealError>>()?;
+    out.extend(tuned.into_iter().flatten());
     Ok(out)
 }
 
