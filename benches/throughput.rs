@@ -20,6 +20,9 @@ use std::time::Instant;
 mod common;
 
 fn main() {
+    // As the CLI does: the pool with RAYON_NUM_THREADS's count (1 for the figures), candle's
+    // matmuls on one thread (else candle reads /proc/cpuinfo on every matmul).
+    let pool_threads = cutbench::threads::configure();
     let root = std::env::var_os("CUTBENCH_REAL_DATA").map(PathBuf::from).unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/datasets/aml_robot_cutting_dataset")));
     let ds = dataset::load_root(&root).unwrap_or_else(|e| panic!("{e}"));
     let w = dataset::make_windows(&ds, &WindowConfig::default());
@@ -28,7 +31,7 @@ fn main() {
     let norm = Normalizer::fit(&tr).unwrap();
     let dim = tr.input_dim();
     let (xtr, ytr, xva, yva) = (norm.inputs(&tr), norm.targets(&tr), norm.inputs(&va), norm.targets(&va));
-    let threads = std::env::var("RAYON_NUM_THREADS").unwrap_or_else(|_| "default".into());
+    let threads = pool_threads.to_string();
     println!("cutbench throughput benchmark — {} training windows, H = 5, input {} features, RAYON_NUM_THREADS={threads}", tr.len(), dim);
     println!("\n## Training throughput (Adam, batch 128, {} epochs each; windows/s = epochs × windows / wall time)", 10);
     let torch = common::run_json("torch_train.py", &["--windows".into(), tr.len().to_string(), "--history".into(), "5".into(), "--threads".into(), "1".into()], false);

@@ -765,7 +765,7 @@ fn error_chain(err: &anyhow::Error) -> String {
 }
 
 fn main() -> ExitCode {
-    cutbench::threads::fix_thread_count_for_candle();
+    cutbench::threads::configure();
     let cli = Cli::parse();
     // Every command that writes a folder checks it before any work.
     let out = match &cli.command {

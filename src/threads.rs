@@ -1,18 +1,33 @@
-//! Thread count for candle's matrix products, fixed once per process.
+//! Threads, fixed once per process: rayon's pool runs cutbench's independent jobs (episodes,
+//! trainings, bags, SVM sub-problems); each of candle's matrix products runs on one thread.
 //!
-//! candle 0.11.1 asks for its thread count on **every** matrix product
-//! (`candle_core::utils::get_num_threads`): with `RAYON_NUM_THREADS` unset it calls
-//! `num_cpus::get_physical`, which opens and parses `/proc/cpuinfo` each time. Profiled on
-//! `cutbench sim2real` (perf, 2 cores): 30 % of the run was the kernel formatting
-//! `/proc/cpuinfo`, more in parsing it. Setting the variable once makes that call an
-//! environment lookup.
+//! Two measured reasons (issue 10, session 21; docs/results.md "The long commands"):
+//! * candle 0.11.1 asks for its thread count on **every** matrix product
+//!   (`candle_core::utils::get_num_threads`); with `RAYON_NUM_THREADS` unset that is
+//!   `num_cpus::get_physical`, which opens and parses `/proc/cpuinfo` each time: 30 % of a
+//!   `cutbench sim2real` run was the kernel formatting that file.
+//! * On the paper's 40-wide layers candle's own threading costs more than it gains (one
+//!   training: LSTM 19,900 windows/s on two threads against 29,000–32,000 on one; VAE 107,000
+//!   against 118,000–128,000), and where several trainings run at once it only competes with
+//!   them for the same cores.
+//!
+//! candle reads `RAYON_NUM_THREADS` for both, so the pool is built first with the user's count
+//! and the variable is then set to 1 for candle. Results do not depend on either count.
 
-/// Sets `RAYON_NUM_THREADS` to the machine's available parallelism (rayon's own default, so
-/// rayon's pools are unchanged) unless the user set it. Call it first in `main`, before any
-/// thread exists: changing the environment while other threads may read it is unsound.
-pub fn fix_thread_count_for_candle() {
-    if std::env::var_os("RAYON_NUM_THREADS").is_none() {
-        let n = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
-        std::env::set_var("RAYON_NUM_THREADS", n.to_string());
-    }
+/// The number of threads the user asked for with `RAYON_NUM_THREADS` (a positive integer),
+/// else the machine's available parallelism.
+pub fn requested_threads() -> usize {
+    std::env::var("RAYON_NUM_THREADS").ok().and_then(|s| s.trim().parse::<usize>().ok()).filter(|&n| n > 0).unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1))
+}
+
+/// Builds rayon's global pool with [`requested_threads`] and sets `RAYON_NUM_THREADS=1` for
+/// candle's matrix products; returns the pool's size. Call it first in `main`, before any
+/// thread exists: changing the environment while other threads may read it is unsound. If the
+/// global pool already exists it is kept (and its size returned).
+pub fn configure() -> usize {
+    let n = requested_threads();
+    // An error means the pool exists already; it is then left as it is.
+    let _ = rayon::ThreadPoolBuilder::new().num_threads(n).build_global();
+    std::env::set_var("RAYON_NUM_THREADS", "1");
+    rayon::current_num_threads()
 }

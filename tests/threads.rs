@@ -1,13 +1,22 @@
-//! The process-wide thread count fixed for candle (`cutbench::threads`). One test in its own
-//! binary: it changes the environment, which no other thread may read meanwhile.
+//! The process-wide thread set-up (`cutbench::threads`). One test in its own binary: it
+//! changes the environment and builds the global pool, which no other test may race.
 
 #[test]
-fn the_thread_count_is_set_once_to_the_available_parallelism_unless_the_user_set_it() {
-    std::env::remove_var("RAYON_NUM_THREADS");
-    cutbench::threads::fix_thread_count_for_candle();
-    let n = std::thread::available_parallelism().unwrap().get();
-    assert_eq!(std::env::var("RAYON_NUM_THREADS").unwrap(), n.to_string());
-    std::env::set_var("RAYON_NUM_THREADS", "7");
-    cutbench::threads::fix_thread_count_for_candle();
-    assert_eq!(std::env::var("RAYON_NUM_THREADS").unwrap(), "7", "a user's setting is kept");
+fn the_pool_gets_the_users_thread_count_and_candle_one_thread() {
+    std::env::set_var("RAYON_NUM_THREADS", "3");
+    assert_eq!(cutbench::threads::requested_threads(), 3);
+    assert_eq!(cutbench::threads::configure(), 3, "the global pool has the user's count");
+    assert_eq!(rayon::current_num_threads(), 3);
+    assert_eq!(std::env::var("RAYON_NUM_THREADS").unwrap(), "1", "candle's matmuls are told one thread");
+    // Unset, zero or garbage: the machine's parallelism.
+    let cores = std::thread::available_parallelism().unwrap().get();
+    for v in [None, Some("0"), Some("many")] {
+        match v {
+            None => std::env::remove_var("RAYON_NUM_THREADS"),
+            Some(v) => std::env::set_var("RAYON_NUM_THREADS", v),
+        }
+        assert_eq!(cutbench::threads::requested_threads(), cores, "{v:?}");
+    }
+    // A second call keeps the pool that exists.
+    assert_eq!(cutbench::threads::configure(), 3);
 }

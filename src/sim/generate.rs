@@ -321,7 +321,7 @@ pub fn generate_plan(plan: &Plan, args: &GenerateArgs) -> Result<GenerateReport,
     }
     let pb = ProgressBar::with_draw_target(Some(todo.len() as u64), crate::progress::target(args.progress));
     pb.set_style(ProgressStyle::with_template("generate [{bar:30}] {pos}/{len} episodes ({elapsed}, eta {eta}) {msg}").unwrap_or_else(|_| ProgressStyle::default_bar()));
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads.unwrap_or(0)).build().map_err(|e| GenerateError::Args(format!("--threads: {e}")))?;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads.unwrap_or_else(rayon::current_num_threads)).build().map_err(|e| GenerateError::Args(format!("--threads: {e}")))?;
     pool.install(|| {
         todo.par_iter()
             .map(|(s, r)| {

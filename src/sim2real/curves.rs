@@ -406,8 +406,8 @@ pub fn run(args: &Sim2RealArgs) -> Result<Raw, Sim2RealError> {
     let nonzero = cfg.fractions.iter().filter(|&&f| f > 0.0).count();
     let pb = trainings_bar("sim2real", (specs.len() * cfg.seeds.len() * (1 + 2 * nonzero)) as u64, args.progress);
     // Every (model, seed) runs as its own job, in parallel; a job depends only on its own seeds,
-    // so the results are the same for any thread count.
-    let jobs: Vec<(&str, &ModelSpec, u64)> = specs.iter().flat_map(|(name, spec)| cfg.seeds.iter().map(move |&s| (*name, spec, s))).collect();
+    // so the results are the same for any thread count. The LSTM's, the longest, start first.
+    let jobs: Vec<(&str, &ModelSpec, u64)> = specs.iter().rev().flat_map(|(name, spec)| cfg.seeds.iter().map(move |&s| (*name, spec, s))).collect();
     let done: Vec<Vec<(&'static str, String, Scores)>> = jobs.par_iter().map(|&(name, spec, seed_value)| run_job(cfg, &bench, &syn, name, spec, seed_value, &pb)).collect::<Result<_, _>>()?;
     let mut raw = Raw { test: TestSet::of(&bench.test), ..Raw::default() };
     for ((name, _, _), scores) in jobs.iter().zip(done) {

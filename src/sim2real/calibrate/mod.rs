@@ -225,7 +225,7 @@ fn bar(show: bool, len: u64) -> indicatif::ProgressBar {
 
 /// Runs the calibration and writes its files (all at the end, each atomically).
 pub fn calibrate(args: &CalibrateArgs) -> Result<Calibration, Sim2RealError> {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads.unwrap_or(0)).build()?;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads.unwrap_or_else(rayon::current_num_threads)).build()?;
     pool.install(|| run(args))
 }
 
