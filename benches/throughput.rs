@@ -32,7 +32,7 @@ fn main() {
     let dim = tr.input_dim();
     let (xtr, ytr, xva, yva) = (norm.inputs(&tr), norm.targets(&tr), norm.inputs(&va), norm.targets(&va));
     let threads = pool_threads.to_string();
-    println!("cutbench throughput benchmark — {} training windows, H = 5, input {} features, RAYON_NUM_THREADS={threads}", tr.len(), dim);
+    println!("cutbench throughput benchmark — {} training windows, H = 5, input {} features, {threads} pool thread(s) (RAYON_NUM_THREADS), candle on one", tr.len(), dim);
     println!("\n## Training throughput (Adam, batch 128, {} epochs each; windows/s = epochs × windows / wall time)", 10);
     let torch = common::run_json("torch_train.py", &["--windows".into(), tr.len().to_string(), "--history".into(), "5".into(), "--threads".into(), "1".into()], false);
     if let Err(why) = &torch {

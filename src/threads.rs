@@ -26,8 +26,10 @@ pub fn requested_threads() -> usize {
 /// global pool already exists it is kept (and its size returned).
 pub fn configure() -> usize {
     let n = requested_threads();
+    // Before the pool's threads exist; the pool is given its count explicitly, so it ignores
+    // the variable.
+    std::env::set_var("RAYON_NUM_THREADS", "1");
     // An error means the pool exists already; it is then left as it is.
     let _ = rayon::ThreadPoolBuilder::new().num_threads(n).build_global();
-    std::env::set_var("RAYON_NUM_THREADS", "1");
     rayon::current_num_threads()
 }

@@ -181,6 +181,11 @@ fn every_shipped_experiment_file_parses() {
     let bad = cutbench::sim2real::curves::Sim2RealConfig::parse(&cutbench::sim2real::curves::QUICK.replace("fractions = [0.0, 0.25, 1.0]", "fractions = [0.0, 1.5]"), std::path::Path::new("s.toml"));
     let e = bad.unwrap_err().to_string();
     assert!(e.contains("s.toml") && e.contains("fractions") && e.contains("1.5"), "{e}");
+    // A fraction listed twice (-0 is 0) would be scored once under one key: refused.
+    let twice =
+        cutbench::sim2real::curves::Sim2RealConfig::parse(&cutbench::sim2real::curves::QUICK.replace("fractions = [0.0, 0.25, 1.0]", "fractions = [0.0, 0.25, -0.0]"), std::path::Path::new("s.toml"));
+    let e = twice.unwrap_err().to_string();
+    assert!(e.contains("fractions") && e.contains("twice") && e.contains("entry 3"), "{e}");
 }
 
 #[test]

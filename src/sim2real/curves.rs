@@ -80,6 +80,9 @@ impl Sim2RealConfig {
         if c.fractions.is_empty() {
             return bad("fractions", "empty".into());
         }
+        if let Some((i, f)) = c.fractions.iter().enumerate().find(|&(i, f)| c.fractions[..i].iter().any(|g| g == f)) {
+            return bad("fractions", format!("{f} is listed twice (entry {}): each fraction once", i + 1));
+        }
         if c.vae_latent_dim == 0 || c.vqvae_code.contains(&0) {
             return bad("vae_latent_dim / vqvae_code", "sizes must be >= 1".into());
         }
