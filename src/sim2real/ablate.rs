@@ -413,24 +413,26 @@ pub fn run(args: &AblateArgs) -> Result<AblateResults, Sim2RealError> {
         jobs.extend([Job::RealOnly, Job::Base].map(|j| (seed_value, j)));
         jobs.extend((0..prepared.len()).flat_map(|k| [Job::Alone(k), Job::Without(k)]).map(|j| (seed_value, j)));
     }
+    // Each seed's real training fraction, drawn once for all its jobs.
+    let real_fractions: BTreeMap<u64, Windows> = cfg.seeds.iter().map(|&s| (s, bench.fraction(cfg.fraction, s))).collect();
     let done: Vec<Done> = jobs
         .par_iter()
         .map(|&(seed_value, job)| {
             let model_seed = derive_seed(seed_value, "ablate/vae");
-            let rf = bench.fraction(cfg.fraction, seed_value);
+            let rf = &real_fractions[&seed_value];
             let tuned = |syn: &SyntheticBench| -> Result<Done, Sim2RealError> {
                 let (_, vm) = pretrain(&spec, syn, &cfg.train, model_seed)?;
                 pb.inc(1);
-                let m = fine_tune(&spec, &vm, &syn.norm, &rf, &bench.val, &cfg.fine_tune, model_seed)?;
+                let m = fine_tune(&spec, &vm, &syn.norm, rf, &bench.val, &cfg.fine_tune, model_seed)?;
                 pb.inc(1);
-                Ok(Done::Scores(score(&m, &syn.norm, &rf, &bench)?))
+                Ok(Done::Scores(score(&m, &syn.norm, rf, &bench)?))
             };
             match job {
                 Job::RealOnly => {
-                    let norm_f = Normalizer::fit(&rf).ok_or_else(|| Sim2RealError::data(&args.real, "the real training fraction holds no windows"))?;
-                    let (m_r, _) = train_from_scratch(&spec, &norm_f, &rf, &bench.val, &cfg.train, model_seed)?;
+                    let norm_f = Normalizer::fit(rf).ok_or_else(|| Sim2RealError::data(&args.real, "the real training fraction holds no windows"))?;
+                    let (m_r, _) = train_from_scratch(&spec, &norm_f, rf, &bench.val, &cfg.train, model_seed)?;
                     pb.inc(1);
-                    Ok(Done::Scores(score(&m_r, &norm_f, &rf, &bench)?))
+                    Ok(Done::Scores(score(&m_r, &norm_f, rf, &bench)?))
                 }
                 Job::Base => tuned(&base_bench),
                 Job::Alone(k) => {
