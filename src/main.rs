@@ -348,6 +348,10 @@ struct ReplayCmd {
     /// With --all: only the cuts `identify` holds out (even repetitions).
     #[arg(long, requires = "all")]
     held_out: bool,
+    /// With --all: only the cuts `identify` fits (odd repetitions), e.g. to fit the sensor noise
+    /// from the torque reading variation.
+    #[arg(long, requires = "all", conflicts_with = "held_out")]
+    fitted: bool,
     /// Real dataset root (for --all; with --bag, its export of the cut is checked against the bag). Default: $CUTBENCH_REAL_DATA, else ../shared/datasets/aml_robot_cutting_dataset.
     #[arg(long, env = REAL_DATA_ENV)]
     real: Option<PathBuf>,
@@ -367,8 +371,17 @@ fn run_replay(cmd: ReplayCmd) -> Result<()> {
     let plan = cutbench::sim::generate::Plan::load(&cmd.scenario, None)?;
     if cmd.all {
         let start = std::time::Instant::now();
-        let (pooled, per_cut) = replay::replay_all(&plan, &real_root(cmd.real), if cmd.held_out { replay::BagSelection::HeldOut } else { replay::BagSelection::All }, !cmd.no_progress)?;
-        replay::write(&cmd.out, &pooled, &per_cut)?;
+        let (pooled, per_cut) = replay::replay_all(
+            &plan,
+            &real_root(cmd.real),
+            match (cmd.held_out, cmd.fitted) {
+                (true, _) => replay::BagSelection::HeldOut,
+                (_, true) => replay::BagSelection::Fitted,
+                _ => replay::BagSelection::All,
+            },
+            !cmd.no_progress,
+        )?;
+        replay::write(&cmd.out, &pooled, &per_cut, &plan.scenario.sensor.torque_noise_nm)?;
         let rmse = pooled.rmse();
         for ch in replay::CHANNELS {
             for ph in replay::PHASES {
@@ -380,6 +393,11 @@ fn run_replay(cmd: ReplayCmd) -> Result<()> {
         println!("across the feed (blade x range over the flagged span, median per specimen), recorded / simulated:");
         for (k, (r, s)) in replay::across_feed_by_specimen(&per_cut) {
             println!("  cut_{k}: {:.1} / {:.1} mm ({} cuts)", 1e3 * r.range_median_m, 1e3 * s.range_median_m, r.cuts);
+        }
+        println!("torque reading variation in free motion (row to row, N·m), recorded / simulated by joint speed, and the noise line that adds the excess over the simulated and the parked noise:");
+        for (j, v) in pooled.torque_variation.report(&plan.scenario.sensor.torque_noise_nm).iter().enumerate() {
+            let bins: Vec<String> = v.bins.iter().map(|b| format!("{:.2}: {:.3}/{:.3}", b.mean_speed_rad_per_s, b.recorded_nm, b.simulated_nm)).collect();
+            println!("  j{}: {} | running {:.3} N·m + {:.2} N·m per rad/s", j + 1, bins.join("  "), v.running_nm, v.per_speed);
         }
         eprintln!("replayed {} cuts into {} in {:.1} s", per_cut.len(), cmd.out.display(), start.elapsed().as_secs_f64());
         return Ok(());
@@ -402,7 +420,7 @@ fn run_replay(cmd: ReplayCmd) -> Result<()> {
     let r = replay::replay(&plan, &bag, &specimen, rep, &bag_path).with_context(|| format!("{}: no joint states to replay", bag_path.display()))?;
     std::fs::create_dir_all(&cmd.out)?;
     cutbench::sim::compare::show_episode(&r.recorded, &r.simulated, &cmd.out.join(format!("replay_cut_{spec_no}_{rep}.png")))?;
-    replay::write(&cmd.out, &r.errors, &[replay::CutReplay::of(format!("cut_{spec_no}_{rep}"), &r)])?;
+    replay::write(&cmd.out, &r.errors, &[replay::CutReplay::of(format!("cut_{spec_no}_{rep}"), &r)], &plan.scenario.sensor.torque_noise_nm)?;
     for (ch, phases) in r.errors.rmse() {
         for (ph, v) in phases {
             println!("{ch:8} {ph:7} RMSE j1..j6: {}", v.iter().map(|x| format!("{x:.4}")).collect::<Vec<_>>().join(" "));

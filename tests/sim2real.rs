@@ -59,6 +59,27 @@ fn a_dataset_has_no_gap_to_itself() {
 }
 
 #[test]
+fn the_gap_classifier_names_the_channel_that_gives_a_root_away() {
+    // Two roots alike but for a 2 N·m offset on j6's torque: separable with every channel and
+    // with the torque alone, not with the position or the velocity alone.
+    let d = tempfile::tempdir().unwrap();
+    common::write_dataset(d.path(), &[(1, 0, 0), (2, 1, 1)], 6, 40);
+    let a = cutbench::dataset::load_root(d.path()).unwrap();
+    let mut b = a.clone();
+    for c in &mut b.cuts {
+        c.torque_nm.iter_mut().for_each(|t| t[5] += 2.0);
+    }
+    let g = gap::gap(&a, &b, 0, 400).unwrap();
+    let by = |ch: &str| g.classifier_auc_by_channel[ch].expect("windows on both sides");
+    assert!(g.classifier_auc.unwrap() > 0.95, "{:?}", g.classifier_auc);
+    assert!(by("torque") > 0.95, "{:?}", g.classifier_auc_by_channel);
+    for ch in ["position", "velocity"] {
+        assert!((by(ch) - 0.5).abs() < 0.1, "{ch}: {:?}", g.classifier_auc_by_channel);
+    }
+    assert!(gap::markdown(&g, &g).contains("| the same, torque alone |"));
+}
+
+#[test]
 fn fractions_are_whole_cuts_stratified_seeded_and_nested() {
     use cutbench::dataset::{load_root, make_windows, split, Fractions, Protocol, WindowConfig};
     use cutbench::sim2real::curves::fraction_windows;
@@ -259,6 +280,68 @@ fn replaying_a_real_bag_tracks_the_recorded_arm() {
     let a = r.across_feed.expect("cut_4_2 has a flagged span");
     assert!((a.recorded.range_m - 0.0722).abs() < 0.0005, "{a:?}");
     assert!((a.simulated.range_m / a.recorded.range_m - 1.0).abs() < 0.25 && (a.simulated.speed_m_per_s / a.recorded.speed_m_per_s - 1.0).abs() < 0.25, "{a:?}");
+}
+
+#[test]
+fn a_replay_predicts_the_expected_reading_whatever_the_sensor_noise() {
+    // The simulated readings of a replay are the sensor model's expected reading: a scenario
+    // with ten times the white noise, drift and running noise replays the same torques, to the bit.
+    use cutbench::sim2real::{bag::read_bag, replay::replay};
+    let root = common::real_root();
+    let path = root.join("robot_data/cut_7/cut_7_2.bag");
+    let bag = read_bag(&path).unwrap();
+    let run = |noise_scale: f64| {
+        let mut plan = cutbench::sim::generate::Plan::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/paper_twin.toml"), None).unwrap();
+        let s = &mut plan.scenario.sensor;
+        for v in [&mut s.torque_noise_nm, &mut s.torque_drift_nm, &mut s.torque_noise_running_nm, &mut s.torque_noise_per_speed, &mut s.velocity_noise_rad_per_s] {
+            *v = v.map(|x| x * noise_scale + 0.05 * (noise_scale - 1.0));
+        }
+        let spec = plan.catalogue.specimens().into_iter().find(|s| s.number == 7).unwrap();
+        replay(&plan, &bag, &spec, 2, &path).unwrap()
+    };
+    let (a, b) = (run(1.0), run(10.0));
+    assert!(a.simulated.len() > 50);
+    assert_eq!(a.simulated.torque_nm, b.simulated.torque_nm);
+    assert_eq!(a.simulated.velocity_rad_per_s, b.simulated.velocity_rad_per_s);
+    // And the row-to-row variation it reports is the recorded readings' (the same in both).
+    assert_eq!(a.errors.torque_variation, b.errors.torque_variation);
+    let pairs: f64 = a.errors.torque_variation.sums[5].iter().map(|s| s[0]).sum();
+    assert!(pairs > 10.0, "free-motion row pairs of cut_7_2: {pairs}");
+}
+
+#[test]
+fn the_reading_variation_fit_recovers_a_known_noise_line() {
+    // Recorded row changes carry white noise of std `0.05 + 0.4 |q̇|` (plus parked noise 0.02)
+    // beyond the simulated ones; the fit finds the line.
+    use cutbench::sim2real::reading_variation::{fit_line, Sums};
+    use rand_distr::{Distribution, Normal};
+    let mut rng = cutbench::seed::rng(11, "variation-fit");
+    let mut sums = Sums::default();
+    let (a, b, parked) = (0.05, 0.4, 0.02);
+    for k in 0..60_000 {
+        let speed = (k % 400) as f64 / 1000.0;
+        let dyn_change: f64 = Normal::new(0.0, 0.1).unwrap().sample(&mut rng);
+        let sigma = (parked * parked + (a + b * speed).powi(2)).sqrt();
+        // A row change of white noise of std σ has std σ√2.
+        let noise: f64 = Normal::new(0.0, sigma * 2f64.sqrt()).unwrap().sample(&mut rng);
+        let sim_change: f64 = Normal::new(0.0, 0.1).unwrap().sample(&mut rng);
+        sums.add(0, speed, dyn_change + noise, sim_change);
+    }
+    let report = sums.report(&[parked; 6]);
+    let j = &report[0];
+    assert!((j.running_nm - a).abs() < 0.012 && (j.per_speed - b).abs() < 0.05, "fitted {} + {} per rad/s, expected {a} + {b}", j.running_nm, j.per_speed);
+    // Bins are by speed and carry every pair.
+    assert_eq!(j.bins.iter().map(|b| b.pairs).sum::<usize>(), 60_000);
+    assert!(j.bins.windows(2).all(|w| w[0].mean_speed_rad_per_s < w[1].mean_speed_rad_per_s));
+    // A simulation that varies more than the recording needs no noise: the line is zero.
+    assert_eq!(fit_line(&report[1].bins), (0.0, 0.0));
+    let mut louder = Sums::default();
+    for k in 0..1000 {
+        louder.add(2, 0.05, 0.1 * ((k % 3) as f64 - 1.0), 0.3 * ((k % 3) as f64 - 1.0));
+    }
+    let r = louder.report(&[0.0; 6]);
+    assert!(r[2].bins[0].excess_nm < 0.0);
+    assert_eq!((r[2].running_nm, r[2].per_speed), (0.0, 0.0));
 }
 
 #[test]

@@ -11,6 +11,7 @@
 //! Angles: the rapier joint coordinate equals the URDF joint angle, which for the Jaco 2
 //! model equals the angle the Kinova driver publishes (checked against `k` in the tests).
 
+use super::fuse::{fuse_fixed_links, Fused};
 use super::model::RobotModel;
 use super::saturation::{self, Limits, StepResponse};
 use rapier3d::prelude::*;
@@ -25,11 +26,23 @@ struct Dof {
     child: RigidBodyHandle,
 }
 
+/// What the plant does with links on fixed joints.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FixedLinks {
+    /// Folded into their movable parent ([`super::fuse`]; the default).
+    Fold,
+    /// Kept as multibody links.
+    Keep,
+}
+
 /// The simulated arm.
 pub struct Arm {
     world: PhysicsWorld,
     dofs: Vec<Dof>,
+    /// The body that carries the blade (its link, or the link its fixed joints fold it into),
+    /// and the blade's frame in that body's frame.
     blade: RigidBodyHandle,
+    blade_local: Pose,
     dt_s: f64,
     armature_kg_m2: [f64; 6],
     damping_nm_s_per_rad: [f64; 6],
@@ -66,15 +79,26 @@ impl Arm {
     ///
     /// No colliders are made: the blade contact is the simulator's own ([`crate::sim::contact`])
     /// and the URDF's collision shapes (density 0, self-contacts disabled) would only cost the
-    /// broad and narrow phase their work every step.
+    /// broad and narrow phase their work every step. Links on fixed joints are folded into
+    /// their movable parent first ([`super::fuse`]): the same dynamics with fewer multibody links.
     ///
     /// # Panics
     /// Never for a model accepted by [`RobotModel::parse`]; the joint and link names were
     /// checked there.
     pub fn new(model: &RobotModel, q: &[f64; 6], dt_s: f64, substeps: usize) -> Arm {
+        Arm::with_fixed_links(model, q, dt_s, substeps, FixedLinks::Fold)
+    }
+
+    /// [`Arm::new`] with the choice of folding the fixed links or keeping them as multibody
+    /// links (rapier's own treatment; for comparison).
+    pub fn with_fixed_links(model: &RobotModel, q: &[f64; 6], dt_s: f64, substeps: usize, fixed: FixedLinks) -> Arm {
         let opts = UrdfLoaderOptions { make_roots_fixed: true, create_colliders_from_collision_shapes: false, ..Default::default() };
-        let robot = UrdfRobot::from_robot(&model.urdf, opts, std::path::Path::new("."));
-        let urdf = &model.urdf;
+        let fused = match fixed {
+            FixedLinks::Fold => fuse_fixed_links(&model.urdf),
+            FixedLinks::Keep => Fused { urdf: model.urdf.clone(), frames: model.urdf.links.iter().map(|l| (l.name.clone(), (l.name.clone(), nalgebra::Isometry3::identity()))).collect() },
+        };
+        let robot = UrdfRobot::from_robot(&fused.urdf, opts, std::path::Path::new("."));
+        let urdf = &fused.urdf;
         let link_names: Vec<String> = robot.links.iter().map(|l| urdf.links[l.urdf_link_index].name.clone()).collect();
         let joint_names: Vec<String> = robot.joints.iter().map(|j| urdf.joints[j.urdf_joint_index].name.clone()).collect();
         let mut world = PhysicsWorld::new();
@@ -85,6 +109,13 @@ impl Arm {
         // Nothing collides (no colliders): continuous collision detection has nothing to do.
         world.integration_parameters.max_ccd_substeps = 0;
         let handles = robot.insert_using_multibody_joints(&mut world.bodies, &mut world.colliders, &mut world.multibody_joints, UrdfMultibodyOptions::DISABLE_SELF_CONTACTS);
+        // The links' URDF inertials reach their mass properties only when the pipeline first
+        // handles the new bodies, at the start of the first step: until then every body's centre
+        // of mass sits at its frame's origin, which the gravity torque and a force at the blade
+        // (a torque about the centre of mass) would use in that first step. Apply them now.
+        for (_, rb) in world.bodies.iter_mut() {
+            rb.recompute_mass_properties_from_colliders(&world.colliders);
+        }
         let body_of = |name: &str| link_names.iter().position(|n| n == name).map(|i| handles.links[i].body);
         let first = handles.joints.iter().find_map(|j| j.joint).expect("a URDF with arm joints has multibody joints");
         {
@@ -108,12 +139,16 @@ impl Arm {
                 Dof { handle, link_id, parent: h.link1, child: h.link2 }
             })
             .collect();
-        let blade = body_of(&model.spec.blade_link).expect("the blade link has an inertial, so it is a body");
+        let (carrier, local) = fused.frames.get(&model.spec.blade_link).expect("the blade link was checked by RobotModel");
+        let blade = body_of(carrier).expect("a link with an inertial (the blade's, folded into it) is a body");
+        let (t, r) = (local.translation.vector, local.rotation);
+        let blade_local = Pose::from_parts(Vector::new(t.x as f32, t.y as f32, t.z as f32), Rotation::from_xyzw(r.i as f32, r.j as f32, r.k as f32, r.w as f32));
         let armature_kg_m2 = model.spec.armature_kg_m2;
         let mut arm = Arm {
             world,
             dofs,
             blade,
+            blade_local,
             dt_s,
             armature_kg_m2,
             damping_nm_s_per_rad: [0.0; 6],
@@ -289,8 +324,13 @@ impl Arm {
 
     /// Blade centre (m) and axis (unit) in the world.
     pub fn blade_frame(&self) -> ([f64; 3], [f64; 3]) {
-        let rb = &self.world.bodies[self.blade];
-        (v3(rb.translation()), v3(*rb.rotation() * Vector::Z))
+        let p = self.blade_pose();
+        (v3(p.translation), v3(p.rotation * Vector::Z))
+    }
+
+    /// The blade's frame in the world.
+    fn blade_pose(&self) -> Pose {
+        *self.world.bodies[self.blade].position() * self.blade_local
     }
 
     /// Velocity of the blade centre, m/s: `Σ_i q̇_i a_i × (c − p_i)` over the arm's joints (the
@@ -298,7 +338,7 @@ impl Arm {
     /// body velocities are not used: they are refreshed only at the next step, so they lag the
     /// joint velocities by a substep and miss what bounding the motors changed.
     pub fn blade_velocity(&self) -> [f64; 3] {
-        let c = self.world.bodies[self.blade].translation();
+        let c = self.blade_pose().translation;
         let mut v = Vector::ZERO;
         for (i, &w) in self.qd_after.iter().enumerate() {
             let (a, p) = self.joint_axis_point(i);
@@ -385,8 +425,8 @@ impl Arm {
             self.world.bodies[c].add_torque(a * tau as f32, true);
             self.world.bodies[p].add_torque(-a * tau as f32, true);
         }
+        let center = self.blade_pose().translation;
         let rb = &mut self.world.bodies[self.blade];
-        let center = rb.translation();
         rb.add_force_at_point(vec(blade_force_n), center, true);
         rb.add_torque(vec(blade_torque_nm), true);
         self.world.step();

@@ -3,11 +3,12 @@
 
 pub mod arm;
 pub mod dynamics;
+pub mod fuse;
 pub mod kinematics;
 pub mod model;
 pub mod saturation;
 
-pub use arm::Arm;
+pub use arm::{Arm, FixedLinks};
 pub use dynamics::Dynamics;
 pub use kinematics::Kinematics;
 pub use model::{RobotError, RobotModel, RobotSpec};

@@ -268,7 +268,7 @@ pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut p
                 time_s: step as f64 * dt,
                 position_rad: arm.q(),
                 velocity_rad_per_s: sensors.read_velocity(&arm.qd(), &mut rng),
-                torque_nm: sensors.read_torque(&mut rng),
+                torque_nm: sensors.read_torque(&arm.qd(), &mut rng),
                 contact: contact_since_row,
                 contact_force_n: force_sum / force_n.max(1) as f64,
                 ft_force_n: m,

@@ -231,6 +231,15 @@ pub struct OperatorConfig {
 pub struct SensorConfig {
     /// White noise std per joint, N·m.
     pub torque_noise_nm: [f64; 6],
+    /// Further white noise while the tool runs, per joint, N·m: what the readings of an arm at
+    /// work carry beyond the parked noise (`cutbench replay` reports it, "torque reading
+    /// variation"). Adds in quadrature. (default: 0)
+    #[serde(default)]
+    pub torque_noise_running_nm: [f64; 6],
+    /// And its growth with the joint's speed, N·m per rad/s (the std is
+    /// `torque_noise_running_nm + torque_noise_per_speed · |q̇|`). (default: 0)
+    #[serde(default)]
+    pub torque_noise_per_speed: [f64; 6],
     /// Multiplier of the noise std.
     pub torque_noise_scale: Param,
     /// Bias per joint, N·m.
@@ -441,6 +450,11 @@ impl Scenario {
         if self.sensor.torque_noise_nm.iter().chain(&self.sensor.torque_drift_nm).any(|v| !(*v >= 0.0)) {
             return bad("sensor.torque_noise_nm", "noise and drift levels must be >= 0".into());
         }
+        for (field, v) in [("torque_noise_running_nm", &self.sensor.torque_noise_running_nm), ("torque_noise_per_speed", &self.sensor.torque_noise_per_speed)] {
+            if let Some((j, x)) = v.iter().enumerate().find(|(_, x)| !(**x >= 0.0 && x.is_finite())) {
+                return bad(&format!("sensor.{field}[{j}]"), format!("{x}: expected a finite noise level >= 0"));
+            }
+        }
         if let Some(l) = &r.cut_levels {
             if l.count < 2 || !(l.spacing_m > 0.0 && l.spacing_m.is_finite()) {
                 return bad("rod.cut_levels", format!("count {} and spacing_m {}: expected count >= 2 and spacing_m > 0", l.count, l.spacing_m));
@@ -611,6 +625,8 @@ impl Scenario {
         }
         let sensor = SensorSample {
             torque_noise_nm: s.torque_noise_nm.map(|v| v * scale),
+            torque_noise_running_nm: s.torque_noise_running_nm.map(|v| v * scale),
+            torque_noise_per_speed: s.torque_noise_per_speed.map(|v| v * scale),
             torque_bias_nm: bias,
             torque_drift_nm: s.torque_drift_nm,
             torque_drift_corr_s: s.torque_drift_corr_s,

@@ -12,6 +12,12 @@ use rand_distr::{Distribution, StandardNormal};
 pub struct SensorSample {
     /// White noise std per joint, N·m.
     pub torque_noise_nm: [f64; 6],
+    /// Further white noise of a running arm, N·m (in quadrature with `torque_noise_nm`).
+    #[serde(default)]
+    pub torque_noise_running_nm: [f64; 6],
+    /// Growth of that noise with the joint's speed, N·m per rad/s.
+    #[serde(default)]
+    pub torque_noise_per_speed: [f64; 6],
     /// Constant bias per joint, N·m.
     pub torque_bias_nm: [f64; 6],
     /// Std of the slowly varying model error per joint, N·m.
@@ -38,6 +44,23 @@ pub struct SensorSample {
     /// speed (the real driver reads a still joint as 0 or about ±0.01 rad/s).
     #[serde(default)]
     pub velocity_noise_floor_rad_per_s: [f64; 6],
+}
+
+impl SensorSample {
+    /// The expected reading: these sensors without their random parts (white noise and the
+    /// drifting model error); bias, filter, velocity scale, dead band and quantisation stay.
+    pub fn expected(&self) -> SensorSample {
+        SensorSample {
+            torque_noise_nm: [0.0; 6],
+            torque_noise_running_nm: [0.0; 6],
+            torque_noise_per_speed: [0.0; 6],
+            torque_drift_nm: [0.0; 6],
+            velocity_noise_rad_per_s: [0.0; 6],
+            velocity_noise_per_speed: [0.0; 6],
+            velocity_noise_floor_rad_per_s: [0.0; 6],
+            ..self.clone()
+        }
+    }
 }
 
 /// Sensor state.
@@ -69,14 +92,16 @@ impl Sensors {
         }
     }
 
-    /// One torque reading, N·m.
-    pub fn read_torque<R: Rng + ?Sized>(&self, rng: &mut R) -> [f64; 6] {
+    /// One torque reading at joint speeds `qd` (rad/s), N·m.
+    pub fn read_torque<R: Rng + ?Sized>(&self, qd: &[f64; 6], rng: &mut R) -> [f64; 6] {
         let p = &self.params;
         let f = self.filtered.unwrap_or([0.0; 6]);
         let mut out = [0.0; 6];
         for i in 0..6 {
             let xi: f64 = StandardNormal.sample(rng);
-            let v = f[i] + p.torque_bias_nm[i] + p.torque_drift_nm[i] * self.drift[i] + p.torque_noise_nm[i] * xi;
+            let running = p.torque_noise_running_nm[i] + p.torque_noise_per_speed[i] * qd[i].abs();
+            let std = if running > 0.0 { p.torque_noise_nm[i].hypot(running) } else { p.torque_noise_nm[i] };
+            let v = f[i] + p.torque_bias_nm[i] + p.torque_drift_nm[i] * self.drift[i] + std * xi;
             out[i] = if p.torque_quantization_nm > 0.0 { (v / p.torque_quantization_nm).round() * p.torque_quantization_nm } else { v };
         }
         out

@@ -6,7 +6,8 @@
 //! * Episode lengths (rows per cut) and flagged fractions per cut: 1-Wasserstein.
 //! * A classifier two-sample test: an RBF SVM trained to tell real from synthetic windows
 //!   (H = 5, normalised with the first root's statistics), on half of each root's cuts, scored
-//!   by ROC AUC on the other half. 0.5 = indistinguishable, 1 = fully separable.
+//!   by ROC AUC on the other half. 0.5 = indistinguishable, 1 = fully separable. The same test
+//!   on one channel at a time (the other two held constant on both sides) says where the tell is.
 
 use crate::dataset::{self, Cut, Dataset, Normalizer, WindowConfig, N_JOINTS};
 use crate::eval::distance::{auc, wasserstein1};
@@ -33,6 +34,10 @@ pub struct Gap {
     pub classifier_auc: Option<f64>,
     /// Windows per side used by the classifier.
     pub classifier_windows: usize,
+    /// The classifier's AUC on one channel alone (`position`, `velocity`, `torque`; the other
+    /// channels held constant on both sides).
+    #[serde(default)]
+    pub classifier_auc_by_channel: BTreeMap<String, Option<f64>>,
 }
 
 fn value(c: &Cut, row: usize, channel: usize, j: usize) -> f64 {
@@ -83,6 +88,11 @@ pub fn gap(a: &Dataset, b: &Dataset, seed: u64, max_windows: usize) -> Result<Ga
     let rows = |d: &Dataset| d.cuts.iter().filter(|c| specs.contains(&c.specimen)).map(|c| c.len() as f64).collect::<Vec<_>>();
     let flag = |d: &Dataset| d.cuts.iter().filter(|c| specs.contains(&c.specimen)).map(|c| c.cutting.iter().filter(|&&f| f).count() as f64 / c.len().max(1) as f64).collect::<Vec<_>>();
     let (auc, n) = classifier(a, b, &specs, seed, max_windows)?;
+    let mut by_channel = BTreeMap::new();
+    for (ci, ch) in CHANNELS.iter().enumerate() {
+        let (only_a, only_b) = (only_channel(a, ci), only_channel(b, ci));
+        by_channel.insert(ch.to_string(), classifier(&only_a, &only_b, &specs, seed, max_windows)?.0);
+    }
     Ok(Gap {
         w1: sum,
         w1_per_specimen: per,
@@ -90,7 +100,21 @@ pub fn gap(a: &Dataset, b: &Dataset, seed: u64, max_windows: usize) -> Result<Ga
         w1_flag_fraction: wasserstein1(&flag(a), &flag(b)).unwrap_or(f64::NAN),
         classifier_auc: auc,
         classifier_windows: n,
+        classifier_auc_by_channel: by_channel,
     })
+}
+
+/// `d` with every channel but `channel` (0 position, 1 velocity, 2 torque) set to zero.
+fn only_channel(d: &Dataset, channel: usize) -> Dataset {
+    let mut d = d.clone();
+    for c in &mut d.cuts {
+        for (k, rows) in [&mut c.position_rad, &mut c.velocity_rad_per_s, &mut c.torque_nm].into_iter().enumerate() {
+            if k != channel {
+                rows.iter_mut().for_each(|r| *r = [0.0; N_JOINTS]);
+            }
+        }
+    }
+    d
 }
 
 /// Even cuts of each root train, odd cuts test (by position within each specimen).
@@ -173,6 +197,10 @@ pub fn markdown(syn: &Gap, floor: &Gap) -> String {
     let _ = writeln!(s, "| W1 of rows per cut | {:.1} | {:.1} |", syn.w1_episode_rows, floor.w1_episode_rows);
     let _ = writeln!(s, "| W1 of flagged fraction per cut | {:.3} | {:.3} |", syn.w1_flag_fraction, floor.w1_flag_fraction);
     let _ = writeln!(s, "| classifier two-sample AUC (held-out cuts) | {} | {} |", a(syn), a(floor));
+    for ch in CHANNELS {
+        let a = |g: &Gap| g.classifier_auc_by_channel.get(ch).copied().flatten().map(|v| format!("{v:.3}")).unwrap_or_else(|| "—".into());
+        let _ = writeln!(s, "| the same, {ch} alone | {} | {} |", a(syn), a(floor));
+    }
     s
 }
 

@@ -14,4 +14,5 @@ pub mod identify;
 pub mod intervals;
 pub mod labels;
 pub mod passes;
+pub mod reading_variation;
 pub mod replay;

@@ -9,8 +9,13 @@
 //! (nearest simulated 10 Hz sample); phase `contact` = the export's flag, `free` = rows outside
 //! the cut phase (more than 1 s before the first or after the last flagged row), `cut_unflagged`
 //! = the rest (inside the cut phase, not flagged: where the flag misses contact).
+//!
+//! The simulated readings are the sensor model's expected reading (no white noise, no drifting
+//! model error: [`crate::sim::sensor::SensorSample::expected`]); how much more the recorded
+//! readings vary from row to row is [`super::reading_variation`]'s table.
 
 use super::bag::{read_bag, Bag, BagError};
+use super::reading_variation;
 use crate::dataset::heuristic::{cutting_flag, kept_rows};
 use crate::dataset::lateral::{by_specimen, lateral_motion, LateralMotion, LateralStats};
 use crate::dataset::{Cut, N_JOINTS};
@@ -38,6 +43,9 @@ pub struct Errors {
     pub sq: BTreeMap<String, BTreeMap<String, [f64; N_JOINTS]>>,
     /// Rows per phase.
     pub rows: BTreeMap<String, usize>,
+    /// Row-to-row variation of the torque readings in free motion, recorded and simulated.
+    #[serde(default)]
+    pub torque_variation: reading_variation::Sums,
 }
 
 impl Errors {
@@ -58,6 +66,7 @@ impl Errors {
         for (ph, n) in &o.rows {
             *self.rows.entry(ph.clone()).or_default() += n;
         }
+        self.torque_variation.merge(&o.torque_variation);
     }
 
     /// RMSE per channel, phase and joint.
@@ -185,6 +194,9 @@ pub fn replay(plan: &Plan, bag: &Bag, specimen: &Specimen, repetition: u32, path
     let mut params = scenario.sample_episode(&plan.catalogue, specimen, repetition);
     params.start_q_rad = js[0].position_rad;
     params.start_tool_m = kin.tool(&params.start_q_rad).position;
+    // A replay predicts what the real sensors read: their expected reading, not one draw of
+    // their noise (which would only add its own variance to every error).
+    params.sensor = params.sensor.expected();
     // The export's rows and labels (the flag on the kept rows, as the export computes it).
     let keep = kept_rows(&js.iter().map(|j| j.velocity_rad_per_s).collect::<Vec<_>>());
     keep.first()?;
@@ -218,6 +230,8 @@ pub fn replay(plan: &Plan, bag: &Bag, specimen: &Specimen, repetition: u32, path
         (Some(a), Some(b)) => tau >= a - CUT_PHASE_MARGIN_S && tau <= b + CUT_PHASE_MARGIN_S,
         _ => false,
     };
+    // The previous compared row, when in free motion: (time, recorded torque, simulated torque).
+    let mut last_free: Option<(f64, [f64; N_JOINTS], [f64; N_JOINTS])> = None;
     for (n, &i) in keep.iter().enumerate() {
         let tau = js[i].time_s - t0;
         let k = row_at(tau, ep.raw_rows.len());
@@ -231,6 +245,16 @@ pub fn replay(plan: &Plan, bag: &Bag, specimen: &Specimen, repetition: u32, path
             "free"
         };
         *errors.rows.entry(phase.into()).or_default() += 1;
+        if phase == "free" {
+            if let Some((_, rec_prev, sim_prev)) = last_free.filter(|(t_prev, _, _)| tau - t_prev <= reading_variation::MAX_PAIR_GAP_S) {
+                for j in 0..N_JOINTS {
+                    errors.torque_variation.add(j, js[i].velocity_rad_per_s[j], js[i].effort_nm[j] - rec_prev[j], s.torque_nm[j] - sim_prev[j]);
+                }
+            }
+            last_free = Some((tau, js[i].effort_nm, s.torque_nm));
+        } else {
+            last_free = None;
+        }
         for j in 0..N_JOINTS {
             errors.add("position", phase, j, s.position_rad[j] - js[i].position_rad[j]);
             errors.add("velocity", phase, j, s.velocity_rad_per_s[j] - js[i].velocity_rad_per_s[j]);
@@ -287,6 +311,8 @@ pub enum BagSelection {
     All,
     /// The cuts `identify` holds out (even repetitions).
     HeldOut,
+    /// The cuts `identify` fits (odd repetitions).
+    Fitted,
 }
 
 /// Replays the bags under `real/robot_data` that `which` selects; returns the pooled errors and
@@ -302,7 +328,12 @@ pub fn replay_all(plan: &Plan, real: &Path, which: BagSelection, progress: bool)
             let fp = f.path();
             let rep = fp.file_stem().and_then(|n| n.to_str()).and_then(|n| n.rsplit('_').next()).and_then(|n| n.parse::<u32>().ok());
             if let (Some(rep), true) = (rep, fp.extension().is_some_and(|x| x == "bag")) {
-                if which == BagSelection::HeldOut && rep % 2 == 1 {
+                let keep = match which {
+                    BagSelection::All => true,
+                    BagSelection::HeldOut => rep % 2 == 0,
+                    BagSelection::Fitted => rep % 2 == 1,
+                };
+                if !keep {
                     continue;
                 }
                 bags.push((spec, rep, fp));
@@ -335,14 +366,22 @@ pub fn replay_all(plan: &Plan, real: &Path, which: BagSelection, progress: bool)
 }
 
 /// Writes `replay.json` (`rmse.<channel>.<phase>` = six per-joint values, pooled over all
-/// compared rows; `rows`; `per_cut`) into `out`.
-pub fn write(out: &Path, pooled: &Errors, per_cut: &[CutReplay]) -> Result<(), GenerateError> {
+/// compared rows; `rows`; `per_cut`; `torque_reading_variation`, the recorded readings' excess
+/// variation over the simulated ones and the scenario's parked noise `parked_noise_nm`) into
+/// `out`.
+pub fn write(out: &Path, pooled: &Errors, per_cut: &[CutReplay], parked_noise_nm: &[f64; N_JOINTS]) -> Result<(), GenerateError> {
     std::fs::create_dir_all(out).map_err(|source| GenerateError::Io { path: out.to_path_buf(), source })?;
     let json = serde_json::json!({
         "rmse": pooled.rmse(),
         "rows": pooled.rows,
         "units": "position rad, velocity rad/s, torque N·m; phase contact = the export's heuristic flag, free = outside the cut phase (first flag − 1 s … last flag + 1 s), cut_unflagged = inside it, not flagged",
         "per_cut": per_cut,
+        "torque_reading_variation": {
+            "about": "free motion, consecutive rows: sqrt(E[dtau^2]/2) of the recorded and the simulated expected readings by recorded joint speed; excess = sqrt(recorded^2 - simulated^2 - parked^2), parked = the scenario's torque_noise_nm (negative: the simulation varies more); fit: excess ~ running_nm + per_speed * speed over bins with at least 30 pairs",
+            "bin_edges_rad_per_s": reading_variation::BIN_EDGES_RAD_PER_S,
+            "parked_noise_nm": parked_noise_nm,
+            "joints": pooled.torque_variation.report(parked_noise_nm),
+        },
         "across_feed_by_specimen": across_feed_by_specimen(per_cut).into_iter().map(|(k, (r, s))| (format!("cut_{k}"), serde_json::json!({ "recorded": r, "simulated": s }))).collect::<serde_json::Map<_, _>>(),
     });
     let p = out.join("replay.json");

@@ -1,0 +1,124 @@
+//! How much the torque readings vary from one 10 Hz row to the next, recorded against replayed,
+//! by joint speed: what the real sensors carry beyond the simulated dynamics, and the noise
+//! line `running + per_speed · |q̇|` that adds it (`[sensor] torque_noise_running_nm`,
+//! `torque_noise_per_speed`).
+//!
+//! Over consecutive free-motion rows of a replayed cut (recorded and simulated at the same
+//! times), per joint and bin of the recorded joint speed: the variation `sqrt(E[Δτ²] / 2)` of
+//! the recorded readings and of the simulated expected readings (no sensor noise), and their
+//! excess `sqrt(rec² − sim² − parked²)` (negative when the simulation with the sensor's parked
+//! white noise varies more). White noise of std σ adds σ² to `E[Δτ²] / 2`, so the excess is the
+//! std of the white noise the simulated readings lack beyond the parked noise.
+
+use crate::dataset::N_JOINTS;
+use serde::{Deserialize, Serialize};
+
+/// Upper edges of the speed bins, rad/s (the last is open).
+pub const BIN_EDGES_RAD_PER_S: [f64; 7] = [0.01, 0.03, 0.06, 0.1, 0.15, 0.2, 0.3];
+/// Bins.
+pub const BINS: usize = BIN_EDGES_RAD_PER_S.len() + 1;
+/// Rows a bin needs to enter the fit.
+pub const MIN_BIN_ROWS: usize = 30;
+/// Consecutive rows further apart than this are not a pair, s.
+pub const MAX_PAIR_GAP_S: f64 = 0.15;
+
+/// Sums per joint and bin: `[pairs, Σ speed, Σ Δτ_recorded², Σ Δτ_simulated²]`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Sums {
+    /// `sums[joint][bin]`.
+    pub sums: [[[f64; 4]; BINS]; N_JOINTS],
+}
+
+fn bin(speed: f64) -> usize {
+    BIN_EDGES_RAD_PER_S.iter().position(|&e| speed < e).unwrap_or(BINS - 1)
+}
+
+impl Sums {
+    /// Adds one pair of consecutive rows of joint `j`: the recorded joint speed at the second
+    /// row and both readings' changes between them.
+    pub fn add(&mut self, j: usize, speed_rad_per_s: f64, d_recorded_nm: f64, d_simulated_nm: f64) {
+        let s = &mut self.sums[j][bin(speed_rad_per_s.abs())];
+        s[0] += 1.0;
+        s[1] += speed_rad_per_s.abs();
+        s[2] += d_recorded_nm * d_recorded_nm;
+        s[3] += d_simulated_nm * d_simulated_nm;
+    }
+
+    /// Adds the sums of `o`.
+    pub fn merge(&mut self, o: &Sums) {
+        for (a, b) in self.sums.iter_mut().flatten().zip(o.sums.iter().flatten()) {
+            for k in 0..4 {
+                a[k] += b[k];
+            }
+        }
+    }
+
+    /// The per-joint table and noise line, the sensor's parked white noise `parked_nm` taken
+    /// as already there.
+    pub fn report(&self, parked_nm: &[f64; N_JOINTS]) -> Vec<JointVariation> {
+        self.sums
+            .iter()
+            .zip(parked_nm)
+            .map(|(bins, parked)| {
+                let rows: Vec<BinVariation> = bins
+                    .iter()
+                    .filter(|s| s[0] > 0.0)
+                    .map(|s| {
+                        let (rec, sim) = ((s[2] / (2.0 * s[0])).sqrt(), (s[3] / (2.0 * s[0])).sqrt());
+                        let ex2 = rec * rec - sim * sim - parked * parked;
+                        BinVariation { pairs: s[0] as usize, mean_speed_rad_per_s: s[1] / s[0], recorded_nm: rec, simulated_nm: sim, excess_nm: ex2.signum() * ex2.abs().sqrt() }
+                    })
+                    .collect();
+                let (running_nm, per_speed) = fit_line(&rows);
+                JointVariation { bins: rows, running_nm, per_speed }
+            })
+            .collect()
+    }
+}
+
+/// One speed bin of one joint.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BinVariation {
+    /// Row pairs.
+    pub pairs: usize,
+    /// Mean recorded joint speed, rad/s.
+    pub mean_speed_rad_per_s: f64,
+    /// Recorded reading variation, N·m.
+    pub recorded_nm: f64,
+    /// Simulated (expected reading) variation, N·m.
+    pub simulated_nm: f64,
+    /// Excess std over the simulated variation and the parked noise, N·m (negative: those vary
+    /// more).
+    pub excess_nm: f64,
+}
+
+/// One joint: its bins and the fitted noise line.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct JointVariation {
+    /// Bins with pairs, by speed.
+    pub bins: Vec<BinVariation>,
+    /// Noise at rest of the line, N·m (≥ 0).
+    pub running_nm: f64,
+    /// Its growth with speed, N·m per rad/s (≥ 0).
+    pub per_speed: f64,
+}
+
+/// Least squares of `excess⁺ ≈ a + b · speed` over the bins with at least [`MIN_BIN_ROWS`]
+/// pairs, weighted by pairs, with `a, b ≥ 0` (a negative coefficient is refitted at zero);
+/// `excess⁺` is the excess clipped at 0 (a simulation that varies more cannot be fixed by noise).
+pub fn fit_line(bins: &[BinVariation]) -> (f64, f64) {
+    let pts: Vec<(f64, f64, f64)> = bins.iter().filter(|b| b.pairs >= MIN_BIN_ROWS).map(|b| (b.pairs as f64, b.mean_speed_rad_per_s, b.excess_nm.max(0.0))).collect();
+    if pts.is_empty() {
+        return (0.0, 0.0);
+    }
+    let (sw, sx, sy, sxx, sxy) = pts.iter().fold((0.0, 0.0, 0.0, 0.0, 0.0), |a, &(w, x, y)| (a.0 + w, a.1 + w * x, a.2 + w * y, a.3 + w * x * x, a.4 + w * x * y));
+    let det = sw * sxx - sx * sx;
+    let (a, b) = if det.abs() > 1e-12 { ((sxx * sy - sx * sxy) / det, (sw * sxy - sx * sy) / det) } else { (sy / sw, 0.0) };
+    if a < 0.0 {
+        (0.0, if sxx > 0.0 { (sxy / sxx).max(0.0) } else { 0.0 })
+    } else if b < 0.0 {
+        (sy / sw, 0.0)
+    } else {
+        (a, b)
+    }
+}
