@@ -57,6 +57,43 @@ fn folding_a_fixed_link_keeps_its_mass_centre_and_inertia() {
     rod.inertia.ixx = 1.0;
     let c = combine(&point(0.0, 0.0), &rod, &Isometry3::from_parts(Translation3::identity(), UnitQuaternion::from_euler_angles(0.0, 0.0, std::f64::consts::FRAC_PI_2)));
     assert!(c.inertia.ixx.abs() < 1e-12 && (c.inertia.iyy - 1.0).abs() < 1e-12, "{:?}", c.inertia);
+    // A turned inertia has the off-diagonal term of R I Rᵀ: diag(1, 2, 3) turned 30° about x
+    // gives Iyz = (2 − 3) cos 30° sin 30° = −0.433 (Rᵀ I R would give +0.433).
+    let mut plate = point(1.0, 0.0);
+    (plate.inertia.ixx, plate.inertia.iyy, plate.inertia.izz) = (1.0, 2.0, 3.0);
+    let th = std::f64::consts::FRAC_PI_6;
+    let c = combine(&point(0.0, 0.0), &plate, &Isometry3::from_parts(Translation3::identity(), UnitQuaternion::from_euler_angles(th, 0.0, 0.0)));
+    assert!((c.inertia.iyz + th.cos() * th.sin()).abs() < 1e-12 && (c.inertia.iyy - (2.0 * th.cos().powi(2) + 3.0 * th.sin().powi(2))).abs() < 1e-12, "{:?}", c.inertia);
+    // URDF rpy is fixed-axis x, y, z: R = Rz(yaw) Ry(pitch) Rx(roll).
+    let (r, p, y) = (0.3, -0.5, 1.1);
+    let m = cutbench::robot::fuse::pose_iso(&Pose { xyz: Vec3([0.0; 3]), rpy: Vec3([r, p, y]) }).rotation.to_rotation_matrix();
+    let want = nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::z_axis(), y)
+        * nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::y_axis(), p)
+        * nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::x_axis(), r);
+    assert!((m.matrix() - want.matrix()).norm() < 1e-12);
+    // A chain of fixed links composes parent-first: C is turned 90° about z and 1 m along x on P,
+    // G 1 m along C's x, so G sits at (1, 1, 0) on P and G's child joint is re-parented there.
+    let chain = r#"<robot name="chain">
+      <link name="P"><inertial><origin xyz="0 0 0"/><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>
+      <link name="C"><inertial><origin xyz="0 0 0"/><mass value="1"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>
+      <link name="G"><inertial><origin xyz="0 0 0"/><mass value="2"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>
+      <link name="H"/>
+      <joint name="pc" type="fixed"><parent link="P"/><child link="C"/><origin xyz="1 0 0" rpy="0 0 1.5707963267948966"/></joint>
+      <joint name="cg" type="fixed"><parent link="C"/><child link="G"/><origin xyz="1 0 0" rpy="0 0 0"/></joint>
+      <joint name="gh" type="revolute"><parent link="G"/><child link="H"/><origin xyz="0 0 0.5" rpy="0 0 0"/><axis xyz="0 0 1"/><limit effort="1" velocity="1" lower="-1" upper="1"/></joint>
+    </robot>"#;
+    let f = fuse_fixed_links(&urdf_rs::read_from_string(chain).unwrap());
+    assert_eq!(f.urdf.links.len(), 2);
+    let (carrier, frame) = &f.frames["G"];
+    assert_eq!(carrier, "P");
+    assert!((frame.translation.vector - nalgebra::Vector3::new(1.0, 1.0, 0.0)).norm() < 1e-12, "{frame:?}");
+    let gh = f.urdf.joints.iter().find(|j| j.name == "gh").unwrap();
+    assert_eq!(gh.parent.link, "P");
+    assert!((gh.origin.xyz[0] - 1.0).abs() < 1e-12 && (gh.origin.xyz[1] - 1.0).abs() < 1e-12 && (gh.origin.xyz[2] - 0.5).abs() < 1e-12, "{:?}", gh.origin);
+    let p_link = &f.urdf.links[0];
+    assert!((p_link.inertial.mass.value - 4.0).abs() < 1e-12);
+    // Centre: (1·0 + 1·(1, 0) + 2·(1, 1)) / 4 = (0.75, 0.5).
+    assert!((p_link.inertial.origin.xyz[0] - 0.75).abs() < 1e-12 && (p_link.inertial.origin.xyz[1] - 0.5).abs() < 1e-12, "{:?}", p_link.inertial.origin);
     // The shipped arm: the fixture and the blade fold into link 6, the blade 0.30 m down its axis.
     let model = RobotModel::load(&RobotSpec::default(), &Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios")).unwrap();
     let f = fuse_fixed_links(&model.urdf);

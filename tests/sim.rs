@@ -401,10 +401,14 @@ fn bad_data_files_name_the_file_and_field() {
     // The running arm's torque noise is refused when negative or not finite, the joint named.
     let running = "torque_noise_per_speed = [1.17, 1.42, 0.98, 0.42, 0.30, 0.28]";
     assert!(scenario_text().contains(running));
-    for bad in ["[1.17, 1.42, -0.98, 0.42, 0.30, 0.28]", "[1.17, 1.42, nan, 0.42, 0.30, 0.28]"] {
+    for bad in ["[1.17, 1.42, -0.98, 0.42, 0.30, 0.28]", "[1.17, 1.42, nan, 0.42, 0.30, 0.28]", "[1.17, 1.42, inf, 0.42, 0.30, 0.28]"] {
         let e = Scenario::parse(&scenario_text().replace(running, &format!("torque_noise_per_speed = {bad}")), sp).unwrap_err().to_string();
         assert!(e.contains("smoke.toml") && e.contains("sensor.torque_noise_per_speed[2]") && e.contains(">= 0"), "{e}");
     }
+    let level = "torque_noise_running_nm = [0.000, 0.107, 0.032, 0.000, 0.042, 0.071]";
+    assert!(scenario_text().contains(level));
+    let e = Scenario::parse(&scenario_text().replace(level, "torque_noise_running_nm = [0.0, 0.1, 0.0, 0.0, 0.0, -0.07]"), sp).unwrap_err().to_string();
+    assert!(e.contains("sensor.torque_noise_running_nm[5]") && e.contains(">= 0"), "{e}");
     // A torque filter or drift correlation time of zero is refused, not only a negative one.
     for (line, field) in [("torque_filter_hz = 20.0", "torque_filter_hz = 0.0"), ("torque_drift_corr_s = 1.0", "torque_drift_corr_s = 0.0")] {
         assert!(scenario_text().contains(line), "{line}");

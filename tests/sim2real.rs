@@ -333,8 +333,13 @@ fn the_reading_variation_fit_recovers_a_known_noise_line() {
     // Bins are by speed and carry every pair.
     assert_eq!(j.bins.iter().map(|b| b.pairs).sum::<usize>(), 60_000);
     assert!(j.bins.windows(2).all(|w| w[0].mean_speed_rad_per_s < w[1].mean_speed_rad_per_s));
+    // A joint without pairs has no bins; one speed alone fits a level, no slope.
+    assert!(report[1].bins.is_empty());
+    let one: Vec<_> = j.bins.iter().filter(|b| b.pairs >= 30).take(1).cloned().collect();
+    let (level, slope) = fit_line(&one);
+    assert_eq!(slope, 0.0);
+    assert!((level - one[0].excess_nm.max(0.0)).abs() < 1e-12);
     // A simulation that varies more than the recording needs no noise: the line is zero.
-    assert_eq!(fit_line(&report[1].bins), (0.0, 0.0));
     let mut louder = Sums::default();
     for k in 0..1000 {
         louder.add(2, 0.05, 0.1 * ((k % 3) as f64 - 1.0), 0.3 * ((k % 3) as f64 - 1.0));

@@ -112,8 +112,10 @@ pub fn fit_line(bins: &[BinVariation]) -> (f64, f64) {
         return (0.0, 0.0);
     }
     let (sw, sx, sy, sxx, sxy) = pts.iter().fold((0.0, 0.0, 0.0, 0.0, 0.0), |a, &(w, x, y)| (a.0 + w, a.1 + w * x, a.2 + w * y, a.3 + w * x * x, a.4 + w * x * y));
+    // One speed alone (or all bins at one speed) determines no slope: the determinant is then
+    // zero up to rounding, so it is judged relative to its terms.
     let det = sw * sxx - sx * sx;
-    let (a, b) = if det.abs() > 1e-12 { ((sxx * sy - sx * sxy) / det, (sw * sxy - sx * sy) / det) } else { (sy / sw, 0.0) };
+    let (a, b) = if det > 1e-9 * sw * sxx { ((sxx * sy - sx * sxy) / det, (sw * sxy - sx * sy) / det) } else { (sy / sw, 0.0) };
     if a < 0.0 {
         (0.0, if sxx > 0.0 { (sxy / sxx).max(0.0) } else { 0.0 })
     } else if b < 0.0 {

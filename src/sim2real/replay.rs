@@ -231,6 +231,9 @@ pub fn replay(plan: &Plan, bag: &Bag, specimen: &Specimen, repetition: u32, path
         _ => false,
     };
     // The previous compared row, when in free motion: (time, recorded torque, simulated torque).
+    // (Two of the 3,386 pairs of the fitted cuts map to simulated rows that are not consecutive,
+    // the recorded timestamps jittering; requiring them to be would move j2's fitted level
+    // 0.107 → 0.108 N·m. Left for the next fit.)
     let mut last_free: Option<(f64, [f64; N_JOINTS], [f64; N_JOINTS])> = None;
     for (n, &i) in keep.iter().enumerate() {
         let tau = js[i].time_s - t0;
