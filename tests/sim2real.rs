@@ -256,18 +256,22 @@ fn the_real_bags_hold_commands_and_joint_states_matching_the_csv() {
     assert!(bag.joint_states.iter().any(|js| js.position_rad == first), "CSV row 0 not found in the bag");
 }
 
+/// Replays the real bag of cut_C_R with `paper_twin` as `edit` leaves it.
+fn replay_real_cut(specimen: u32, repetition: u32, edit: impl FnOnce(&mut cutbench::sim::generate::Plan)) -> cutbench::sim2real::replay::Replayed {
+    let path = common::real_root().join(format!("robot_data/cut_{specimen}/cut_{specimen}_{repetition}.bag"));
+    let bag = cutbench::sim2real::bag::read_bag(&path).unwrap();
+    let mut plan = cutbench::sim::generate::Plan::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/paper_twin.toml"), None).unwrap();
+    edit(&mut plan);
+    let spec = plan.catalogue.specimens().into_iter().find(|s| s.number == specimen).unwrap();
+    cutbench::sim2real::replay::replay(&plan, &bag, &spec, repetition, &path).unwrap()
+}
+
 #[test]
 fn replaying_a_real_bag_tracks_the_recorded_arm() {
     // cut_4_2 with the identified arm: measured RMSE (free motion, outside the cut phase) j1
     // position 0.005 rad, j2 0.007 rad, j2 torque 0.54 N·m; the
     // bounds leave room for model changes but fail if the replay loses the trajectory.
-    use cutbench::sim2real::{bag::read_bag, replay::replay};
-    let root = common::real_root();
-    let plan = cutbench::sim::generate::Plan::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/paper_twin.toml"), None).unwrap();
-    let path = root.join("robot_data/cut_4/cut_4_2.bag");
-    let bag = read_bag(&path).unwrap();
-    let spec = plan.catalogue.specimens().into_iter().find(|s| s.number == 4).unwrap();
-    let r = replay(&plan, &bag, &spec, 2, &path).unwrap();
+    let r = replay_real_cut(4, 2, |_| ());
     let rmse = r.errors.rmse();
     assert!(rmse["position"]["free"][0] < 0.03, "{:?}", rmse["position"]["free"]);
     assert!(rmse["position"]["free"][1] < 0.03, "{:?}", rmse["position"]["free"]);
@@ -286,18 +290,13 @@ fn replaying_a_real_bag_tracks_the_recorded_arm() {
 fn a_replay_predicts_the_expected_reading_whatever_the_sensor_noise() {
     // The simulated readings of a replay are the sensor model's expected reading: a scenario
     // with ten times the white noise, drift and running noise replays the same torques, to the bit.
-    use cutbench::sim2real::{bag::read_bag, replay::replay};
-    let root = common::real_root();
-    let path = root.join("robot_data/cut_7/cut_7_2.bag");
-    let bag = read_bag(&path).unwrap();
     let run = |noise_scale: f64| {
-        let mut plan = cutbench::sim::generate::Plan::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/paper_twin.toml"), None).unwrap();
-        let s = &mut plan.scenario.sensor;
-        for v in [&mut s.torque_noise_nm, &mut s.torque_drift_nm, &mut s.torque_noise_running_nm, &mut s.torque_noise_per_speed, &mut s.velocity_noise_rad_per_s] {
-            *v = v.map(|x| x * noise_scale + 0.05 * (noise_scale - 1.0));
-        }
-        let spec = plan.catalogue.specimens().into_iter().find(|s| s.number == 7).unwrap();
-        replay(&plan, &bag, &spec, 2, &path).unwrap()
+        replay_real_cut(7, 2, |plan| {
+            let s = &mut plan.scenario.sensor;
+            for v in [&mut s.torque_noise_nm, &mut s.torque_drift_nm, &mut s.torque_noise_running_nm, &mut s.torque_noise_per_speed, &mut s.velocity_noise_rad_per_s] {
+                *v = v.map(|x| x * noise_scale + 0.05 * (noise_scale - 1.0));
+            }
+        })
     };
     let (a, b) = (run(1.0), run(10.0));
     assert!(a.simulated.len() > 50);
@@ -355,16 +354,7 @@ fn one_solver_substep_replays_a_real_cut_as_rapiers_four_do() {
     // with contact (cut_4_2, dt 1 ms): measured max |Δq| 0.9 mrad, torque RMS 0.04 N·m, the same
     // contact time (over the 72 held-out cuts: median max |Δq| 0.3 mrad, 70 of 72 under 4 mrad).
     // The bounds sit below the servo's stiction band (1.1–4 mrad) and the replay's own error.
-    use cutbench::sim2real::{bag::read_bag, replay::replay};
-    let root = common::real_root();
-    let path = root.join("robot_data/cut_4/cut_4_2.bag");
-    let bag = read_bag(&path).unwrap();
-    let run = |substeps: usize| {
-        let mut plan = cutbench::sim::generate::Plan::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/paper_twin.toml"), None).unwrap();
-        plan.scenario.physics.solver_substeps = substeps;
-        let spec = plan.catalogue.specimens().into_iter().find(|s| s.number == 4).unwrap();
-        replay(&plan, &bag, &spec, 2, &path).unwrap()
-    };
+    let run = |substeps: usize| replay_real_cut(4, 2, |plan| plan.scenario.physics.solver_substeps = substeps);
     let (one, four) = (run(1), run(4));
     let (a, b) = (&one.simulated, &four.simulated);
     assert_eq!(a.len(), b.len());

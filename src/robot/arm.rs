@@ -95,7 +95,7 @@ impl Arm {
         let opts = UrdfLoaderOptions { make_roots_fixed: true, create_colliders_from_collision_shapes: false, ..Default::default() };
         let fused = match fixed {
             FixedLinks::Fold => fuse_fixed_links(&model.urdf),
-            FixedLinks::Keep => Fused { urdf: model.urdf.clone(), frames: model.urdf.links.iter().map(|l| (l.name.clone(), (l.name.clone(), nalgebra::Isometry3::identity()))).collect() },
+            FixedLinks::Keep => Fused::unfolded(&model.urdf),
         };
         let robot = UrdfRobot::from_robot(&fused.urdf, opts, std::path::Path::new("."));
         let urdf = &fused.urdf;

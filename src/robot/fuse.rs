@@ -19,6 +19,13 @@ pub struct Fused {
     pub frames: BTreeMap<String, (String, Isometry3<f64>)>,
 }
 
+impl Fused {
+    /// `robot` as it is: every link its own carrier, at the identity.
+    pub fn unfolded(robot: &Robot) -> Fused {
+        Fused { urdf: robot.clone(), frames: robot.links.iter().map(|l| (l.name.clone(), (l.name.clone(), Isometry3::identity()))).collect() }
+    }
+}
+
 /// A URDF `<origin>` as an isometry (rpy: fixed axes x, y, z, i.e. `Rz Ry Rx`).
 pub fn pose_iso(p: &Pose) -> Isometry3<f64> {
     Isometry3::from_parts(Translation3::new(p.xyz[0], p.xyz[1], p.xyz[2]), UnitQuaternion::from_euler_angles(p.rpy[0], p.rpy[1], p.rpy[2]))
@@ -62,8 +69,7 @@ pub fn combine(a: &Inertial, b: &Inertial, t: &Isometry3<f64>) -> Inertial {
 /// Folds every fixed joint's child into its parent (repeatedly, so chains of fixed links end on
 /// their first movable ancestor). The child's collision and visual shapes move with it.
 pub fn fuse_fixed_links(robot: &Robot) -> Fused {
-    let mut urdf = robot.clone();
-    let mut frames: BTreeMap<String, (String, Isometry3<f64>)> = urdf.links.iter().map(|l| (l.name.clone(), (l.name.clone(), Isometry3::identity()))).collect();
+    let Fused { mut urdf, mut frames } = Fused::unfolded(robot);
     while let Some(ji) = urdf.joints.iter().position(|j| matches!(j.joint_type, JointType::Fixed)) {
         let joint = urdf.joints.remove(ji);
         let (parent, child) = (joint.parent.link, joint.child.link);
