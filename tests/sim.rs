@@ -201,6 +201,7 @@ fn contact(kp: f64, resistance: f64, stall: f64) -> ContactSample {
         face_force_ratio: 0.0,
         vibration_rms_ratio: 0.0,
         vibration_corr_time_s: 0.004,
+        speed_droop: 0.0,
     }
 }
 
@@ -291,6 +292,43 @@ fn a_stalled_saw_does_not_cut_through_in_one_short_pass() {
 }
 
 #[test]
+fn the_tools_speed_droop_slows_the_front_past_its_maximum_power_force_and_stops_it_at_the_stall_force() {
+    let (w, stall) = (0.009525, 40.0);
+    let mut c = contact(3e5, 60_000.0, stall);
+    let cap = c.clone();
+    c.speed_droop = 1.0;
+    // Without droop the front speed grows with the force up to the stall force and stays there.
+    let v = |p: &ContactSample, f: f64| p.front_speed_m_per_s(f, w);
+    assert!((v(&cap, 30.0) - (30.0 / w - 500.0) / 60_000.0).abs() < 1e-15);
+    assert_eq!(v(&cap, 50.0), v(&cap, stall), "capped at the stall force");
+    // With it (a linear torque–speed line) the rim speed falls as 1 − F/F_s: the front speed is
+    // (F/w − f_edge)(1 − F/F_s)/c, largest at F* = (F_s + f_edge w)/2, zero at and above F_s.
+    let f_star = 0.5 * (stall + 500.0 * w);
+    assert!((v(&c, 30.0) - (30.0 / w - 500.0) * (1.0 - 30.0 / stall) / 60_000.0).abs() < 1e-15);
+    assert!(v(&c, f_star) > v(&c, f_star - 1.0) && v(&c, f_star) > v(&c, f_star + 1.0), "the maximum-power force");
+    let v_max = (stall - 500.0 * w).powi(2) / (4.0 * w * stall * 60_000.0);
+    assert!((v(&c, f_star) - v_max).abs() < 1e-12, "{} vs {v_max}", v(&c, f_star));
+    assert_eq!((v(&c, stall), v(&c, 2.0 * stall)), (0.0, 0.0), "a stalled tool removes nothing");
+    // The fastest feed it keeps up with falls with the thickness: a thicker rod bogs it down sooner.
+    assert!(c.front_speed_m_per_s(0.5 * (stall + 500.0 * 0.0111), 0.0111) < v_max);
+    assert_eq!(c.front_speed_m_per_s(10.0, 0.0), 0.0, "no engaged edge, no cut");
+    // In a cut: fed at 40 mm/s, over v_max (about 12 mm/s here), the drooping tool stalls and does
+    // not cut through in a pass that the capped law (front at 30 mm/s at the stall force) completes.
+    assert!(v_max < 0.04 && v(&cap, stall) > 0.02);
+    let (mut capped, mut drooping) = (Cut::new(cap, rod(w)), Cut::new(c, rod(w)));
+    let (_, _, capped_severed) = feed(&mut capped, 0.04, 1.2);
+    let mut rng = cutbench::seed::rng(0, "test");
+    let mut y = -0.1 + 0.5 * w + 0.0159 + 0.001;
+    let mut stalled = false;
+    for _ in 0..1200 {
+        stalled |= drooping.step([0.0, y, 0.0], [0.0, -0.04, 0.0], [0.0, 0.0, 1.0], 0.001, &mut rng).stalled;
+        y -= 0.04 * 0.001;
+    }
+    assert!(capped_severed && !drooping.severed && stalled, "capped severed {capped_severed}, drooping severed {} stalled {stalled}", drooping.severed);
+    assert!(drooping.progress() > 0.0 && drooping.progress() < capped.progress());
+}
+
+#[test]
 fn a_blade_backed_out_of_the_kerf_leaves_the_cut_wood_cut_and_the_next_pass_resumes_at_the_front() {
     // A first pass stops part of the way through; the operator backs the blade out along the
     // kerf (the disc still inside the rod's volume for most of it) and feeds again.
@@ -377,6 +415,13 @@ fn bad_data_files_name_the_file_and_field() {
     assert!(e.contains("lvl.toml") && e.contains("expected a number or a table with dist"), "{e}");
     let integer = lvl.replace("stall_force_n = { dist = \"normal\", mean = 24.0, std = 3.0, min = 8.0 }", "stall_force_n = 24");
     assert_eq!(Material::parse(&integer, p).unwrap().contact.stall_force_n, 24.0.into(), "a TOML integer is a number");
+    for (droop, expected) in [("1.5", "expected <= 1"), ("-0.2", "expected >= 0"), ("{ dist = \"normal\", mean = 0.8, std = 0.1, min = 0.0 }", "can take the value inf, expected <= 1")] {
+        let e = Material::parse(&lvl.replace("[contact]\n", &format!("[contact]\nspeed_droop = {droop}\n")), p).unwrap_err().to_string();
+        assert!(e.contains("lvl.toml") && e.contains("contact.speed_droop") && e.contains(expected), "{droop}: {e}");
+    }
+    let droop = Material::parse(&lvl.replace("[contact]\n", "[contact]\nspeed_droop = { dist = \"uniform\", min = 0.5, max = 1.0 }\n"), p).unwrap();
+    assert_eq!(droop.contact.speed_droop.map(|d| d.support()), Some((0.5, 1.0)));
+    assert_eq!(Material::parse(&lvl, p).unwrap().contact.speed_droop, None, "optional: files without it keep the capped law");
     let thickness = lvl.replacen("label = 0 ", "label = 9 ", 1);
     let e = Material::parse(&thickness, p).unwrap_err().to_string();
     assert!(e.contains("thickness[0].label"), "{e}");
@@ -859,6 +904,24 @@ fn episodes_that_differ_only_by_repetition_differ() {
     assert_ne!(a.seed, b.seed);
     assert_ne!(a.contact, b.contact, "contact parameters are drawn per episode");
     assert_ne!(a.start_q_rad, b.start_q_rad, "start poses are drawn per episode");
+}
+
+#[test]
+fn a_materials_speed_droop_is_drawn_per_episode_after_its_other_contact_parameters() {
+    let mut plan = cutbench::sim::generate::Plan::load(&root().join("scenarios/smoke.toml"), None).unwrap();
+    let spec = plan.specimens[0].clone();
+    let before: Vec<_> = (1..=3).map(|r| plan.scenario.sample_episode(&plan.catalogue, &spec, r)).collect();
+    assert!(before.iter().all(|p| p.contact.speed_droop == 0.0), "no speed_droop in the file: the capped law");
+    let droop: cutbench::sim::dist::Param = toml::from_str::<BTreeMap<String, cutbench::sim::dist::Param>>("d = { dist = \"uniform\", min = 0.5, max = 1.0 }").unwrap().remove("d").unwrap();
+    plan.catalogue.materials[spec.material].contact.speed_droop = Some(droop);
+    let after: Vec<_> = (1..=3).map(|r| plan.scenario.sample_episode(&plan.catalogue, &spec, r)).collect();
+    let drawn: Vec<f64> = after.iter().map(|p| p.contact.speed_droop).collect();
+    assert!(drawn.iter().all(|d| (0.5..=1.0).contains(d)) && drawn[0] != drawn[1], "{drawn:?}");
+    for (a, b) in before.iter().zip(&after) {
+        let mut c = b.contact.clone();
+        c.speed_droop = 0.0;
+        assert_eq!(a.contact, c, "the contact draws before it are unchanged (the later ones move on with the stream)");
+    }
 }
 
 /// Per joint pair the correlation of the start angles the scenario `text` draws for specimen 0 over `n`

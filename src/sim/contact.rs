@@ -14,10 +14,22 @@
 //! directed along the rim normal. The cut front advances as material is removed:
 //! `ẋ_r = (F/w − f_edge) / c_cut` (≥ 0), where `F` is the total normal force and `w` the
 //! engaged width, so at a steady feed `v` the force is flat-topped at `w (f_edge + c_cut v)`,
-//! proportional to the thickness — the shape the real F/T data shows. When `F` exceeds the
-//! stall force the Dremel bogs down and the front advances no faster than at the stall force;
-//! a thick rod then needs a retract and a second pass. The spinning blade adds a tangential
-//! force `μ_t f` against the rim velocity, and the blade vibration multiplies the force by
+//! proportional to the thickness — the shape the real F/T data shows.
+//!
+//! The rotary tool's speed droops under load. A universal motor's rim speed falls about
+//! linearly with its load torque, and the tangential load is a fixed share of the normal force
+//! here, so `ω/ω₀ = 1 − d F/F_s` (`d` the speed droop, `F_s` the stall force); at a lower rim
+//! speed each tooth takes a thicker chip, so the force per metre for a front speed `ẋ_r` is
+//! `f_edge + c_cut ẋ_r / (ω/ω₀)`, i.e. `ẋ_r = (F/w − f_edge)(1 − d F/F_s) / c_cut` with `F`
+//! capped at `F_s`. With `d = 1` (a linear torque–speed line) the front speed peaks at the
+//! tool's maximum-power force `F* = (F_s/d + f_edge w)/2` and falls to 0 at `F_s`: a feed
+//! faster than `ẋ_max = (F_s − f_edge w)²/(4 w F_s c_cut)`, which falls as 1/thickness, drives
+//! the force past `F*`: the tool bogs down, the front slows as the force grows (the blade's
+//! spring-damper against it compresses faster) until it stops at `F_s`, where the operator
+//! hears the tool stall, backs off and re-approaches. With `d = 0` the front advances no
+//! faster than at the stall force (the law of material files without `speed_droop`); either
+//! way the tool counts as stalled above `F_s`. The spinning blade adds a tangential force
+//! `μ_t f` against the rim velocity, and the blade vibration multiplies the force by
 //! `1 + r ξ(t)`, `ξ` a unit Ornstein–Uhlenbeck process.
 //!
 //! Out of the blade's plane, the disc bears on the kerf: the real fixture sensor reads the
@@ -67,6 +79,26 @@ pub struct ContactSample {
     pub vibration_rms_ratio: f64,
     /// Vibration correlation time, s.
     pub vibration_corr_time_s: f64,
+    /// Share of the tool's no-load speed lost at the stall force (0: the front speed is capped
+    /// at the stall force's, the speed does not droop).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub speed_droop: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+
+impl ContactSample {
+    /// Cut-front speed for a normal force `force_n` over an engaged width `width_m`, m/s (≥ 0).
+    pub fn front_speed_m_per_s(&self, force_n: f64, width_m: f64) -> f64 {
+        if !(width_m > 0.0) {
+            return 0.0;
+        }
+        let f = force_n.min(self.stall_force_n);
+        let speed_share = (1.0 - self.speed_droop * f / self.stall_force_n).max(0.0);
+        ((f / width_m - self.edge_force_n_per_m) * speed_share / self.cutting_resistance_n_s_per_m2).max(0.0)
+    }
 }
 
 /// Geometry of the rod and blade.
@@ -202,9 +234,9 @@ impl Cut {
             self.severed = true;
         }
         let stalled = normal > p.stall_force_n;
-        // Cut-front advance from the mean normal force (soft stall: capped at the stall force).
-        let f_eff = normal.min(p.stall_force_n);
-        self.front_speed_m_per_s = if width > 0.0 { ((f_eff / width - p.edge_force_n_per_m) / p.cutting_resistance_n_s_per_m2).max(0.0) } else { 0.0 };
+        // Cut-front advance from the mean normal force (the tool's speed droop; capped at the
+        // stall force).
+        self.front_speed_m_per_s = p.front_speed_m_per_s(normal, width);
         // The front is the furthest the kerf has reached: it advances no further than the blade
         // and never back with it (a disc backing out along its kerf leaves the cut wood cut, so
         // the next pass resumes there).

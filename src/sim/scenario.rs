@@ -585,6 +585,8 @@ impl Scenario {
             face_force_ratio: d(&c.face_force_ratio, "vibration"),
             vibration_rms_ratio: d(&c.vibration_rms_ratio, "vibration"),
             vibration_corr_time_s: d(&c.vibration_corr_time_s, "vibration"),
+            // Drawn only when the material names it, so files without it keep their streams.
+            speed_droop: c.speed_droop.as_ref().map_or(0.0, |p| d(p, "removal")),
         };
         let o = &self.operator;
         let f = &m.feed;

@@ -26,8 +26,14 @@ pub struct ContactParams {
     pub cutting_resistance_n_s_per_m2: Param,
     /// Edge (rubbing) force per metre of engaged edge below which the cut front does not advance, N/m.
     pub edge_force_n_per_m: Param,
-    /// Normal force above which the Dremel bogs down and stops removing material, N.
+    /// Normal force at which the Dremel stops removing material, N (without `speed_droop`, the
+    /// force above which the front advances no faster).
     pub stall_force_n: Param,
+    /// Share of the tool's no-load speed lost at the stall force, 0..1 (1: a linear
+    /// torque–speed line, the front stops at the stall force and bogs down past the tool's
+    /// maximum-power force; see `crate::sim::contact`). (default: none, the speed does not droop)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed_droop: Option<Param>,
     /// Tangential (blade-spin) force as a fraction of the normal force.
     pub tangential_coeff: Param,
     /// Face (kerf-floor) force along the disc axis, pushing the blade up and the wood down, as
@@ -187,6 +193,17 @@ impl Material {
         check(path, "contact.cutting_resistance_n_s_per_m2", &c.cutting_resistance_n_s_per_m2, Some(0.0), None)?;
         check(path, "contact.edge_force_n_per_m", &c.edge_force_n_per_m, None, Some(0.0))?;
         check(path, "contact.stall_force_n", &c.stall_force_n, Some(0.0), None)?;
+        if let Some(d) = &c.speed_droop {
+            check(path, "contact.speed_droop", d, None, Some(0.0))?;
+            if d.support().1 > 1.0 {
+                return Err(DataFileError::invalid(
+                    path,
+                    "contact.speed_droop",
+                    format!("can take the value {}, expected <= 1 (the share of the no-load speed lost at the stall force)", d.support().1),
+                )
+                .into());
+            }
+        }
         check(path, "contact.tangential_coeff", &c.tangential_coeff, None, Some(0.0))?;
         check(path, "contact.face_force_ratio", &c.face_force_ratio, None, None)?;
         check(path, "contact.vibration_rms_ratio", &c.vibration_rms_ratio, None, Some(0.0))?;
