@@ -381,7 +381,8 @@ fn run_replay(cmd: ReplayCmd) -> Result<()> {
             },
             !cmd.no_progress,
         )?;
-        replay::write(&cmd.out, &pooled, &per_cut, &plan.scenario.sensor.torque_noise_nm)?;
+        let known = cutbench::sim2real::reading_variation::KnownVariation::of_scenario(&plan.scenario);
+        replay::write(&cmd.out, &pooled, &per_cut, &known)?;
         let rmse = pooled.rmse();
         for ch in replay::CHANNELS {
             for ph in replay::PHASES {
@@ -394,8 +395,8 @@ fn run_replay(cmd: ReplayCmd) -> Result<()> {
         for (k, (r, s)) in replay::across_feed_by_specimen(&per_cut) {
             println!("  cut_{k}: {:.1} / {:.1} mm ({} cuts)", 1e3 * r.range_median_m, 1e3 * s.range_median_m, r.cuts);
         }
-        println!("torque reading variation in free motion (row to row, N·m), recorded / simulated by joint speed, and the noise line that adds the excess over the simulated and the parked noise:");
-        for (j, v) in pooled.torque_variation.report(&plan.scenario.sensor.torque_noise_nm).iter().enumerate() {
+        println!("torque reading variation in free motion (row to row, N·m), recorded / simulated by joint speed, and the noise line that adds the excess over the simulated variation, the parked noise and the drift's row-to-row share:");
+        for (j, v) in pooled.torque_variation.report(&known).iter().enumerate() {
             let bins: Vec<String> = v.bins.iter().map(|b| format!("{:.2}: {:.3}/{:.3}", b.mean_speed_rad_per_s, b.recorded_nm, b.simulated_nm)).collect();
             println!("  j{}: {} | running {:.3} N·m + {:.2} N·m per rad/s", j + 1, bins.join("  "), v.running_nm, v.per_speed);
         }
@@ -420,7 +421,7 @@ fn run_replay(cmd: ReplayCmd) -> Result<()> {
     let r = replay::replay(&plan, &bag, &specimen, rep, &bag_path).with_context(|| format!("{}: no joint states to replay", bag_path.display()))?;
     std::fs::create_dir_all(&cmd.out)?;
     cutbench::sim::compare::show_episode(&r.recorded, &r.simulated, &cmd.out.join(format!("replay_cut_{spec_no}_{rep}.png")))?;
-    replay::write(&cmd.out, &r.errors, &[replay::CutReplay::of(format!("cut_{spec_no}_{rep}"), &r)], &plan.scenario.sensor.torque_noise_nm)?;
+    replay::write(&cmd.out, &r.errors, &[replay::CutReplay::of(format!("cut_{spec_no}_{rep}"), &r)], &cutbench::sim2real::reading_variation::KnownVariation::of_scenario(&plan.scenario))?;
     for (ch, phases) in r.errors.rmse() {
         for (ph, v) in phases {
             println!("{ch:8} {ph:7} RMSE j1..j6: {}", v.iter().map(|x| format!("{x:.4}")).collect::<Vec<_>>().join(" "));

@@ -444,13 +444,13 @@ fn bad_data_files_name_the_file_and_field() {
     let e = Scenario::parse(&scenario_text().replace(floor, "velocity_noise_floor_rad_per_s = [0.0079, -0.0111, 0.0233, 0.0110, 0.0120, 0.0086]"), sp).unwrap_err().to_string();
     assert!(e.contains("smoke.toml") && e.contains("velocity_noise_floor_rad_per_s") && e.contains(">= 0"), "{e}");
     // The running arm's torque noise is refused when negative or not finite, the joint named.
-    let running = "torque_noise_per_speed = [1.17, 1.42, 0.98, 0.42, 0.30, 0.28]";
+    let running = "torque_noise_per_speed = [0.91, 1.53, 1.03, 0.46, 0.33, 0.30]";
     assert!(scenario_text().contains(running));
-    for bad in ["[1.17, 1.42, -0.98, 0.42, 0.30, 0.28]", "[1.17, 1.42, nan, 0.42, 0.30, 0.28]", "[1.17, 1.42, inf, 0.42, 0.30, 0.28]"] {
+    for bad in ["[0.91, 1.53, -1.03, 0.46, 0.33, 0.30]", "[0.91, 1.53, nan, 0.46, 0.33, 0.30]", "[0.91, 1.53, inf, 0.46, 0.33, 0.30]"] {
         let e = Scenario::parse(&scenario_text().replace(running, &format!("torque_noise_per_speed = {bad}")), sp).unwrap_err().to_string();
         assert!(e.contains("smoke.toml") && e.contains("sensor.torque_noise_per_speed[2]") && e.contains(">= 0"), "{e}");
     }
-    let level = "torque_noise_running_nm = [0.000, 0.107, 0.032, 0.000, 0.042, 0.071]";
+    let level = "torque_noise_running_nm = [0.000, 0.098, 0.027, 0.000, 0.038, 0.067]";
     assert!(scenario_text().contains(level));
     let e = Scenario::parse(&scenario_text().replace(level, "torque_noise_running_nm = [0.0, 0.1, 0.0, 0.0, 0.0, -0.07]"), sp).unwrap_err().to_string();
     assert!(e.contains("sensor.torque_noise_running_nm[5]") && e.contains(">= 0"), "{e}");

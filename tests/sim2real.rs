@@ -312,7 +312,7 @@ fn a_replay_predicts_the_expected_reading_whatever_the_sensor_noise() {
 fn the_reading_variation_fit_recovers_a_known_noise_line() {
     // Recorded row changes carry white noise of std `0.05 + 0.4 |q̇|` (plus parked noise 0.02)
     // beyond the simulated ones; the fit finds the line.
-    use cutbench::sim2real::reading_variation::{fit_line, Sums};
+    use cutbench::sim2real::reading_variation::{fit_line, KnownVariation, Sums};
     use rand_distr::{Distribution, Normal};
     let mut rng = cutbench::seed::rng(11, "variation-fit");
     let mut sums = Sums::default();
@@ -326,7 +326,7 @@ fn the_reading_variation_fit_recovers_a_known_noise_line() {
         let sim_change: f64 = Normal::new(0.0, 0.1).unwrap().sample(&mut rng);
         sums.add(0, speed, dyn_change + noise, sim_change);
     }
-    let report = sums.report(&[parked; 6]);
+    let report = sums.report(&KnownVariation { parked_nm: [parked; 6], drift_row_nm: [0.0; 6] });
     let j = &report[0];
     assert!((j.running_nm - a).abs() < 0.012 && (j.per_speed - b).abs() < 0.05, "fitted {} + {} per rad/s, expected {a} + {b}", j.running_nm, j.per_speed);
     // Bins are by speed and carry every pair.
@@ -343,9 +343,43 @@ fn the_reading_variation_fit_recovers_a_known_noise_line() {
     for k in 0..1000 {
         louder.add(2, 0.05, 0.1 * ((k % 3) as f64 - 1.0), 0.3 * ((k % 3) as f64 - 1.0));
     }
-    let r = louder.report(&[0.0; 6]);
+    let r = louder.report(&KnownVariation::none());
     assert!(r[2].bins[0].excess_nm < 0.0);
     assert_eq!((r[2].running_nm, r[2].per_speed), (0.0, 0.0));
+}
+
+#[test]
+fn the_reading_variation_fit_does_not_count_the_drifting_model_error_twice() {
+    // Recorded readings carry a drifting model error (unit Ornstein–Uhlenbeck × 0.22 N·m,
+    // correlation 1 s, as `[sensor] torque_drift_nm` models it) and white noise 0.05 + 0.4 |q̇|;
+    // the generated readings get the drift anyway, so the fit must find the white noise alone.
+    use cutbench::sim2real::reading_variation::{KnownVariation, Sums};
+    use rand_distr::{Distribution, Normal, StandardNormal};
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/smoke.toml");
+    let mut scenario = cutbench::sim::scenario::Scenario::parse(&std::fs::read_to_string(&path).unwrap(), &path).unwrap();
+    scenario.sensor.torque_drift_nm = [0.22; 6];
+    scenario.sensor.torque_drift_corr_s = 1.0;
+    scenario.sensor.torque_noise_nm = [0.0; 6];
+    let known = KnownVariation::of_scenario(&scenario);
+    let share = (1.0 - (-0.1f64).exp()).sqrt();
+    assert!((known.drift_row_nm[0] - 0.22 * share).abs() < 1e-12 && (0.30..0.32).contains(&share), "{known:?} (rows 0.1 s apart)");
+    let mut rng = cutbench::seed::rng(12, "variation-drift");
+    let a = (-0.1f64).exp();
+    let (mut x, mut sums) = (0.0f64, Sums::default());
+    for k in 0..80_000 {
+        let speed = (k % 400) as f64 / 1000.0;
+        let xi: f64 = StandardNormal.sample(&mut rng);
+        let next = a * x + (1.0 - a * a).sqrt() * xi;
+        let sigma: f64 = 0.05 + 0.4 * speed;
+        let white: f64 = Normal::new(0.0, sigma * 2f64.sqrt()).unwrap().sample(&mut rng);
+        sums.add(0, speed, 0.22 * (next - x) + white, 0.0);
+        x = next;
+    }
+    let with = &sums.report(&known)[0];
+    let without = &sums.report(&KnownVariation::none())[0];
+    assert!((with.running_nm - 0.05).abs() < 0.012 && (with.per_speed - 0.4).abs() < 0.05, "fitted {} + {} per rad/s", with.running_nm, with.per_speed);
+    // Not subtracting it puts the drift's 0.068 N·m into the line's level.
+    assert!(without.running_nm > with.running_nm + 0.02, "{} vs {}", without.running_nm, with.running_nm);
 }
 
 #[test]

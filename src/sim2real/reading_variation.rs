@@ -4,13 +4,17 @@
 //! `torque_noise_per_speed`).
 //!
 //! Over consecutive free-motion rows of a replayed cut (recorded and simulated at the same
-//! times), per joint and bin of the recorded joint speed: the variation `sqrt(E[Δτ²] / 2)` of
-//! the recorded readings and of the simulated expected readings (no sensor noise), and their
-//! excess `sqrt(rec² − sim² − parked²)` (negative when the simulation with the sensor's parked
-//! white noise varies more). White noise of std σ adds σ² to `E[Δτ²] / 2`, so the excess is the
-//! std of the white noise the simulated readings lack beyond the parked noise.
+//! times, on consecutive simulated rows), per joint and bin of the joint speed (the recorded
+//! one over the driver's velocity scale: the true speed the simulated noise grows with): the
+//! variation `sqrt(E[Δτ²] / 2)` of the recorded readings and of the simulated expected
+//! readings (no sensor noise), and their excess `sqrt(rec² − sim² − known²)` over what a
+//! generated reading already varies by ([`KnownVariation`]: the parked white noise and the
+//! drifting model error's row-to-row share; negative when the simulation with those varies
+//! more). White noise of std σ adds σ² to `E[Δτ²] / 2`, so the excess is the std of the white
+//! noise the generated readings lack.
 
 use crate::dataset::N_JOINTS;
+use crate::sim::scenario::{Scenario, SensorConfig};
 use serde::{Deserialize, Serialize};
 
 /// Upper edges of the speed bins, rad/s (the last is open).
@@ -21,6 +25,39 @@ pub const BINS: usize = BIN_EDGES_RAD_PER_S.len() + 1;
 pub const MIN_BIN_ROWS: usize = 30;
 /// Consecutive rows further apart than this are not a pair, s.
 pub const MAX_PAIR_GAP_S: f64 = 0.15;
+
+/// What a generated reading varies by from one row to the next besides the simulated
+/// dynamics, per joint, N·m (as `sqrt(E[Δτ²] / 2)`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct KnownVariation {
+    /// The parked white noise (`torque_noise_nm`).
+    pub parked_nm: [f64; N_JOINTS],
+    /// The drifting model error over one row: `torque_drift_nm · sqrt(1 − exp(−Δt / τ))` for its
+    /// unit Ornstein–Uhlenbeck process of correlation time `τ` (`torque_drift_corr_s`).
+    pub drift_row_nm: [f64; N_JOINTS],
+}
+
+impl KnownVariation {
+    /// The known variation of a scenario's sensor at rows `row_dt_s` apart.
+    pub fn of(sensor: &SensorConfig, row_dt_s: f64) -> KnownVariation {
+        let share = (1.0 - (-row_dt_s / sensor.torque_drift_corr_s.max(1e-6)).exp()).sqrt();
+        KnownVariation { parked_nm: sensor.torque_noise_nm, drift_row_nm: sensor.torque_drift_nm.map(|d| d * share) }
+    }
+
+    /// The known variation of a scenario's sensor at its output rate.
+    pub fn of_scenario(scenario: &Scenario) -> KnownVariation {
+        KnownVariation::of(&scenario.sensor, 1.0 / scenario.physics.sample_rate_hz)
+    }
+
+    /// None (what a fit that knows nothing subtracts).
+    pub fn none() -> KnownVariation {
+        KnownVariation { parked_nm: [0.0; N_JOINTS], drift_row_nm: [0.0; N_JOINTS] }
+    }
+
+    fn squared(&self, j: usize) -> f64 {
+        self.parked_nm[j].powi(2) + self.drift_row_nm[j].powi(2)
+    }
+}
 
 /// Sums per joint and bin: `[pairs, Σ speed, Σ Δτ_recorded², Σ Δτ_simulated²]`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -34,8 +71,8 @@ fn bin(speed: f64) -> usize {
 }
 
 impl Sums {
-    /// Adds one pair of consecutive rows of joint `j`: the recorded joint speed at the second
-    /// row and both readings' changes between them.
+    /// Adds one pair of consecutive rows of joint `j`: the joint speed at the second row and
+    /// both readings' changes between them.
     pub fn add(&mut self, j: usize, speed_rad_per_s: f64, d_recorded_nm: f64, d_simulated_nm: f64) {
         let s = &mut self.sums[j][bin(speed_rad_per_s.abs())];
         s[0] += 1.0;
@@ -53,19 +90,18 @@ impl Sums {
         }
     }
 
-    /// The per-joint table and noise line, the sensor's parked white noise `parked_nm` taken
-    /// as already there.
-    pub fn report(&self, parked_nm: &[f64; N_JOINTS]) -> Vec<JointVariation> {
+    /// The per-joint table and noise line, the `known` variation taken as already there.
+    pub fn report(&self, known: &KnownVariation) -> Vec<JointVariation> {
         self.sums
             .iter()
-            .zip(parked_nm)
-            .map(|(bins, parked)| {
+            .enumerate()
+            .map(|(j, bins)| {
                 let rows: Vec<BinVariation> = bins
                     .iter()
                     .filter(|s| s[0] > 0.0)
                     .map(|s| {
                         let (rec, sim) = ((s[2] / (2.0 * s[0])).sqrt(), (s[3] / (2.0 * s[0])).sqrt());
-                        let ex2 = rec * rec - sim * sim - parked * parked;
+                        let ex2 = rec * rec - sim * sim - known.squared(j);
                         BinVariation { pairs: s[0] as usize, mean_speed_rad_per_s: s[1] / s[0], recorded_nm: rec, simulated_nm: sim, excess_nm: ex2.signum() * ex2.abs().sqrt() }
                     })
                     .collect();
@@ -87,7 +123,7 @@ pub struct BinVariation {
     pub recorded_nm: f64,
     /// Simulated (expected reading) variation, N·m.
     pub simulated_nm: f64,
-    /// Excess std over the simulated variation and the parked noise, N·m (negative: those vary
+    /// Excess std over the simulated variation and the known one, N·m (negative: those vary
     /// more).
     pub excess_nm: f64,
 }

@@ -230,11 +230,13 @@ pub fn replay(plan: &Plan, bag: &Bag, specimen: &Specimen, repetition: u32, path
         (Some(a), Some(b)) => tau >= a - CUT_PHASE_MARGIN_S && tau <= b + CUT_PHASE_MARGIN_S,
         _ => false,
     };
-    // The previous compared row, when in free motion: (time, recorded torque, simulated torque).
-    // (Two of the 3,386 pairs of the fitted cuts map to simulated rows that are not consecutive,
-    // the recorded timestamps jittering; requiring them to be would move j2's fitted level
-    // 0.107 → 0.108 N·m. Left for the next fit.)
-    let mut last_free: Option<(f64, [f64; N_JOINTS], [f64; N_JOINTS])> = None;
+    // The previous compared row, when in free motion: (time, simulated row, recorded torque,
+    // simulated torque). A pair needs consecutive simulated rows too (the recorded timestamps
+    // jitter: two of the 3,386 pairs of session 22's fitted cuts did not map to them).
+    let mut last_free: Option<(f64, usize, [f64; N_JOINTS], [f64; N_JOINTS])> = None;
+    // The speed the simulated noise grows with is the true joint speed; the driver reports it
+    // scaled (`[sensor] velocity_scale`, its centre here).
+    let velocity_scale = scenario.sensor.velocity_scale.center();
     for (n, &i) in keep.iter().enumerate() {
         let tau = js[i].time_s - t0;
         let k = row_at(tau, ep.raw_rows.len());
@@ -249,12 +251,12 @@ pub fn replay(plan: &Plan, bag: &Bag, specimen: &Specimen, repetition: u32, path
         };
         *errors.rows.entry(phase.into()).or_default() += 1;
         if phase == "free" {
-            if let Some((_, rec_prev, sim_prev)) = last_free.filter(|(t_prev, _, _)| tau - t_prev <= reading_variation::MAX_PAIR_GAP_S) {
+            if let Some((_, _, rec_prev, sim_prev)) = last_free.filter(|(t_prev, k_prev, _, _)| tau - t_prev <= reading_variation::MAX_PAIR_GAP_S && *k_prev + 1 == k) {
                 for j in 0..N_JOINTS {
-                    errors.torque_variation.add(j, js[i].velocity_rad_per_s[j], js[i].effort_nm[j] - rec_prev[j], s.torque_nm[j] - sim_prev[j]);
+                    errors.torque_variation.add(j, js[i].velocity_rad_per_s[j] / velocity_scale, js[i].effort_nm[j] - rec_prev[j], s.torque_nm[j] - sim_prev[j]);
                 }
             }
-            last_free = Some((tau, js[i].effort_nm, s.torque_nm));
+            last_free = Some((tau, k, js[i].effort_nm, s.torque_nm));
         } else {
             last_free = None;
         }
@@ -370,9 +372,9 @@ pub fn replay_all(plan: &Plan, real: &Path, which: BagSelection, progress: bool)
 
 /// Writes `replay.json` (`rmse.<channel>.<phase>` = six per-joint values, pooled over all
 /// compared rows; `rows`; `per_cut`; `torque_reading_variation`, the recorded readings' excess
-/// variation over the simulated ones and the scenario's parked noise `parked_noise_nm`) into
-/// `out`.
-pub fn write(out: &Path, pooled: &Errors, per_cut: &[CutReplay], parked_noise_nm: &[f64; N_JOINTS]) -> Result<(), GenerateError> {
+/// variation over the simulated ones and what the scenario's sensor already varies by,
+/// `known`) into `out`.
+pub fn write(out: &Path, pooled: &Errors, per_cut: &[CutReplay], known: &reading_variation::KnownVariation) -> Result<(), GenerateError> {
     std::fs::create_dir_all(out).map_err(|source| GenerateError::Io { path: out.to_path_buf(), source })?;
     let json = serde_json::json!({
         "rmse": pooled.rmse(),
@@ -380,10 +382,11 @@ pub fn write(out: &Path, pooled: &Errors, per_cut: &[CutReplay], parked_noise_nm
         "units": "position rad, velocity rad/s, torque N·m; phase contact = the export's heuristic flag, free = outside the cut phase (first flag − 1 s … last flag + 1 s), cut_unflagged = inside it, not flagged",
         "per_cut": per_cut,
         "torque_reading_variation": {
-            "about": "free motion, consecutive rows: sqrt(E[dtau^2]/2) of the recorded and the simulated expected readings by recorded joint speed; excess = sqrt(recorded^2 - simulated^2 - parked^2), parked = the scenario's torque_noise_nm (negative: the simulation varies more); fit: excess ~ running_nm + per_speed * speed over bins with at least 30 pairs",
+            "about": "free motion, consecutive rows (recorded and simulated): sqrt(E[dtau^2]/2) of the recorded and the simulated expected readings by joint speed (recorded / the centre of the scenario's velocity_scale); excess = sqrt(recorded^2 - simulated^2 - parked^2 - drift_row^2), parked = the scenario's torque_noise_nm, drift_row = torque_drift_nm * sqrt(1 - exp(-row dt / torque_drift_corr_s)) (negative: the simulation varies more); fit: excess ~ running_nm + per_speed * speed over bins with at least 30 pairs",
             "bin_edges_rad_per_s": reading_variation::BIN_EDGES_RAD_PER_S,
-            "parked_noise_nm": parked_noise_nm,
-            "joints": pooled.torque_variation.report(parked_noise_nm),
+            "parked_noise_nm": known.parked_nm,
+            "drift_row_nm": known.drift_row_nm,
+            "joints": pooled.torque_variation.report(known),
         },
         "across_feed_by_specimen": across_feed_by_specimen(per_cut).into_iter().map(|(k, (r, s))| (format!("cut_{k}"), serde_json::json!({ "recorded": r, "simulated": s }))).collect::<serde_json::Map<_, _>>(),
     });
