@@ -312,9 +312,15 @@ fn the_tools_speed_droop_slows_the_front_past_its_maximum_power_force_and_stops_
     // The fastest feed it keeps up with falls with the thickness: a thicker rod bogs it down sooner.
     assert!(c.front_speed_m_per_s(0.5 * (stall + 500.0 * 0.0111), 0.0111) < v_max);
     assert_eq!(c.front_speed_m_per_s(10.0, 0.0), 0.0, "no engaged edge, no cut");
-    // In a cut: fed at 40 mm/s, over v_max (about 12 mm/s here), the drooping tool stalls and does
-    // not cut through in a pass that the capped law (front at 30 mm/s at the stall force) completes.
-    assert!(v_max < 0.04 && v(&cap, stall) > 0.02);
+    // In a cut: fed at 40 mm/s, over v_max (13.6 mm/s here), the drooping tool stalls and does not
+    // cut through in a pass that the capped law (front at 61.7 mm/s at the stall force) completes.
+    assert!((v_max - 0.01358).abs() < 1e-5, "{v_max}");
+    assert!((v(&cap, stall) - (stall / w - 500.0) / 60_000.0).abs() < 1e-15 && v(&cap, stall) > 0.06);
+    // A small droop leaves the speed rising up to the stall force (its F* lies beyond it).
+    let mut slight = cap.clone();
+    slight.speed_droop = 0.4;
+    assert!(0.5 * (stall / 0.4 + 500.0 * w) > stall);
+    assert!(v(&slight, stall) > v(&slight, stall - 1.0) && v(&slight, stall) > 0.0, "peaks at the stall force");
     let (mut capped, mut drooping) = (Cut::new(cap, rod(w)), Cut::new(c, rod(w)));
     let (_, _, capped_severed) = feed(&mut capped, 0.04, 1.2);
     let mut rng = cutbench::seed::rng(0, "test");
@@ -404,6 +410,10 @@ fn bad_data_files_name_the_file_and_field() {
     let empty = lvl.replace("edge_force_n_per_m = { dist = \"uniform\", min = 300.0, max = 700.0 }", "edge_force_n_per_m = { dist = \"uniform\", min = 700.0, max = 300.0 }");
     let e = Material::parse(&empty, p).unwrap_err().to_string();
     assert!(e.contains("edge_force_n_per_m") && e.contains("empty range"), "{e}");
+    // A NaN bound of a truncated distribution is refused (every comparison would let it through).
+    let nan_bound = lvl.replace("stall_force_n = { dist = \"normal\", mean = 24.0, std = 3.0, min = 8.0 }", "stall_force_n = { dist = \"normal\", mean = 24.0, std = 3.0, min = nan }");
+    let e = Material::parse(&nan_bound, p).unwrap_err().to_string();
+    assert!(e.contains("lvl.toml") && e.contains("stall_force_n") && e.contains("line 19") && e.contains("`min` is NaN"), "{e}");
     let unknown = lvl.replace("[contact]", "[contact]\nkp_newton_per_m = 3.0");
     let e = Material::parse(&unknown, p).unwrap_err().to_string();
     assert!(e.contains("lvl.toml") && e.contains("kp_newton_per_m"), "{e}");
@@ -415,9 +425,15 @@ fn bad_data_files_name_the_file_and_field() {
     assert!(e.contains("lvl.toml") && e.contains("expected a number or a table with dist"), "{e}");
     let integer = lvl.replace("stall_force_n = { dist = \"normal\", mean = 24.0, std = 3.0, min = 8.0 }", "stall_force_n = 24");
     assert_eq!(Material::parse(&integer, p).unwrap().contact.stall_force_n, 24.0.into(), "a TOML integer is a number");
-    for (droop, expected) in [("1.5", "expected <= 1"), ("-0.2", "expected >= 0"), ("{ dist = \"normal\", mean = 0.8, std = 0.1, min = 0.0 }", "can take the value inf, expected <= 1")] {
+    for (droop, expected) in [
+        ("1.5", "expected <= 1"),
+        ("-0.2", "expected >= 0"),
+        ("{ dist = \"normal\", mean = 0.8, std = 0.1, min = 0.0 }", "can take the value inf, expected <= 1"),
+        ("nan", "not finite"),
+        ("{ dist = \"normal\", mean = 0.8, std = 0.1, min = 0.0, max = nan }", "`max` is NaN"),
+    ] {
         let e = Material::parse(&lvl.replace("[contact]\n", &format!("[contact]\nspeed_droop = {droop}\n")), p).unwrap_err().to_string();
-        assert!(e.contains("lvl.toml") && e.contains("contact.speed_droop") && e.contains(expected), "{droop}: {e}");
+        assert!(e.contains("lvl.toml") && e.contains("speed_droop") && e.contains(expected), "{droop}: {e}");
     }
     let droop = Material::parse(&lvl.replace("[contact]\n", "[contact]\nspeed_droop = { dist = \"uniform\", min = 0.5, max = 1.0 }\n"), p).unwrap();
     assert_eq!(droop.contact.speed_droop.map(|d| d.support()), Some((0.5, 1.0)));
@@ -907,7 +923,7 @@ fn episodes_that_differ_only_by_repetition_differ() {
 }
 
 #[test]
-fn a_materials_speed_droop_is_drawn_per_episode_after_its_other_contact_parameters() {
+fn a_materials_speed_droop_is_drawn_per_episode_after_every_other_parameter() {
     let mut plan = cutbench::sim::generate::Plan::load(&root().join("scenarios/smoke.toml"), None).unwrap();
     let spec = plan.specimens[0].clone();
     let before: Vec<_> = (1..=3).map(|r| plan.scenario.sample_episode(&plan.catalogue, &spec, r)).collect();
@@ -918,9 +934,9 @@ fn a_materials_speed_droop_is_drawn_per_episode_after_its_other_contact_paramete
     let drawn: Vec<f64> = after.iter().map(|p| p.contact.speed_droop).collect();
     assert!(drawn.iter().all(|d| (0.5..=1.0).contains(d)) && drawn[0] != drawn[1], "{drawn:?}");
     for (a, b) in before.iter().zip(&after) {
-        let mut c = b.contact.clone();
-        c.speed_droop = 0.0;
-        assert_eq!(a.contact, c, "the contact draws before it are unchanged (the later ones move on with the stream)");
+        let mut b = b.clone();
+        b.contact.speed_droop = 0.0;
+        assert_eq!(*a, b, "drawn last: every other draw of the episode is unchanged");
     }
 }
 

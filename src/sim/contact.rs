@@ -21,10 +21,11 @@
 //! here, so `ω/ω₀ = 1 − d F/F_s` (`d` the speed droop, `F_s` the stall force); at a lower rim
 //! speed each tooth takes a thicker chip, so the force per metre for a front speed `ẋ_r` is
 //! `f_edge + c_cut ẋ_r / (ω/ω₀)`, i.e. `ẋ_r = (F/w − f_edge)(1 − d F/F_s) / c_cut` with `F`
-//! capped at `F_s`. With `d = 1` (a linear torque–speed line) the front speed peaks at the
-//! tool's maximum-power force `F* = (F_s/d + f_edge w)/2` and falls to 0 at `F_s`: a feed
-//! faster than `ẋ_max = (F_s − f_edge w)²/(4 w F_s c_cut)`, which falls as 1/thickness, drives
-//! the force past `F*`: the tool bogs down, the front slows as the force grows (the blade's
+//! capped at `F_s`. The front speed peaks at the tool's maximum-power force
+//! `F* = (F_s/d + f_edge w)/2` when that lies below `F_s` (`d` above about 0.5), at
+//! `ẋ_max = d (F_s/d − f_edge w)²/(4 w F_s c_cut)`, which falls a little faster than
+//! 1/thickness; a smaller droop leaves it rising up to `F_s`. With `d = 1` the tool stops at
+//! `F_s`, and a feed faster than `ẋ_max` drives the force past `F*`: the tool bogs down, the front slows as the force grows (the blade's
 //! spring-damper against it compresses faster) until it stops at `F_s`, where the operator
 //! hears the tool stall, backs off and re-approaches. With `d = 0` the front advances no
 //! faster than at the stall force (the law of material files without `speed_droop`); either

@@ -66,20 +66,58 @@ pub enum Param {
 /// The distribution names a data file may use.
 pub const DIST_NAMES: [&str; 4] = ["fixed", "uniform", "normal", "lognormal"];
 
+/// What a data file holds where a parameter goes, before it is read as one: kept in `f64` so a
+/// NaN stays a NaN (a JSON value, the obvious intermediate, turns it into `null`, which reads as
+/// "no bound").
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum RawParam {
+    Number(f64),
+    Table(std::collections::BTreeMap<String, RawField>),
+    Other(serde::de::IgnoredAny),
+}
+
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum RawField {
+    Number(f64),
+    Text(String),
+    Null(()),
+}
+
 impl<'de> Deserialize<'de> for Param {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
         use serde::de::Error;
         let expected = || format!("expected a number or a table with dist = {}", DIST_NAMES.map(|n| format!("\"{n}\"")).join(" | "));
-        // A JSON value holds what both TOML tables and JSON records (with `null` bounds) hold;
-        // the deserializer's own errors (a missing field names itself) pass through.
-        match serde_json::Value::deserialize(d)? {
-            serde_json::Value::Number(v) => v.as_f64().map(Param::Value).ok_or_else(|| D::Error::custom(expected())),
-            serde_json::Value::Object(t) => match t.get("dist").and_then(|v| v.as_str()) {
-                None => Err(D::Error::custom(format!("a distribution table needs a `dist` name: {}", expected()))),
-                Some(n) if !DIST_NAMES.contains(&n) => Err(D::Error::custom(format!("unknown distribution \"{n}\": expected one of {}", DIST_NAMES.join(", ")))),
-                Some(n) => Dist::deserialize(serde_json::Value::Object(t.clone())).map(Param::Dist).map_err(|e| D::Error::custom(format!("dist = \"{n}\": {e}"))),
-            },
-            _ => Err(D::Error::custom(expected())),
+        // TOML tables and JSON records (with `null` bounds) alike; the distribution's own errors
+        // (a missing or unknown field names itself) pass through.
+        match RawParam::deserialize(d)? {
+            RawParam::Number(v) => Ok(Param::Value(v)),
+            RawParam::Table(t) => {
+                let name = match t.get("dist") {
+                    Some(RawField::Text(n)) => n.clone(),
+                    _ => return Err(D::Error::custom(format!("a distribution table needs a `dist` name: {}", expected()))),
+                };
+                if !DIST_NAMES.contains(&name.as_str()) {
+                    return Err(D::Error::custom(format!("unknown distribution \"{name}\": expected one of {}", DIST_NAMES.join(", "))));
+                }
+                if let Some((k, _)) = t.iter().find(|(_, f)| matches!(f, RawField::Number(v) if v.is_nan())) {
+                    return Err(D::Error::custom(format!("dist = \"{name}\": `{k}` is NaN")));
+                }
+                let json: serde_json::Map<String, serde_json::Value> = t
+                    .into_iter()
+                    .map(|(k, f)| {
+                        let v = match f {
+                            RawField::Number(v) => serde_json::Number::from_f64(v).map_or(serde_json::Value::Null, serde_json::Value::Number),
+                            RawField::Text(s) => serde_json::Value::String(s),
+                            RawField::Null(()) => serde_json::Value::Null,
+                        };
+                        (k, v)
+                    })
+                    .collect();
+                Dist::deserialize(serde_json::Value::Object(json)).map(Param::Dist).map_err(|e| D::Error::custom(format!("dist = \"{name}\": {e}")))
+            }
+            RawParam::Other(_) => Err(D::Error::custom(expected())),
         }
     }
 }
@@ -133,19 +171,24 @@ impl Param {
             Param::Value(v) | Param::Dist(Dist::Fixed { value: v }) => finite(*v, "value"),
             Param::Dist(Dist::Uniform { min, max }) => finite(*min, "min").or_else(|| finite(*max, "max")).or_else(|| (min > max).then(|| format!("empty range: min {min} > max {max}"))),
             Param::Dist(Dist::Normal { mean, std, min, max }) => {
-                finite(*mean, "mean").or_else(|| (!(*std >= 0.0 && std.is_finite())).then(|| format!("std {std} must be >= 0"))).or_else(|| match (min, max) {
-                    (Some(a), Some(b)) if a > b => Some(format!("empty range: min {a} > max {b}")),
-                    _ => None,
-                })
+                finite(*mean, "mean").or_else(|| (!(*std >= 0.0 && std.is_finite())).then(|| format!("std {std} must be >= 0"))).or_else(|| bounds_problem(*min, *max))
             }
             Param::Dist(Dist::Lognormal { median, sigma, min, max }) => (!(*median > 0.0 && median.is_finite()))
                 .then(|| format!("median {median} must be > 0"))
                 .or_else(|| (!(*sigma >= 0.0 && sigma.is_finite())).then(|| format!("sigma {sigma} must be >= 0")))
-                .or_else(|| match (min, max) {
-                    (Some(a), Some(b)) if a > b => Some(format!("empty range: min {a} > max {b}")),
-                    _ => None,
-                }),
+                .or_else(|| bounds_problem(*min, *max)),
         }
+    }
+}
+
+/// What is wrong with a truncation's optional bounds: a NaN bound (which every comparison
+/// would let through) or an empty range.
+fn bounds_problem(min: Option<f64>, max: Option<f64>) -> Option<String> {
+    match (min, max) {
+        (Some(a), _) if a.is_nan() => Some("min is NaN".into()),
+        (_, Some(b)) if b.is_nan() => Some("max is NaN".into()),
+        (Some(a), Some(b)) if a > b => Some(format!("empty range: min {a} > max {b}")),
+        _ => None,
     }
 }
 

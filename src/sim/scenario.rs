@@ -575,7 +575,7 @@ impl Scenario {
         let m = &catalogue.materials[specimen.material];
         let c = &m.contact;
         let mut d = |p: &Param, fam: &str| self.draw(p, fam, &set, &mut rng);
-        let contact = ContactSample {
+        let mut contact = ContactSample {
             kp_n_per_m2: d(&c.kp_n_per_m2, "contact_stiffness"),
             kd_n_s_per_m2: d(&c.kd_n_s_per_m2, "contact_damping"),
             cutting_resistance_n_s_per_m2: d(&c.cutting_resistance_n_s_per_m2, "removal"),
@@ -585,8 +585,7 @@ impl Scenario {
             face_force_ratio: d(&c.face_force_ratio, "vibration"),
             vibration_rms_ratio: d(&c.vibration_rms_ratio, "vibration"),
             vibration_corr_time_s: d(&c.vibration_corr_time_s, "vibration"),
-            // Drawn only when the material names it, so files without it keep their streams.
-            speed_droop: c.speed_droop.as_ref().map_or(0.0, |p| d(p, "removal")),
+            speed_droop: 0.0,
         };
         let o = &self.operator;
         let f = &m.feed;
@@ -653,6 +652,11 @@ impl Scenario {
             for (q, o) in start_q.iter_mut().zip(offsets) {
                 *q += o;
             }
+        }
+        // Drawn last and only when the material names it, so every other draw of an episode is
+        // the same with and without it.
+        if let Some(p) = &c.speed_droop {
+            contact.speed_droop = self.draw(p, "removal", &set, &mut rng);
         }
         let slice = (repetition.saturating_sub(1) % self.start.slices_per_rod.max(1)) as f64;
         EpisodeParams {

@@ -29,8 +29,8 @@ pub struct ContactParams {
     /// Normal force at which the Dremel stops removing material, N (without `speed_droop`, the
     /// force above which the front advances no faster).
     pub stall_force_n: Param,
-    /// Share of the tool's no-load speed lost at the stall force, 0..1 (1: a linear
-    /// torque–speed line, the front stops at the stall force and bogs down past the tool's
+    /// Share of the tool's no-load speed lost at the stall force, 0..1, along a linear
+    /// torque–speed line (1: the tool stops at the stall force, bogging down past its
     /// maximum-power force; see `crate::sim::contact`). (default: none, the speed does not droop)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub speed_droop: Option<Param>,
