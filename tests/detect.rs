@@ -86,6 +86,16 @@ fn detectors_run_end_to_end_and_files_line_up_with_the_csvs() {
         assert!((d.minus_flag.delta - (d.vs_ft.f1 - flag.vs_ft.f1)).abs() < 1e-12, "{}", d.name);
     }
     assert_eq!((flag.minus_flag.delta, flag.minus_flag.ci95.lo, flag.minus_flag.ci95.hi), (0.0, 0.0, 0.0));
+    // By thickness: the groups partition the F/T-labelled test cuts, each of one thickness.
+    for d in &r.detectors {
+        let groups = &d.vs_ft_by_thickness;
+        assert!(groups.len() >= 2 && groups.windows(2).all(|w| w[0].thickness_label < w[1].thickness_label), "{}: {groups:?}", d.name);
+        assert_eq!(groups.iter().map(|g| g.score.cuts).sum::<usize>(), d.vs_ft.cuts, "{}", d.name);
+        assert_eq!(groups.iter().map(|g| g.score.rows).sum::<usize>(), d.vs_ft.rows, "{}", d.name);
+        assert_eq!(groups.iter().map(|g| g.score.events).sum::<usize>(), d.vs_ft.events, "{}", d.name);
+    }
+    let labels: std::collections::BTreeSet<usize> = r.test_ft_cuts.iter().map(|c| run.test_root.cuts.iter().find(|x| &x.name() == c).unwrap().thickness).collect();
+    assert_eq!(flag.vs_ft_by_thickness.iter().map(|g| g.thickness_label).collect::<std::collections::BTreeSet<_>>(), labels);
     let dir = tempfile::tempdir().unwrap();
     detect::write(dir.path(), &run).unwrap();
     let c = &run.test_root.cuts[run.test_idx[0]];
@@ -112,6 +122,7 @@ fn detectors_run_end_to_end_and_files_line_up_with_the_csvs() {
     assert!(l.contact.iter().any(|c| *c) && l.contact.iter().any(|c| !*c));
     let md = std::fs::read_to_string(dir.path().join("results.md")).unwrap();
     assert!(md.contains("svm_raw_flag") && md.contains("(default)"));
+    assert!(md.contains("By thickness") && md.contains("| 3/16 in |"), "{md}");
 }
 
 #[test]

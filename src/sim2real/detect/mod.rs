@@ -22,8 +22,8 @@
 //!
 //! Real cuts of odd repetitions train (and fine-tune), even repetitions are the test cuts
 //! (or every cut of `--test DIR`). Scores: against the F/T contact on the LVL test cuts
-//! (precision, recall, F1, onset delays, [`score`]) and against the heuristic flag on every
-//! test cut. Output: `OUT/labels/cut_C_R.csv` (the F/T labels, [`labels`]),
+//! (precision, recall, F1, onset delays, [`score`]), the same per thickness, and against the
+//! heuristic flag on every test cut. Output: `OUT/labels/cut_C_R.csv` (the F/T labels, [`labels`]),
 //! `OUT/predictions/cut_C_R.csv` (the detector chosen on held-in validation cuts) and
 //! `OUT/predictions/<detector>/cut_C_R.csv` (`time_s,contact_probability,contact`),
 //! `OUT/results.{json,md}` and `OUT/detect_cut.png`.
@@ -138,6 +138,18 @@ pub struct DetectorResult {
     pub vs_flag: Score,
     /// F1 against the F/T contact minus the flag's, paired over the same LVL test cuts.
     pub minus_flag: score::PairedDelta,
+    /// Against the F/T contact on the LVL test cuts of each thickness (where a detector misses).
+    #[serde(default)]
+    pub vs_ft_by_thickness: Vec<ThicknessScore>,
+}
+
+/// A detector's scores on the test cuts of one thickness.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ThicknessScore {
+    /// Thickness label (0 = 3/16 in … 4 = 7/16 in).
+    pub thickness_label: usize,
+    /// The scores.
+    pub score: Score,
 }
 
 /// The whole run.
@@ -395,11 +407,21 @@ pub fn run(args: &DetectArgs) -> Result<DetectRun, DetectError> {
     let mut predictions = BTreeMap::new();
     for (name, description, det) in &trained {
         let pred = det.predict(&est, &test_cuts, h)?;
-        let vs_ft = score::score(&test_ft.iter().map(|(k, l)| (test_cuts[*k].time_s.as_slice(), l.contact.as_slice(), pred[*k].1.as_slice())).collect::<Vec<_>>());
+        let on_ft_of = |thickness: Option<usize>| {
+            let cuts: Vec<_> = test_ft
+                .iter()
+                .filter(|(k, _)| thickness.is_none_or(|t| test_cuts[*k].thickness == t))
+                .map(|(k, l)| (test_cuts[*k].time_s.as_slice(), l.contact.as_slice(), pred[*k].1.as_slice()))
+                .collect();
+            score::score(&cuts)
+        };
+        let vs_ft = on_ft_of(None);
+        let thicknesses: std::collections::BTreeSet<usize> = test_ft.iter().map(|(k, _)| test_cuts[*k].thickness).collect();
+        let vs_ft_by_thickness = thicknesses.into_iter().map(|t| ThicknessScore { thickness_label: t, score: on_ft_of(Some(t)) }).collect();
         let vs_flag = score::score(&test_cuts.iter().zip(&pred).map(|(c, p)| (c.time_s.as_slice(), c.cutting.as_slice(), p.1.as_slice())).collect::<Vec<_>>());
         let vp = det.predict(&est, &val_cuts, h)?;
         let vs_ft_validation = score::score(&val.iter().zip(&val_cuts).zip(&vp).map(|((l, c), p)| (c.time_s.as_slice(), l.contact.as_slice(), p.1.as_slice())).collect::<Vec<_>>());
-        results.push(DetectorResult { name: name.to_string(), description: description.clone(), vs_ft, vs_ft_validation, vs_flag, minus_flag: score::PairedDelta::default() });
+        results.push(DetectorResult { name: name.to_string(), description: description.clone(), vs_ft, vs_ft_validation, vs_flag, minus_flag: score::PairedDelta::default(), vs_ft_by_thickness });
         predictions.insert(name.to_string(), pred);
     }
     // Each detector against the dataset's flag on the same F/T-labelled test cuts.
@@ -487,6 +509,17 @@ pub fn markdown(r: &DetectReport) -> String {
     let _ = writeln!(s);
     for d in &r.detectors {
         let _ = writeln!(s, "- `{}`: {}", d.name, d.description);
+    }
+    // By thickness: where the misses are.
+    let labels: Vec<usize> = r.detectors.first().map(|d| d.vs_ft_by_thickness.iter().map(|t| t.thickness_label).collect()).unwrap_or_default();
+    if !labels.is_empty() {
+        let _ = writeln!(s, "\nBy thickness, against the F/T contact (LVL test cuts): P / R / F1 (cuts).\n");
+        let head: Vec<String> = labels.iter().map(|&t| crate::dataset::labels::THICKNESS_NAMES.get(t).copied().unwrap_or("?").to_string()).collect();
+        let _ = writeln!(s, "| detector | {} |\n|---|{}", head.join(" | "), "---|".repeat(head.len()));
+        for d in &r.detectors {
+            let cells: Vec<String> = d.vs_ft_by_thickness.iter().map(|t| format!("{:.2} / {:.2} / {:.2} ({})", t.score.precision, t.score.recall, t.score.f1, t.score.cuts)).collect();
+            let _ = writeln!(s, "| `{}` | {} |", d.name, cells.join(" | "));
+        }
     }
     let bad: Vec<String> = r.alignments.iter().filter(|a| !a.used).map(|a| format!("{} (NCC {:.2})", a.cut, a.ncc)).collect();
     let _ = writeln!(
