@@ -932,6 +932,9 @@ fn a_materials_speed_droop_is_drawn_per_episode_after_every_other_parameter() {
     plan.catalogue.materials[spec.material].contact.speed_droop = Some(droop);
     let after: Vec<_> = (1..=3).map(|r| plan.scenario.sample_episode(&plan.catalogue, &spec, r)).collect();
     let drawn: Vec<f64> = after.iter().map(|p| p.contact.speed_droop).collect();
+    // The ablation's probes see it with the removal family.
+    let listed = cutbench::sim::scenario::family_values(&after[0], "removal");
+    assert_eq!(listed.last().map(|p| (p.name, p.value)), Some(("speed_droop", drawn[0])));
     assert!(drawn.iter().all(|d| (0.5..=1.0).contains(d)) && drawn[0] != drawn[1], "{drawn:?}");
     for (a, b) in before.iter().zip(&after) {
         let mut b = b.clone();

@@ -711,7 +711,13 @@ pub fn family_values(p: &EpisodeParams, family: &str) -> Vec<ParamValue> {
     match family {
         "contact_stiffness" => vec![log("kp_n_per_m2", c.kp_n_per_m2)],
         "contact_damping" => vec![log("kd_n_s_per_m2", c.kd_n_s_per_m2)],
-        "removal" => vec![v("cutting_resistance_n_s_per_m2", c.cutting_resistance_n_s_per_m2), v("edge_force_n_per_m", c.edge_force_n_per_m), v("stall_force_n", c.stall_force_n)],
+        // The speed droop last: 0 (no probe, a constant target) unless a material draws it.
+        "removal" => vec![
+            v("cutting_resistance_n_s_per_m2", c.cutting_resistance_n_s_per_m2),
+            v("edge_force_n_per_m", c.edge_force_n_per_m),
+            v("stall_force_n", c.stall_force_n),
+            v("speed_droop", c.speed_droop),
+        ],
         "vibration" => vec![
             v("tangential_coeff", c.tangential_coeff),
             v("face_force_ratio", c.face_force_ratio),
