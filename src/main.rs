@@ -4,6 +4,7 @@ use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
 use cutbench::dataset::{Protocol, REAL_DATA_ENV};
 use cutbench::reproduce::{self, config, ReproduceArgs, ReproduceConfig};
+use cutbench::sim2real::reading_variation::KnownVariation;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -381,7 +382,7 @@ fn run_replay(cmd: ReplayCmd) -> Result<()> {
             },
             !cmd.no_progress,
         )?;
-        let known = cutbench::sim2real::reading_variation::KnownVariation::of_scenario(&plan.scenario);
+        let known = KnownVariation::of_scenario(&plan.scenario);
         replay::write(&cmd.out, &pooled, &per_cut, &known)?;
         let rmse = pooled.rmse();
         for ch in replay::CHANNELS {
@@ -421,7 +422,7 @@ fn run_replay(cmd: ReplayCmd) -> Result<()> {
     let r = replay::replay(&plan, &bag, &specimen, rep, &bag_path).with_context(|| format!("{}: no joint states to replay", bag_path.display()))?;
     std::fs::create_dir_all(&cmd.out)?;
     cutbench::sim::compare::show_episode(&r.recorded, &r.simulated, &cmd.out.join(format!("replay_cut_{spec_no}_{rep}.png")))?;
-    replay::write(&cmd.out, &r.errors, &[replay::CutReplay::of(format!("cut_{spec_no}_{rep}"), &r)], &cutbench::sim2real::reading_variation::KnownVariation::of_scenario(&plan.scenario))?;
+    replay::write(&cmd.out, &r.errors, &[replay::CutReplay::of(format!("cut_{spec_no}_{rep}"), &r)], &KnownVariation::of_scenario(&plan.scenario))?;
     for (ch, phases) in r.errors.rmse() {
         for (ph, v) in phases {
             println!("{ch:8} {ph:7} RMSE j1..j6: {}", v.iter().map(|x| format!("{x:.4}")).collect::<Vec<_>>().join(" "));

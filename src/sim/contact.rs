@@ -25,9 +25,10 @@
 //! `F* = (F_s/d + f_edge w)/2` when that lies below `F_s` (`d` above about 0.5), at
 //! `ẋ_max = d (F_s/d − f_edge w)²/(4 w F_s c_cut)`, which falls a little faster than
 //! 1/thickness; a smaller droop leaves it rising up to `F_s`. With `d = 1` the tool stops at
-//! `F_s`, and a feed faster than `ẋ_max` drives the force past `F*`: the tool bogs down, the front slows as the force grows (the blade's
-//! spring-damper against it compresses faster) until it stops at `F_s`, where the operator
-//! hears the tool stall, backs off and re-approaches. With `d = 0` the front advances no
+//! `F_s`, and a feed faster than `ẋ_max` drives the force past `F*`: the tool bogs down, the
+//! front slows as the force grows (the blade's spring-damper against it compresses faster)
+//! until it stops at `F_s`, where the operator hears the tool stall, backs off and
+//! re-approaches. With `d = 0` the front advances no
 //! faster than at the stall force (the law of material files without `speed_droop`); either
 //! way the tool counts as stalled above `F_s`. The spinning blade adds a tangential force
 //! `μ_t f` against the rim velocity, and the blade vibration multiplies the force by

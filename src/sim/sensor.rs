@@ -85,7 +85,7 @@ impl Sensors {
         for i in 0..6 {
             f[i] += a * (tau_nm[i] - f[i]);
         }
-        let b = (-dt_s / self.params.torque_drift_corr_s.max(1e-6)).exp();
+        let b = drift_decay(dt_s, self.params.torque_drift_corr_s);
         for i in 0..6 {
             let xi: f64 = StandardNormal.sample(rng);
             self.drift[i] = b * self.drift[i] + (1.0 - b * b).sqrt() * xi;
@@ -127,4 +127,11 @@ impl Sensors {
             }
         })
     }
+}
+
+/// How much of the drifting model error (a unit Ornstein–Uhlenbeck process of correlation time
+/// `corr_s`) is still there after `dt_s`: its correlation over that time. Over rows `dt_s` apart
+/// its changes have `sqrt(E[Δ²] / 2) = sqrt(1 − drift_decay(dt_s, corr_s))`.
+pub fn drift_decay(dt_s: f64, corr_s: f64) -> f64 {
+    (-dt_s / corr_s.max(1e-6)).exp()
 }

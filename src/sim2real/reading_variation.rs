@@ -40,7 +40,7 @@ pub struct KnownVariation {
 impl KnownVariation {
     /// The known variation of a scenario's sensor at rows `row_dt_s` apart.
     pub fn of(sensor: &SensorConfig, row_dt_s: f64) -> KnownVariation {
-        let share = (1.0 - (-row_dt_s / sensor.torque_drift_corr_s.max(1e-6)).exp()).sqrt();
+        let share = (1.0 - crate::sim::sensor::drift_decay(row_dt_s, sensor.torque_drift_corr_s)).sqrt();
         KnownVariation { parked_nm: sensor.torque_noise_nm, drift_row_nm: sensor.torque_drift_nm.map(|d| d * share) }
     }
 
