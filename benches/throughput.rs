@@ -33,15 +33,11 @@ fn main() {
     let (xtr, ytr, xva, yva) = (norm.inputs(&tr), norm.targets(&tr), norm.inputs(&va), norm.targets(&va));
     let threads = pool_threads.to_string();
     println!("cutbench throughput benchmark — {} training windows, H = 5, input {} features, {threads} pool thread(s) (RAYON_NUM_THREADS), candle on one", tr.len(), dim);
-    println!("\n## Training throughput (Adam, batch 128, {} epochs each; windows/s = epochs × windows / wall time)", 10);
-    let torch = common::run_json("torch_train.py", &["--windows".into(), tr.len().to_string(), "--history".into(), "5".into(), "--threads".into(), "1".into()], false);
-    if let Err(why) = &torch {
-        println!("PyTorch peer {why}");
-    }
-    println!("| model | windows/s | peer (PyTorch, this run) | ratio |");
-    println!("|---|---|---|---|");
+    // The peer and cutbench alternate over ROUNDS rounds and each side keeps its best round:
+    // on this shared 2-core machine one round of either moves by 10–20 % from run to run.
+    const ROUNDS: usize = 2;
     let epochs = 10;
-    let mut wps_json = serde_json::Map::new();
+    println!("\n## Training throughput (Adam, batch 128, {epochs} epochs each; windows/s = epochs × windows / wall time; best of {ROUNDS} rounds, the peer and cutbench alternating)");
     let cfg = TrainConfig { max_epochs: epochs, patience: epochs, ..TrainConfig::default() };
     let specs = [
         ("vae-both", ModelSpec::Vae(VaeConfig { input_dim: dim, decoder: Decoder::Both, ..VaeConfig::default() })),
@@ -49,23 +45,43 @@ fn main() {
         ("vqvae-both", ModelSpec::VqVae(VqVaeConfig { input_dim: dim, ..VqVaeConfig::default() })),
         ("lstm", ModelSpec::Lstm(LstmConfig::default())),
     ];
+    let (mut ours, mut peers) = (vec![0f64; specs.len()], vec![None::<f64>; specs.len()]);
+    let mut peer_note = None;
     let mut latent11 = None;
-    for (name, spec) in &specs {
-        let (model, vm) = build(spec, 0).unwrap();
-        let t0 = Instant::now();
-        let rep = train(&model, &vm, Data { x: &xtr, y: &ytr, input_dim: dim, target_dim: 12 }, Data { x: &xva, y: &yva, input_dim: dim, target_dim: 12 }, &cfg, 0, &ProgressBar::hidden()).unwrap();
-        let secs = t0.elapsed().as_secs_f64();
-        let wps = (rep.epochs_run * tr.len()) as f64 / secs;
-        let key = name.replace('-', "_");
-        let peer = torch.as_ref().ok().and_then(|v| v[&key].as_f64());
+    for _ in 0..ROUNDS {
+        match common::run_json("torch_train.py", &["--windows".into(), tr.len().to_string(), "--history".into(), "5".into(), "--threads".into(), "1".into()], false) {
+            Ok(v) => {
+                for ((name, _), best) in specs.iter().zip(peers.iter_mut()) {
+                    if let Some(p) = v[name.replace('-', "_")].as_f64() {
+                        *best = Some(best.map_or(p, |b: f64| b.max(p)));
+                    }
+                }
+            }
+            Err(why) => peer_note = Some(why),
+        }
+        for ((name, spec), best) in specs.iter().zip(ours.iter_mut()) {
+            let (model, vm) = build(spec, 0).unwrap();
+            let t0 = Instant::now();
+            let rep =
+                train(&model, &vm, Data { x: &xtr, y: &ytr, input_dim: dim, target_dim: 12 }, Data { x: &xva, y: &yva, input_dim: dim, target_dim: 12 }, &cfg, 0, &ProgressBar::hidden()).unwrap();
+            *best = best.max((rep.epochs_run * tr.len()) as f64 / t0.elapsed().as_secs_f64());
+            if *name == "vae-both" {
+                latent11 = map_rows(&xtr, dim, |t| model.latent(t)).unwrap();
+            }
+        }
+    }
+    if let Some(why) = &peer_note {
+        println!("PyTorch peer {why}");
+    }
+    println!("| model | windows/s | peer (PyTorch, this run) | ratio |");
+    println!("|---|---|---|---|");
+    let mut wps_json = serde_json::Map::new();
+    for (((name, _), wps), peer) in specs.iter().zip(&ours).zip(&peers) {
         match peer {
             Some(p) => println!("| {name} | {wps:.0} | {p:.0} | {:.2} |", wps / p),
             None => println!("| {name} | {wps:.0} | not run | — |"),
         }
-        wps_json.insert(key, serde_json::json!({ "cutbench": wps, "torch": peer }));
-        if *name == "vae-both" {
-            latent11 = map_rows(&xtr, dim, |t| model.latent(t)).unwrap();
-        }
+        wps_json.insert(name.replace('-', "_"), serde_json::json!({ "cutbench": wps, "torch": peer }));
     }
     let raw = norm.inputs_f64(&tr);
     let (lat, ldim) = latent11.unwrap();
@@ -114,5 +130,8 @@ fn main() {
         svm_json.insert(name.to_string(), serde_json::json!({ "cutbench": ours, "sklearn": theirs.map(|t| t.0) }));
     }
     let _ = std::fs::remove_dir_all(&tmp);
-    common::write_json("throughput", &serde_json::json!({ "windows_per_s": wps_json, "svm_fit_s": svm_json, "threads": threads, "training_windows": tr.len(), "peer_note": torch.as_ref().err() }));
+    common::write_json(
+        "throughput",
+        &serde_json::json!({ "windows_per_s": wps_json, "svm_fit_s": svm_json, "threads": threads, "training_windows": tr.len(), "rounds": ROUNDS, "peer_note": peer_note }),
+    );
 }

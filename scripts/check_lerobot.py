@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 # Usage: python3 scripts/check_lerobot.py OUT   (needs `pip install datasets pandas`; not part of CI)
 # Loads a cutbench LeRobot export the way LeRobot 0.4.4's LeRobotDataset does (lerobot/datasets/utils.py:
-# load_nested_dataset, get_hf_features_from_features, load_tasks, load_episodes), without torch.
+# load_nested_dataset, get_hf_features_from_features, load_tasks, load_episodes), without torch; then,
+# when `lerobot` (0.4.4, with PyTorch) is installed, with LeRobotDataset itself, frame against frame.
 import json, sys
 from pathlib import Path
 import datasets, pandas as pd
@@ -28,4 +29,19 @@ print("episode 5:", ep["cut"], ep["tasks"], "task of its first frame:", tasks.il
 print("state", item["observation.state"][:3], "stats keys", sorted(stats)[:4])
 assert tasks.iloc[item["task_index"]].name == ep["tasks"][0]
 assert set(stats) == set(info["features"]), sorted(set(info["features"]) ^ set(stats))
+try:
+    import torch
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+except ImportError as e:
+    print(f"ok (LeRobotDataset not run: {e})")
+    sys.exit(0)
+ds = LeRobotDataset("local/cutbench", root=root)
+assert len(ds) == len(hf) and ds.num_episodes == len(eps), (len(ds), ds.num_episodes)
+for i in (0, ep["dataset_from_index"], len(hf) - 1):
+    a, b = ds[i], hf[i]
+    for k in ("observation.state", "observation.velocity", "observation.effort"):
+        assert torch.equal(a[k], torch.tensor(b[k], dtype=torch.float32)), (i, k)
+    assert int(a["episode_index"]) == b["episode_index"] and a["task"] == tasks.iloc[b["task_index"]].name
+batch = next(iter(torch.utils.data.DataLoader(ds, batch_size=64, shuffle=True)))
+print("LeRobotDataset", len(ds), "frames,", ds.num_episodes, "episodes; a batch of", tuple(batch["observation.state"].shape))
 print("ok")

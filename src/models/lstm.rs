@@ -33,11 +33,8 @@ impl Default for LstmConfig {
 }
 
 /// One LSTM layer (PyTorch's gate order i, f, g, o and variable names, so checkpoints and the
-/// seeded initialisation are those of `candle_nn::rnn::LSTM`), computed with fewer tensor
-/// operations than candle's step-by-step cell: the two biases summed once, the gates'
-/// element-wise part and the bias as one fused operation ([`super::lstm_cell`]), the first step
-/// (zero state) without the recurrent matmul, and the layers chained step by step without
-/// stacking their outputs.
+/// seeded initialisation are those of `candle_nn::rnn::LSTM`), computed over the whole window
+/// as one fused operation ([`super::lstm_layer`]) instead of candle's step-by-step cell.
 #[derive(Clone, Debug)]
 struct Layer {
     w_ih: Tensor,
@@ -60,27 +57,12 @@ impl Layer {
         })
     }
 
-    /// Hidden states of every step, `(batch, hidden)` each, from the inputs of every step,
-    /// `(batch, in)` each. Each step's input projection is its own matmul: slicing one
-    /// projection of all steps would give each step's gradient the full sequence's size.
-    fn seq(&self, xs: &[Tensor]) -> Result<Vec<Tensor>> {
-        let Some(first) = xs.first() else { return Ok(Vec::new()) };
-        let b = first.dim(0)?;
+    /// Hidden states of every step `(T·b, hidden)` from the inputs of every step `(T·b, in)`,
+    /// both step-major.
+    fn seq(&self, xs: &Tensor, steps: usize) -> Result<Tensor> {
+        let weights = Tensor::cat(&[&self.w_ih, &self.w_hh], 1)?;
         let bias = (&self.b_ih + &self.b_hh)?;
-        let (w_ih_t, w_hh_t) = (self.w_ih.t()?, self.w_hh.t()?);
-        let mut out: Vec<Tensor> = Vec::with_capacity(xs.len());
-        let mut c = Tensor::zeros((b, self.hidden), first.dtype(), first.device())?;
-        for x_t in xs {
-            let projected = super::lstm_cell::project(x_t, &w_ih_t)?;
-            let projected = match out.last() {
-                None => projected,
-                Some(h_prev) => (projected + h_prev.matmul(&w_hh_t)?)?,
-            };
-            let (h_t, c_t) = super::lstm_cell::step(&projected, &bias, &c)?;
-            out.push(h_t);
-            c = c_t;
-        }
-        Ok(out)
+        super::lstm_layer::forward(xs, &weights, &bias, steps, self.hidden)
     }
 }
 
@@ -112,15 +94,16 @@ impl Lstm {
 
     /// Predicted normalised deltas `(batch, 12)`.
     pub fn predict(&self, x: &Tensor) -> Result<Tensor> {
-        let b = x.dim(0)?;
-        let x = x.reshape((b, self.cfg.history_steps, self.cfg.input_channels))?;
-        let mut seq = (0..self.cfg.history_steps).map(|t| x.narrow(1, t, 1)?.squeeze(1)?.contiguous()).collect::<Result<Vec<_>>>()?;
-        for layer in &self.layers {
-            seq = layer.seq(&seq)?;
+        let (b, steps, channels) = (x.dim(0)?, self.cfg.history_steps, self.cfg.input_channels);
+        if steps == 0 {
+            return Err(candle_core::Error::Msg("LSTM over an empty window".into()));
         }
-        let last = seq.pop();
-        let h = last.ok_or_else(|| candle_core::Error::Msg("LSTM over an empty window".into()))?;
-        self.head.forward(&h)
+        // (b, H·18) → step-major (H·b, 18).
+        let mut seq = x.reshape((b, steps, channels))?.transpose(0, 1)?.contiguous()?.reshape((steps * b, channels))?;
+        for layer in &self.layers {
+            seq = layer.seq(&seq, steps)?;
+        }
+        self.head.forward(&seq.narrow(0, (steps - 1) * b, b)?)
     }
 
     /// Mean squared error of the prediction.

@@ -8,7 +8,7 @@ pub mod checkpoint;
 pub mod heads;
 pub mod init;
 pub mod lstm;
-mod lstm_cell;
+mod lstm_layer;
 pub mod mlp;
 pub mod train;
 pub mod vae;
