@@ -31,7 +31,7 @@ fn main() {
     let q0 = plan.scenario.start.joint_positions_rad;
     let mut arm = Arm::new(&model, &q0, dt, plan.scenario.physics.solver_substeps);
     arm.step(&[0.0; 6], [0.0; 3], [0.0; 3]);
-    let n_bare = 20_000;
+    let n_bare = 100_000;
     let t0 = Instant::now();
     for _ in 0..n_bare {
         let g = arm.gravity_torque();

@@ -57,6 +57,9 @@ pub struct Arm {
     /// Per arm joint, the bodies distal of it (the links whose kinematic branch contains the
     /// joint's link), in the multibody's link order: fixed by the topology, so found once.
     distal: Vec<Vec<RigidBodyHandle>>,
+    /// Per arm joint, its world axis and a point on it, for the body poses the world holds now
+    /// (refreshed wherever they change: a step, `set_q`, a displacement).
+    axes: [(Vector, Vector); 6],
 }
 
 impl std::fmt::Debug for Arm {
@@ -158,6 +161,7 @@ impl Arm {
             mean_fraction: [0.0; 6],
             motor_nm: [0.0; 6],
             distal: Vec::new(),
+            axes: [(Vector::X, Vector::ZERO); 6],
         };
         arm.distal = {
             let mb = arm.mb();
@@ -192,6 +196,7 @@ impl Arm {
         mb.update_rigid_bodies(&mut self.world.bodies, true);
         // At rest: nothing was delivered or accelerated since.
         (self.qd_before, self.qd_after, self.motor_nm) = ([0.0; 6], [0.0; 6], [0.0; 6]);
+        self.refresh_axes();
     }
 
     /// Joint positions, rad.
@@ -214,12 +219,20 @@ impl Arm {
         v
     }
 
-    /// World axis and a point on it of joint `i`.
+    /// World axis and a point on it of joint `i` (the gravity torque, the blade velocity and the
+    /// torques applied in a step each need all six).
     fn joint_axis_point(&self, i: usize) -> (Vector, Vector) {
-        let d = &self.dofs[i];
-        let f2 = self.mb().link(d.link_id).expect("arm link").joint().data.local_frame2;
-        let child = &self.world.bodies[d.child];
-        ((*child.rotation() * f2.rotation) * Vector::X, child.position().transform_point(f2.translation))
+        self.axes[i]
+    }
+
+    /// Recomputes [`Arm::joint_axis_point`] from the body poses.
+    fn refresh_axes(&mut self) {
+        let mb = self.world.multibody_joints.get(self.dofs[0].handle).expect("arm multibody").0;
+        for (axis, d) in self.axes.iter_mut().zip(&self.dofs) {
+            let f2 = mb.link(d.link_id).expect("arm link").joint().data.local_frame2;
+            let child = &self.world.bodies[d.child];
+            *axis = ((*child.rotation() * f2.rotation) * Vector::X, child.position().transform_point(f2.translation));
+        }
     }
 
     /// The gravity holding torque of the plant: the torque each joint must apply to hold the
@@ -412,6 +425,7 @@ impl Arm {
         mb.apply_displacements(&disp);
         mb.forward_kinematics(&self.world.bodies, false);
         mb.update_rigid_bodies(&mut self.world.bodies, true);
+        self.refresh_axes();
     }
 
     fn apply_and_step(&mut self, tau_nm: &[f64; 6], blade_force_n: [f64; 3], blade_torque_nm: [f64; 3]) {
@@ -430,6 +444,7 @@ impl Arm {
         rb.add_force_at_point(vec(blade_force_n), center, true);
         rb.add_torque(vec(blade_torque_nm), true);
         self.world.step();
+        self.refresh_axes();
     }
 
     /// Physics step, s.

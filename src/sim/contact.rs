@@ -167,7 +167,27 @@ impl Cut {
     }
 
     /// Does the (tilted) disc at `center` with axis `axis` overlap the rod volume (parry3d)?
+    /// Most steps, the blade away from the rod, are answered without parry: a disc whose
+    /// bounding sphere stays 5 mm clear of the rod's box. The margin keeps parry's answers as
+    /// they were: its GJK test calls the 0.7 mm disc overlapping the rod up to 1.75 mm beyond
+    /// that sphere (853 steps of `paper_twin`'s 180 cuts), which then only lets the strip model
+    /// below see a rod whose every strip is already cut.
     pub fn overlaps(&self, center: [f64; 3], axis: [f64; 3]) -> bool {
+        let r = &self.rod;
+        let half_t = 0.5 * r.thickness_m;
+        let gap = |v: f64, lo: f64, hi: f64| (lo - v).max(v - hi).max(0.0);
+        let dx = gap(center[0], r.center_xy_m[0] - half_t, r.center_xy_m[0] + half_t);
+        let dy = gap(center[1], r.center_xy_m[1] - half_t, r.center_xy_m[1] + half_t);
+        let dz = gap(center[2], r.bottom_z_m, r.top_z_m);
+        let sphere = r.blade_radius_m.hypot(0.5 * r.blade_thickness_m) + 5e-3;
+        if dx * dx + dy * dy + dz * dz > sphere * sphere {
+            return false;
+        }
+        self.overlaps_exact(center, axis)
+    }
+
+    /// [`Cut::overlaps`] by parry3d's intersection test alone.
+    fn overlaps_exact(&self, center: [f64; 3], axis: [f64; 3]) -> bool {
         let r = &self.rod;
         let half_h = 0.5 * (r.top_z_m - r.bottom_z_m);
         let rod_shape = Cuboid::new(Vector::new((0.5 * r.thickness_m) as f32, (0.5 * r.thickness_m) as f32, half_h as f32));
@@ -279,4 +299,45 @@ fn axis_up(axis: [f64; 3]) -> [f64; 3] {
     }
     let s = if axis[2] < 0.0 { -1.0 / n } else { 1.0 / n };
     [axis[0] * s, axis[1] * s, axis[2] * s]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+
+    #[test]
+    fn the_bounding_sphere_early_out_gives_parrys_answer_around_every_shipped_thickness() {
+        let params = ContactSample {
+            kp_n_per_m2: 1e5,
+            kd_n_s_per_m2: 100.0,
+            cutting_resistance_n_s_per_m2: 1e5,
+            edge_force_n_per_m: 200.0,
+            stall_force_n: 24.0,
+            tangential_coeff: 0.3,
+            face_force_ratio: 0.5,
+            vibration_rms_ratio: 0.5,
+            vibration_corr_time_s: 5e-4,
+            speed_droop: 0.0,
+        };
+        let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+        let (mut inside, mut skipped) = (0, 0);
+        for sixteenths in 3..=7 {
+            let t = sixteenths as f64 * 0.0254 / 16.0;
+            let rod = RodGeometry { center_xy_m: [0.09, -0.5], top_z_m: 0.47, bottom_z_m: 0.31, thickness_m: t, blade_radius_m: 0.0159, blade_thickness_m: 0.0007 };
+            let cut = Cut::new(params.clone(), rod.clone());
+            for _ in 0..20_000 {
+                // Disc centres up to 4 cm from the rod's box, axes up to 0.4 rad off vertical.
+                let c = [rod.center_xy_m[0] + rng.random_range(-0.045..0.045), rod.center_xy_m[1] + rng.random_range(-0.045..0.045), rng.random_range(0.27..0.51)];
+                let (tilt, dir) = (rng.random_range(0.0..0.4f64), rng.random_range(0.0..std::f64::consts::TAU));
+                let axis = [tilt.sin() * dir.cos(), tilt.sin() * dir.sin(), tilt.cos()];
+                let exact = cut.overlaps_exact(c, axis);
+                assert_eq!(cut.overlaps(c, axis), exact, "centre {c:?}, axis {axis:?}, {sixteenths}/16 in");
+                inside += exact as usize;
+                let r = rod.blade_radius_m + 0.02;
+                skipped += ((c[0] - rod.center_xy_m[0]).abs() > r || (c[1] - rod.center_xy_m[1]).abs() > r) as usize;
+            }
+        }
+        assert!(inside > 5_000 && skipped > 20_000, "{inside} overlapping, {skipped} far");
+    }
 }
