@@ -1,7 +1,7 @@
 //! The blade force from the joint torques (`cutbench forces`): the estimator recovers a known
 //! force applied to the simulated arm, recovers the simulator's own contact force from the
 //! simulated torques, aligns a shifted F/T log, and on the real LVL cuts it holds out it agrees
-//! with the fixture's F/T sensor.
+//! with the fixture's F/T sensor (at one scale, with which the F/T comes within its rated range).
 
 mod common;
 
@@ -61,7 +61,7 @@ fn the_simulators_contact_force_is_recovered_from_its_torques() {
     let (est, prov) = blade_force::estimator_for(&root().join("scenarios/smoke.toml")).unwrap();
     let ds = cutbench::dataset::load_root(&out).unwrap();
     let (r, forces) = blade_force::report(&est, &prov, &ds).unwrap();
-    assert!(r.scale.is_none() && r.ft_cuts.is_empty(), "a synthetic root has no F/T files");
+    assert!(r.scale.is_none() && r.ft_cuts.is_empty() && r.ft_rated_range.is_none(), "a synthetic root has no F/T files");
     assert_eq!(forces.len(), ds.cuts.len());
     for (f, c) in forces.iter().zip(&ds.cuts) {
         assert_eq!(f.force_n.len(), c.len(), "one force per row");
@@ -145,6 +145,11 @@ fn on_held_out_real_lvl_cuts_the_estimate_follows_the_fixture_sensor() {
     assert!(held.level_error_pct.abs() < 20.0, "{held:?}");
     assert!(held.ncc_median > 0.8, "{held:?}");
     assert!(held.onset_delay_mean_abs_s < 0.2 && held.events >= 30, "{held:?}");
+    // As recorded, the F/T reads beyond its sensor's rated range in nearly every log (measured:
+    // 9,913 samples in 63 of 64); at the force the joint torques carry, in few (311 in 24).
+    let rr = r.ft_rated_range.as_ref().unwrap();
+    assert!(rr.files >= 50 && rr.beyond_as_recorded.1 as f64 > 0.9 * rr.files as f64, "{rr:?}");
+    assert!(rr.beyond_at_scale.1 < rr.files / 2 && rr.beyond_at_scale.0 * 10 < rr.beyond_as_recorded.0, "{rr:?}");
     // Only LVL files hold cutting forces; the fitted cuts are odd repetitions only.
     assert!(r.ft_cuts.iter().all(|c| c.cut.starts_with("cut_1_") || c.cut.starts_with("cut_2_") || c.cut.starts_with("cut_3_") || c.cut.starts_with("cut_4_") || c.cut.starts_with("cut_5_")));
     assert!(r.ft_cuts.iter().all(|c| c.fitted == (c.cut.rsplit('_').next().unwrap().parse::<u32>().unwrap() % 2 == 1)));

@@ -131,6 +131,17 @@ pub fn read_forces(path: &Path) -> Result<Vec<[f64; 3]>, DatasetError> {
     Ok(f)
 }
 
+/// The force channels' rated range of the fixture's sensor, N: an ATI Mini40 (SI-20-1), ±20 N
+/// on Fx and Fy, ±60 N on Fz, as the dataset's own README lists it (its torque range, ±1 N·m,
+/// is not read here).
+pub const RATED_RANGE_N: [f64; 3] = [20.0, 20.0, 60.0];
+
+/// Samples of a force log `forces` (N) with any channel beyond [`RATED_RANGE_N`] once divided
+/// by `divisor` (1: as recorded).
+pub fn beyond_rated_range(forces: &[[f64; 3]], divisor: f64) -> usize {
+    forces.iter().filter(|v| (0..3).any(|k| (v[k] / divisor).abs() > RATED_RANGE_N[k])).count()
+}
+
 /// [`Lag1`] over the *interior* contact windows of a stream of windows: a window counts when it
 /// and both its neighbours are contact, so it is added when the next window's verdict arrives.
 /// One rule for the real F/T files ([`ft_episode`]) and the simulated force
@@ -342,6 +353,14 @@ mod tests {
             none.push(&flip, contact);
         }
         assert_eq!(none.value(), None, "no window has contact on both sides");
+    }
+
+    #[test]
+    fn samples_beyond_the_sensors_rated_range_are_counted_on_any_channel_as_recorded_or_divided() {
+        let f = [[0.0, 0.0, 0.0], [21.0, 0.0, 0.0], [0.0, -20.5, 0.0], [0.0, 0.0, 59.0], [0.0, 0.0, -61.0], [19.9, 19.9, 59.9], [44.0, 0.0, 0.0]];
+        assert_eq!(beyond_rated_range(&f, 1.0), 4);
+        assert_eq!(beyond_rated_range(&f, 2.0), 1);
+        assert_eq!(beyond_rated_range(&f, 2.5), 0);
     }
 
     #[test]

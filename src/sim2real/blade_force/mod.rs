@@ -309,6 +309,36 @@ pub struct ForceReport {
     pub specimens: Vec<SpecimenForce>,
     /// The held-out F/T check over every specimen with F/T files.
     pub ft_held_out: Option<SpecimenFt>,
+    /// The F/T logs with contact against the sensor's rated range, as recorded and at the force
+    /// the joint torques carry (None: no scale fitted).
+    #[serde(default)]
+    pub ft_rated_range: Option<RatedRange>,
+}
+
+/// F/T samples beyond the sensor's rated range ([`crate::dataset::ft::RATED_RANGE_N`]) over the
+/// logs with contact: as recorded, and divided by the fitted scale.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RatedRange {
+    /// Logs checked (those with contact).
+    pub files: usize,
+    /// Samples in them.
+    pub samples: usize,
+    /// Samples beyond the range as recorded, and the logs with any.
+    pub beyond_as_recorded: (usize, usize),
+    /// The same with every reading divided by the scale.
+    pub beyond_at_scale: (usize, usize),
+    /// The scale used, F/T over estimate.
+    pub scale: f64,
+}
+
+impl RatedRange {
+    fn of(logs: &[Vec<[f64; 3]>], scale: f64) -> RatedRange {
+        let count = |div: f64| {
+            let n: Vec<usize> = logs.iter().map(|l| crate::dataset::ft::beyond_rated_range(l, div)).collect();
+            (n.iter().sum(), n.iter().filter(|&&c| c > 0).count())
+        };
+        RatedRange { files: logs.len(), samples: logs.iter().map(Vec::len).sum(), beyond_as_recorded: count(1.0), beyond_at_scale: count(scale), scale }
+    }
 }
 
 /// The estimator of a scenario's robot and identified arm.
@@ -360,12 +390,18 @@ fn ft_path(root: &Path, f: &CutForce) -> PathBuf {
 /// The 0.1 s windows of a cut's F/T log, or None when the root has no F/T file for the cut or
 /// the file holds no contact window (no cutting force in it: the solid woods' files).
 fn ft_windows_of(root: &Path, f: &CutForce) -> Result<Option<Vec<(f64, f64)>>, ForceError> {
+    Ok(ft_log_of(root, f)?.map(|(_, w)| w))
+}
+
+/// A cut's F/T log with contact: its bias-removed samples and their 0.1 s windows.
+fn ft_log_of(root: &Path, f: &CutForce) -> Result<Option<(Vec<[f64; 3]>, Vec<(f64, f64)>)>, ForceError> {
     let p = ft_path(root, f);
     if !p.is_file() {
         return Ok(None);
     }
-    let w = crate::dataset::ft::windows(&crate::dataset::ft::read_forces(&p)?);
-    Ok(w.iter().any(align::is_contact).then_some(w))
+    let samples = crate::dataset::ft::read_forces(&p)?;
+    let w = crate::dataset::ft::windows(&samples);
+    Ok(w.iter().any(align::is_contact).then_some((samples, w)))
 }
 
 /// The F/T log of a cut aligned to it: `(alignment, windows)`, or None when there is no log
@@ -451,10 +487,12 @@ pub fn report(est: &BladeForceEstimator, torque_model: &str, ds: &Dataset) -> Re
     let (forces, sigma_nm) = estimate_root(est, ds);
     // F/T: read and align every file, fit the scale on odd repetitions.
     let mut ft_windows: BTreeMap<String, (Vec<(f64, f64)>, Option<Alignment>)> = BTreeMap::new();
+    let mut logs: Vec<Vec<[f64; 3]>> = Vec::new();
     for f in &forces {
-        if let Some(w) = ft_windows_of(&ds.root, f)? {
+        if let Some((samples, w)) = ft_log_of(&ds.root, f)? {
             let al = align::align(&w, &f.time_s, &f.magnitude_n());
             ft_windows.insert(f.name.clone(), (w, al));
+            logs.push(samples);
         }
     }
     let check_all = |scale: f64| -> Vec<FtCut> { forces.iter().filter_map(|f| ft_windows.get(&f.name).map(|(w, al)| check_ft(f, w, al.as_ref(), scale))).collect() };
@@ -531,7 +569,8 @@ pub fn report(est: &BladeForceEstimator, torque_model: &str, ds: &Dataset) -> Re
     }
     let held: Vec<&FtCut> = ft_cuts.iter().filter(|c| !c.fitted).collect();
     let ft_held_out = (!held.is_empty() && scale.is_some()).then(|| summarise_ft(&held, s));
-    Ok((ForceReport { root: ds.root.clone(), torque_model: torque_model.to_string(), sigma_nm, scale, scale_shoulder_elbow, ft_cuts, specimens, ft_held_out }, forces))
+    let ft_rated_range = scale.as_ref().map(|_| RatedRange::of(&logs, s));
+    Ok((ForceReport { root: ds.root.clone(), torque_model: torque_model.to_string(), sigma_nm, scale, scale_shoulder_elbow, ft_cuts, specimens, ft_held_out, ft_rated_range }, forces))
 }
 
 fn f1(x: f64) -> String {
@@ -574,6 +613,21 @@ pub fn markdown(r: &ForceReport) -> String {
         None => {
             let _ = writeln!(s, "No F/T file with contact in this root: no scale fitted (scaled = unscaled).\n");
         }
+    }
+    if let Some(rr) = &r.ft_rated_range {
+        let [fx, fy, fz] = crate::dataset::ft::RATED_RANGE_N;
+        let _ = writeln!(
+            s,
+            "**The F/T against its rated range** (±{fx} N Fx, ±{fy} N Fy, ±{fz} N Fz, the ATI Mini40 of the dataset's README): {} of {} samples ({:.2} %) in {} of {} logs with contact lie beyond it as recorded; divided by the scale {:.3} (the force the joint torques carry), {} samples in {} logs.\n",
+            rr.beyond_as_recorded.0,
+            rr.samples,
+            100.0 * rr.beyond_as_recorded.0 as f64 / rr.samples.max(1) as f64,
+            rr.beyond_as_recorded.1,
+            rr.files,
+            rr.scale,
+            rr.beyond_at_scale.0,
+            rr.beyond_at_scale.1
+        );
     }
     let _ = writeln!(s, "| specimen | cuts | flagged rows | mean \\|F\\| flagged (N) unscaled / scaled | scaled per mm (N/mm) | mean F flagged, x / y / z base frame (N) unscaled | free-motion floor (N) |\n|---|---|---|---|---|---|---|");
     for p in &r.specimens {
