@@ -46,7 +46,7 @@ fn main() {
         ("lstm", ModelSpec::Lstm(LstmConfig::default())),
     ];
     let (mut ours, mut peers) = (vec![0f64; specs.len()], vec![None::<f64>; specs.len()]);
-    let mut peer_note = None;
+    let mut peer_errors = Vec::new();
     let mut latent11 = None;
     for _ in 0..ROUNDS {
         match common::run_json("torch_train.py", &["--windows".into(), tr.len().to_string(), "--history".into(), "5".into(), "--threads".into(), "1".into()], false) {
@@ -57,7 +57,7 @@ fn main() {
                     }
                 }
             }
-            Err(why) => peer_note = Some(why),
+            Err(why) => peer_errors.push(why),
         }
         for ((name, spec), best) in specs.iter().zip(ours.iter_mut()) {
             let (model, vm) = build(spec, 0).unwrap();
@@ -70,6 +70,9 @@ fn main() {
             }
         }
     }
+    // Said when no round ran the peer (its figures then null); a round that failed beside one that
+    // ran is said too, the figures being that one round's.
+    let peer_note = (!peer_errors.is_empty()).then(|| format!("{} ({} of {ROUNDS} rounds)", peer_errors[0], peer_errors.len()));
     if let Some(why) = &peer_note {
         println!("PyTorch peer {why}");
     }

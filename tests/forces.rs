@@ -1,7 +1,8 @@
 //! The blade force from the joint torques (`cutbench forces`): the estimator recovers a known
 //! force applied to the simulated arm, recovers the simulator's own contact force from the
 //! simulated torques, aligns a shifted F/T log, and on the real LVL cuts it holds out it agrees
-//! with the fixture's F/T sensor (at one scale, with which the F/T comes within its rated range).
+//! with the fixture's F/T sensor (at one scale, with which the F/T comes mostly within its rated
+//! range).
 
 mod common;
 
@@ -146,7 +147,7 @@ fn on_held_out_real_lvl_cuts_the_estimate_follows_the_fixture_sensor() {
     assert!(held.ncc_median > 0.8, "{held:?}");
     assert!(held.onset_delay_mean_abs_s < 0.2 && held.events >= 30, "{held:?}");
     // As recorded, the F/T reads beyond its sensor's rated range in nearly every log (measured:
-    // 9,913 samples in 63 of 64); at the force the joint torques carry, in few (311 in 24).
+    // 9,914 samples in 63 of 64); at the force the joint torques carry, in few (353 in 24).
     let rr = r.ft_rated_range.as_ref().unwrap();
     assert!(rr.files >= 50 && rr.beyond_as_recorded.1 as f64 > 0.9 * rr.files as f64, "{rr:?}");
     assert!(rr.beyond_at_scale.1 < rr.files / 2 && rr.beyond_at_scale.0 * 10 < rr.beyond_as_recorded.0, "{rr:?}");

@@ -96,6 +96,24 @@ impl Lag1 {
 
 /// Reads the forces (N) of one F/T file, bias removed (median of the first 2 s).
 pub fn read_forces(path: &Path) -> Result<Vec<[f64; 3]>, DatasetError> {
+    let mut f = read_raw_forces(path)?;
+    let bias_n = (2.0 * FT_RATE_HZ) as usize;
+    let mut bias = [0.0; 3];
+    for (k, b) in bias.iter_mut().enumerate() {
+        let mut c: Vec<f64> = f.iter().take(bias_n).map(|v| v[k]).collect();
+        c.sort_by(f64::total_cmp);
+        *b = if c.is_empty() { 0.0 } else { c[c.len() / 2] };
+    }
+    for v in &mut f {
+        for k in 0..3 {
+            v[k] -= bias[k];
+        }
+    }
+    Ok(f)
+}
+
+/// Reads the forces (N) of one F/T file as recorded.
+pub fn read_raw_forces(path: &Path) -> Result<Vec<[f64; 3]>, DatasetError> {
     let text = std::fs::read_to_string(path).map_err(|source| DatasetError::Io { path: path.to_path_buf(), source })?;
     let mut f: Vec<[f64; 3]> = Vec::new();
     for (i, line) in text.lines().enumerate() {
@@ -116,18 +134,6 @@ pub fn read_forces(path: &Path) -> Result<Vec<[f64; 3]>, DatasetError> {
         }
         f.push(v);
     }
-    let bias_n = (2.0 * FT_RATE_HZ) as usize;
-    let mut bias = [0.0; 3];
-    for (k, b) in bias.iter_mut().enumerate() {
-        let mut c: Vec<f64> = f.iter().take(bias_n).map(|v| v[k]).collect();
-        c.sort_by(f64::total_cmp);
-        *b = if c.is_empty() { 0.0 } else { c[c.len() / 2] };
-    }
-    for v in &mut f {
-        for k in 0..3 {
-            v[k] -= bias[k];
-        }
-    }
     Ok(f)
 }
 
@@ -136,8 +142,8 @@ pub fn read_forces(path: &Path) -> Result<Vec<[f64; 3]>, DatasetError> {
 /// is not read here).
 pub const RATED_RANGE_N: [f64; 3] = [20.0, 20.0, 60.0];
 
-/// Samples of a force log `forces` (N) with any channel beyond [`RATED_RANGE_N`] once divided
-/// by `divisor` (1: as recorded).
+/// Samples of a force log `forces` (N, as recorded: the rated range bounds the sensor's whole
+/// load) with any channel beyond [`RATED_RANGE_N`] once divided by `divisor` (1: as recorded).
 pub fn beyond_rated_range(forces: &[[f64; 3]], divisor: f64) -> usize {
     forces.iter().filter(|v| (0..3).any(|k| (v[k] / divisor).abs() > RATED_RANGE_N[k])).count()
 }

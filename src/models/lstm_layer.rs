@@ -45,8 +45,8 @@ fn sigmoid(x: f32) -> f32 {
     1.0 / (1.0 + exp(-x))
 }
 
-/// `tanh x = 1 − 2 / (e^{2x} + 1)`: through `exp`, within 1e-7 of libm's `tanhf` absolutely;
-/// saturates cleanly at ±1.
+/// `tanh x = 1 − 2 / (e^{2x} + 1)`: through `exp`, within 2e-7 of the exact value absolutely
+/// (a test); saturates cleanly at ±1.
 #[inline(always)]
 fn tanh(x: f32) -> f32 {
     1.0 - 2.0 / (exp(2.0 * x) + 1.0)
@@ -400,7 +400,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_vectorisable_exp_is_within_3e_7_of_libms_and_keeps_nan() {
+    fn the_vectorisable_exp_and_tanh_are_within_3e_7_and_2e_7_and_keep_nan() {
         let mut worst = 0f64;
         for i in 0..=200_000 {
             let x = -87.0 + 174.0 * i as f32 / 200_000.0;
@@ -408,6 +408,8 @@ mod tests {
             worst = worst.max(((got - want) / want).abs());
         }
         assert!(worst < 3e-7, "largest relative error {worst}");
+        let worst_tanh = (0..=200_000).map(|i| -12.0 + 24.0 * i as f32 / 200_000.0).map(|x| (tanh(x) as f64 - (x as f64).tanh()).abs()).fold(0.0, f64::max);
+        assert!(worst_tanh < 2e-7, "largest absolute tanh error {worst_tanh}");
         assert!(exp(f32::NAN).is_nan() && sigmoid(f32::NAN).is_nan() && tanh(f32::NAN).is_nan());
         assert_eq!((sigmoid(-200.0), sigmoid(200.0), tanh(-200.0), tanh(200.0)), (sigmoid(-87.0), 1.0, -1.0, 1.0));
         assert!(sigmoid(-200.0) < 1e-37);

@@ -321,13 +321,13 @@ mod tests {
             speed_droop: 0.0,
         };
         let mut rng = rand::rngs::StdRng::seed_from_u64(3);
-        let (mut inside, mut skipped) = (0, 0);
+        let (mut inside, mut far) = (0, 0);
         for sixteenths in 3..=7 {
             let t = sixteenths as f64 * 0.0254 / 16.0;
             let rod = RodGeometry { center_xy_m: [0.09, -0.5], top_z_m: 0.47, bottom_z_m: 0.31, thickness_m: t, blade_radius_m: 0.0159, blade_thickness_m: 0.0007 };
             let cut = Cut::new(params.clone(), rod.clone());
             for _ in 0..20_000 {
-                // Disc centres up to 4 cm from the rod's box, axes up to 0.4 rad off vertical.
+                // Disc centres within ±4.5 cm of the rod's axis, axes up to 0.4 rad off vertical.
                 let c = [rod.center_xy_m[0] + rng.random_range(-0.045..0.045), rod.center_xy_m[1] + rng.random_range(-0.045..0.045), rng.random_range(0.27..0.51)];
                 let (tilt, dir) = (rng.random_range(0.0..0.4f64), rng.random_range(0.0..std::f64::consts::TAU));
                 let axis = [tilt.sin() * dir.cos(), tilt.sin() * dir.sin(), tilt.cos()];
@@ -335,9 +335,9 @@ mod tests {
                 assert_eq!(cut.overlaps(c, axis), exact, "centre {c:?}, axis {axis:?}, {sixteenths}/16 in");
                 inside += exact as usize;
                 let r = rod.blade_radius_m + 0.02;
-                skipped += ((c[0] - rod.center_xy_m[0]).abs() > r || (c[1] - rod.center_xy_m[1]).abs() > r) as usize;
+                far += ((c[0] - rod.center_xy_m[0]).abs() > r || (c[1] - rod.center_xy_m[1]).abs() > r) as usize;
             }
         }
-        assert!(inside > 5_000 && skipped > 20_000, "{inside} overlapping, {skipped} far");
+        assert!(inside > 5_000 && far > 20_000, "{inside} overlapping, {far} far");
     }
 }

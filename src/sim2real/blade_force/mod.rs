@@ -315,8 +315,10 @@ pub struct ForceReport {
     pub ft_rated_range: Option<RatedRange>,
 }
 
-/// F/T samples beyond the sensor's rated range ([`crate::dataset::ft::RATED_RANGE_N`]) over the
-/// logs with contact: as recorded, and divided by the fitted scale.
+/// F/T samples beyond the sensor's rated (calibrated) range ([`crate::dataset::ft::RATED_RANGE_N`])
+/// over the logs with contact: as recorded, and divided by the fitted scale. The sensor still
+/// reports loads beyond that range (its overload limits lie far higher), so this alone does not
+/// show a reading wrong; it shows how far the logs leave the calibrated range.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RatedRange {
     /// Logs checked (those with contact).
@@ -393,15 +395,18 @@ fn ft_windows_of(root: &Path, f: &CutForce) -> Result<Option<Vec<(f64, f64)>>, F
     Ok(ft_log_of(root, f)?.map(|(_, w)| w))
 }
 
-/// A cut's F/T log with contact: its bias-removed samples and their 0.1 s windows.
+/// A cut's F/T log with contact: its samples as recorded and the 0.1 s windows of the
+/// bias-removed ones.
 fn ft_log_of(root: &Path, f: &CutForce) -> Result<Option<(Vec<[f64; 3]>, Vec<(f64, f64)>)>, ForceError> {
     let p = ft_path(root, f);
     if !p.is_file() {
         return Ok(None);
     }
-    let samples = crate::dataset::ft::read_forces(&p)?;
-    let w = crate::dataset::ft::windows(&samples);
-    Ok(w.iter().any(align::is_contact).then_some((samples, w)))
+    let w = crate::dataset::ft::windows(&crate::dataset::ft::read_forces(&p)?);
+    if !w.iter().any(align::is_contact) {
+        return Ok(None);
+    }
+    Ok(Some((crate::dataset::ft::read_raw_forces(&p)?, w)))
 }
 
 /// The F/T log of a cut aligned to it: `(alignment, windows)`, or None when there is no log
@@ -618,7 +623,7 @@ pub fn markdown(r: &ForceReport) -> String {
         let [fx, fy, fz] = crate::dataset::ft::RATED_RANGE_N;
         let _ = writeln!(
             s,
-            "**The F/T against its rated range** (±{fx} N Fx, ±{fy} N Fy, ±{fz} N Fz, the ATI Mini40 of the dataset's README): {} of {} samples ({:.2} %) in {} of {} logs with contact lie beyond it as recorded; divided by the scale {:.3} (the force the joint torques carry), {} samples in {} logs.\n",
+            "**The F/T against its rated range** (±{fx} N Fx, ±{fy} N Fy, ±{fz} N Fz, the ATI Mini40 of the dataset's README; readings as recorded, bias included): {} of {} samples ({:.2} %) in {} of {} logs with contact lie beyond it; divided by the scale {:.3} (the force the joint torques carry), {} samples in {} logs.\n",
             rr.beyond_as_recorded.0,
             rr.samples,
             100.0 * rr.beyond_as_recorded.0 as f64 / rr.samples.max(1) as f64,
