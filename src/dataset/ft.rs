@@ -97,6 +97,12 @@ impl Lag1 {
 /// Reads the forces (N) of one F/T file, bias removed (median of the first 2 s).
 pub fn read_forces(path: &Path) -> Result<Vec<[f64; 3]>, DatasetError> {
     let mut f = read_raw_forces(path)?;
+    remove_bias(&mut f);
+    Ok(f)
+}
+
+/// Removes each axis's bias from forces read as recorded: the median of the first 2 s.
+pub fn remove_bias(f: &mut [[f64; 3]]) {
     let bias_n = (2.0 * FT_RATE_HZ) as usize;
     let mut bias = [0.0; 3];
     for (k, b) in bias.iter_mut().enumerate() {
@@ -104,12 +110,11 @@ pub fn read_forces(path: &Path) -> Result<Vec<[f64; 3]>, DatasetError> {
         c.sort_by(f64::total_cmp);
         *b = if c.is_empty() { 0.0 } else { c[c.len() / 2] };
     }
-    for v in &mut f {
+    for v in f.iter_mut() {
         for k in 0..3 {
             v[k] -= bias[k];
         }
     }
-    Ok(f)
 }
 
 /// Reads the forces (N) of one F/T file as recorded.

@@ -402,11 +402,11 @@ fn ft_log_of(root: &Path, f: &CutForce) -> Result<Option<(Vec<[f64; 3]>, Vec<(f6
     if !p.is_file() {
         return Ok(None);
     }
-    let w = crate::dataset::ft::windows(&crate::dataset::ft::read_forces(&p)?);
-    if !w.iter().any(align::is_contact) {
-        return Ok(None);
-    }
-    Ok(Some((crate::dataset::ft::read_raw_forces(&p)?, w)))
+    let raw = crate::dataset::ft::read_raw_forces(&p)?;
+    let mut unbiased = raw.clone();
+    crate::dataset::ft::remove_bias(&mut unbiased);
+    let w = crate::dataset::ft::windows(&unbiased);
+    Ok(w.iter().any(align::is_contact).then_some((raw, w)))
 }
 
 /// The F/T log of a cut aligned to it: `(alignment, windows)`, or None when there is no log
