@@ -202,6 +202,7 @@ fn contact(kp: f64, resistance: f64, stall: f64) -> ContactSample {
         vibration_rms_ratio: 0.0,
         vibration_corr_time_s: 0.004,
         speed_droop: 0.0,
+        resistance_width_exponent: 0.0,
     }
 }
 
@@ -743,6 +744,24 @@ fn issue_9s_bars_count_the_specimens_within_them_by_median_rows_and_flagged_frac
         (6, (Some(real.clone()), None)),                         // not in both roots: not counted
     ]);
     assert_eq!(specimen_bands(&specimens), Bands { specimens: 5, rows_within: 3, flags_within: 2 });
+}
+
+#[test]
+fn issue_9s_force_bar_counts_the_specimens_whose_torque_carried_force_is_within_15_percent() {
+    use cutbench::sim::compare::TorqueForce;
+    let tf = TorqueForce {
+        real_scale: Some(2.2),
+        flagged_mean_n: std::collections::BTreeMap::from([
+            (1, (Some(10.0), Some(8.6))),  // 0.86: inside
+            (2, (Some(10.0), Some(11.4))), // 1.14: inside
+            (3, (Some(10.0), Some(8.4))),  // 0.84: outside
+            (4, (Some(4.0), Some(4.7))),   // 1.175: outside
+            (5, (Some(10.0), None)),       // not in both roots: not counted
+            (6, (Some(0.0), Some(1.0))),   // no real force to compare with: not counted
+        ]),
+        synthetic_truth_n: Default::default(),
+    };
+    assert_eq!(tf.within_band(), (2, 4));
 }
 
 #[test]
@@ -1878,4 +1897,104 @@ fn the_torque_noise_scale_multiplies_every_joints_noise() {
     for (b, q) in base.iter().zip(&quiet) {
         assert!((q - 0.25 * b).abs() < 1e-15, "scale 0.25: {quiet:?} from {base:?}");
     }
+}
+
+#[test]
+fn a_resistance_growing_with_the_engaged_width_slows_the_front_of_wide_cuts_only() {
+    use cutbench::sim::contact::RESISTANCE_REFERENCE_WIDTH_M as W_REF;
+    let flat = contact(3e5, 60_000.0, 40.0);
+    let mut growing = flat.clone();
+    growing.resistance_width_exponent = 2.0;
+    // Equal force per metre of engaged edge: the same front speed at the reference width, a
+    // quarter of it at twice that width, four times it at half.
+    let per_m = 1500.0;
+    let v = |p: &ContactSample, w: f64| p.front_speed_m_per_s(per_m * w, w);
+    assert!((v(&growing, W_REF) - v(&flat, W_REF)).abs() < 1e-15);
+    assert!((v(&growing, 2.0 * W_REF) - 0.25 * v(&flat, 2.0 * W_REF)).abs() < 1e-15);
+    assert!((v(&growing, 0.5 * W_REF) - 4.0 * v(&flat, 0.5 * W_REF)).abs() < 1e-14);
+    assert!(v(&flat, W_REF) > 0.0 && (W_REF - 0.0079375).abs() < 1e-12, "5/16 in");
+    // The removal rate (front speed × width) at a fixed force per width falls with the width.
+    assert!(v(&growing, 0.0111) * 0.0111 < v(&growing, 0.00476) * 0.00476);
+}
+
+#[test]
+fn an_operator_who_feeds_by_the_tools_sound_eases_the_feed_as_the_load_nears_the_hold_share() {
+    use cutbench::sim::operator::feed_share;
+    assert_eq!(feed_share(0.0, 1.0), 1.0);
+    assert_eq!(feed_share(0.5, 1.0), 0.5);
+    assert_eq!(feed_share(0.3, 0.6), 0.5);
+    assert_eq!((feed_share(1.0, 1.0), feed_share(2.0, 1.0)), (0.0, 0.0), "at and past the hold share: no push");
+    assert_eq!(feed_share(5.0, 0.0), 1.0, "hold 0: a steady feed whatever the load");
+    // Bad values are the scenario's error, naming the field.
+    let sp = Path::new("scenarios/smoke.toml");
+    for hold in ["0.0", "-1.0", "nan"] {
+        let bad = scenario_text().replacen("retry_back_off_m =", &format!("load_hold_share = {hold}\nretry_back_off_m ="), 1);
+        let e = Scenario::parse(&bad, sp).map(|_| ()).unwrap_err().to_string();
+        assert!(e.contains("operator.load_hold_share") && e.contains("smoke.toml"), "{hold}: {e}");
+    }
+    let ok = Scenario::parse(&scenario_text().replacen("retry_back_off_m =", "load_hold_share = 0.8\nretry_back_off_m =", 1), sp).unwrap();
+    assert_eq!(ok.operator.load_hold_share.map(|p| p.center()), Some(0.8));
+    assert_eq!(Scenario::parse(&scenario_text(), sp).unwrap().operator.load_hold_share, None, "optional: a steady feed");
+}
+
+/// Contact events of an episode at 10 Hz: runs of contact rows, gaps of up to two rows merged,
+/// single rows dropped (as `compare`'s passes count them).
+fn contact_events(ep: &cutbench::sim::episode::Episode) -> usize {
+    let c: Vec<bool> = ep.rows.iter().map(|r| r.contact).collect();
+    let (mut events, mut i) = (0, 0);
+    while i < c.len() {
+        if !c[i] {
+            i += 1;
+            continue;
+        }
+        let (start, mut end) = (i, i);
+        let mut j = i + 1;
+        while j < c.len() && j <= end + 3 {
+            if c[j] {
+                end = j;
+            }
+            j += 1;
+        }
+        events += (end > start) as usize;
+        i = end + 1;
+    }
+    events
+}
+
+#[test]
+fn the_width_growing_resistance_with_a_drooping_tool_and_a_listening_operator_cuts_thick_lvl_in_passes() {
+    // docs/results.md, session 25 (not the shipped law): LVL with the tool's speed droop, a
+    // resistance growing as the square of the engaged width, the torque-level stall force, and
+    // an operator who eases the feed to a stop at the stall force. The 7/16 in rod then takes
+    // several passes where the shipped law cuts it in one; the 3/16 in rod stays one pass.
+    let shipped = cutbench::sim::generate::Plan::load(&root().join("scenarios/paper_twin.toml"), None).unwrap();
+    let mut plan = cutbench::sim::generate::Plan::load(&root().join("scenarios/paper_twin.toml"), None).unwrap();
+    let param = |s: &str| toml::from_str::<BTreeMap<String, cutbench::sim::dist::Param>>(&format!("p = {s}")).unwrap().remove("p").unwrap();
+    let lvl = plan.catalogue.materials.iter().position(|m| m.name == "LVL").unwrap();
+    let c = &mut plan.catalogue.materials[lvl].contact;
+    c.speed_droop = Some(param("1.0"));
+    c.resistance_width_exponent = Some(param("2.0"));
+    c.stall_force_n = param("{ dist = \"normal\", mean = 12.0, std = 1.8, min = 6.0 }");
+    c.edge_force_n_per_m = param("{ dist = \"uniform\", min = 100.0, max = 300.0 }");
+    c.cutting_resistance_n_s_per_m2 = param("{ dist = \"normal\", mean = 47115.0, std = 14134.5, min = 14134.5 }");
+    plan.scenario.operator.load_hold_share = Some(param("1.0"));
+    let spec = |p: &cutbench::sim::generate::Plan, n: u32| p.specimens.iter().find(|s| s.number == n).unwrap().clone();
+    let events = |p: &cutbench::sim::generate::Plan, n: u32| -> Vec<usize> { (1..=6).map(|r| contact_events(&p.simulate(&spec(p, n), r).unwrap())).collect() };
+    let mean = |v: &[usize]| v.iter().sum::<usize>() as f64 / v.len() as f64;
+    let (thick, thin, thick_shipped) = (events(&plan, 5), events(&plan, 1), events(&shipped, 5));
+    assert!(mean(&thick) >= 2.0 && mean(&thick_shipped) < 1.5, "7/16 in events per cut: {thick:?}, shipped law {thick_shipped:?}");
+    assert!(mean(&thin) <= 1.5, "3/16 in events per cut: {thin:?}");
+}
+
+#[test]
+fn a_materials_resistance_width_exponent_is_optional_and_not_negative() {
+    let p = Path::new("specimens/lvl.toml");
+    let lvl = std::fs::read_to_string(root().join(p)).unwrap();
+    for (alpha, expected) in [("-0.5", "expected >= 0"), ("nan", "not finite")] {
+        let e = Material::parse(&lvl.replace("[contact]\n", &format!("[contact]\nresistance_width_exponent = {alpha}\n")), p).unwrap_err().to_string();
+        assert!(e.contains("lvl.toml") && e.contains("contact.resistance_width_exponent") && e.contains(expected), "{alpha}: {e}");
+    }
+    let two = Material::parse(&lvl.replace("[contact]\n", "[contact]\nresistance_width_exponent = 2.0\n"), p).unwrap();
+    assert_eq!(two.contact.resistance_width_exponent.map(|a| a.center()), Some(2.0));
+    assert_eq!(Material::parse(&lvl, p).unwrap().contact.resistance_width_exponent, None, "optional: the resistance does not grow");
 }

@@ -301,6 +301,15 @@ pub struct TorqueForce {
     pub synthetic_truth_n: BTreeMap<u32, f64>,
 }
 
+impl TorqueForce {
+    /// Of the specimens with an estimate on both roots, how many have a synthetic / real ratio
+    /// within [`FORCE_BAND`]: `(within, specimens)`.
+    pub fn within_band(&self) -> (usize, usize) {
+        let ratios: Vec<f64> = self.flagged_mean_n.values().filter_map(|(r, y)| r.zip(*y)).filter(|(r, _)| *r > 0.0).map(|(r, y)| y / r).collect();
+        (ratios.iter().filter(|&&x| x >= FORCE_BAND.0 && x <= FORCE_BAND.1).count(), ratios.len())
+    }
+}
+
 /// Compares two loaded roots.
 pub fn compare(real: &Dataset, synthetic: &Dataset) -> Result<Comparison, crate::dataset::DatasetError> {
     let (rp, ra) = dataset_stats(real);
@@ -419,6 +428,12 @@ pub fn markdown(c: &Comparison) -> String {
             };
             let _ = writeln!(s, "| {k} | {} | {} | {ratio} | {} | {} |", v(*r), v(*y), v(r.zip(tf.real_scale).map(|(r, s)| r * s)), v(tf.synthetic_truth_n.get(k).copied()));
         }
+        let (within, n) = tf.within_band();
+        let _ = writeln!(
+            s,
+            "\nWithin {:.2}–{:.2}× of the real torque-carried force (issue 9's force bar, judged by the joint torques of both roots: the fixture F/T reads about 2.2× what the arm's torques carry, docs/results.md): {within} of {n} specimens.",
+            FORCE_BAND.0, FORCE_BAND.1
+        );
     }
     zero_velocity_section(&mut s, &c.zero_velocity);
     if let Some(p) = &c.start_pose {
@@ -477,6 +492,12 @@ fn passes_section(s: &mut String, p: &BTreeMap<u32, (Option<super::passes::PassS
 pub const ROWS_BAND: (f64, f64) = (0.8, 1.25);
 /// Issue 9's bar on a specimen's flagged (cutting) fraction, synthetic / real.
 pub const FLAG_BAND: (f64, f64) = (0.7, 1.43);
+
+/// Issue 9's bar on a specimen's blade force, synthetic / real, judged by the joint-torque
+/// estimate of both roots ([`TorqueForce`]): the fixture F/T reads about 2.2× the force the real
+/// arm's torques carry, and the simulated torques carry exactly the simulated force, so the
+/// torques are the reference (docs/results.md, "The force reference").
+pub const FORCE_BAND: (f64, f64) = (0.85, 1.15);
 
 /// How many specimens (of those in both roots) are within [`ROWS_BAND`] and [`FLAG_BAND`].
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]

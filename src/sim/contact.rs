@@ -30,7 +30,12 @@
 //! until it stops at `F_s`, where the operator hears the tool stall, backs off and
 //! re-approaches. With `d = 0` the front advances no
 //! faster than at the stall force (the law of material files without `speed_droop`); either
-//! way the tool counts as stalled above `F_s`. The spinning blade adds a tangential force
+//! way the tool counts as stalled above `F_s`. A material may let the resistance grow with the
+//! engaged width, `c_cut (w / w_ref)^α` (`resistance_width_exponent`, 0 unless the file names
+//! it): the small disc's gullets carry the chips over the engaged arc, which is longer in thick
+//! stock, so each tooth removes less per unit of force there — the real cuts remove wood at
+//! a rate that does not grow with the thickness, and their force per mm grows a little
+//! (docs/results.md, session 25). The spinning blade adds a tangential force
 //! `μ_t f` against the rim velocity, and the blade vibration multiplies the force by
 //! `1 + r ξ(t)`, `ξ` a unit Ornstein–Uhlenbeck process.
 //!
@@ -85,7 +90,15 @@ pub struct ContactSample {
     /// at the stall force's, the speed does not droop).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub speed_droop: f64,
+    /// Exponent of the cutting resistance's growth with the engaged width: the resistance is
+    /// `c_cut (w / w_ref)^α`, [`RESISTANCE_REFERENCE_WIDTH_M`] (0: it does not grow).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub resistance_width_exponent: f64,
 }
+
+/// The engaged width at which a material's cutting resistance is its file's value when it grows
+/// with the width (`resistance_width_exponent`), m: 5/16 in, the middle of the real thicknesses.
+pub const RESISTANCE_REFERENCE_WIDTH_M: f64 = 0.3125 * 0.0254;
 
 fn is_zero(v: &f64) -> bool {
     *v == 0.0
@@ -99,7 +112,12 @@ impl ContactSample {
         }
         let f = force_n.min(self.stall_force_n);
         let speed_share = (1.0 - self.speed_droop * f / self.stall_force_n).max(0.0);
-        ((f / width_m - self.edge_force_n_per_m) * speed_share / self.cutting_resistance_n_s_per_m2).max(0.0)
+        let resistance = if self.resistance_width_exponent == 0.0 {
+            self.cutting_resistance_n_s_per_m2
+        } else {
+            self.cutting_resistance_n_s_per_m2 * (width_m / RESISTANCE_REFERENCE_WIDTH_M).powf(self.resistance_width_exponent)
+        };
+        ((f / width_m - self.edge_force_n_per_m) * speed_share / resistance).max(0.0)
     }
 }
 
@@ -319,6 +337,7 @@ mod tests {
             vibration_rms_ratio: 0.5,
             vibration_corr_time_s: 5e-4,
             speed_droop: 0.0,
+            resistance_width_exponent: 0.0,
         };
         let mut rng = rand::rngs::StdRng::seed_from_u64(3);
         let (mut inside, mut far) = (0, 0);

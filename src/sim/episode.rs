@@ -214,6 +214,7 @@ pub fn run_with(scenario: &Scenario, model: &RobotModel, kin: &Kinematics, mut p
                 gap_m: gap,
                 engaged: last.engaged_width_m > 0.0,
                 stalled: last.stalled,
+                load_share: last.normal_force_n / params.contact.stall_force_n,
                 severed: cut.severed,
                 tool_y_m: center[1],
                 pass_width_m: params.rod.thickness_m + 2.0 * params.rod.blade_radius_m,

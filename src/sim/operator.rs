@@ -133,6 +133,10 @@ pub struct OperatorSample {
     pub reaction_time_s: f64,
     /// Distance retracted between passes, m.
     pub retry_back_off_m: f64,
+    /// Share of the stall force at which the operator has eased the feed to a stop (0: they
+    /// feed steadily whatever the load).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub load_hold_share: f64,
     /// Final retract speed, m/s.
     pub retract_speed_m_per_s: f64,
     /// Final retract duration, s.
@@ -176,6 +180,8 @@ pub struct Perception {
     pub engaged: bool,
     /// Whether the saw is bogged down.
     pub stalled: bool,
+    /// The tool's load: the blade's normal force over the stall force.
+    pub load_share: f64,
     /// Whether the slice is off.
     pub severed: bool,
     /// Tool y position, m.
@@ -374,7 +380,7 @@ impl Operator {
                         self.enter(Phase::BackOff, t);
                         continue;
                     }
-                    return self.linear(p.feed_speed_m_per_s, 1.0);
+                    return self.linear(p.feed_speed_m_per_s * feed_share(s.load_share, p.load_hold_share), 1.0);
                 }
                 Phase::BackOff => {
                     if s.tool_y_m - self.back_off_from_y >= p.retry_back_off_m {
@@ -390,4 +396,18 @@ impl Operator {
             }
         }
     }
+}
+
+/// The share of the feed speed an operator who feeds by the tool's sound keeps at `load` (normal
+/// force over the stall force) when they stop pushing at `hold` of it (`hold` 0: always 1).
+pub fn feed_share(load: f64, hold: f64) -> f64 {
+    if hold > 0.0 {
+        (1.0 - load / hold).clamp(0.0, 1.0)
+    } else {
+        1.0
+    }
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }

@@ -212,6 +212,10 @@ pub struct OperatorConfig {
     pub reaction_time_s: Param,
     /// Retract distance between passes, m.
     pub retry_back_off_m: Param,
+    /// Share of the stall force at which the operator has eased the feed to a stop: they feed
+    /// by the tool's sound, `v = v_feed (1 − F/(h F_s))⁺`. (default: none, a steady feed)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub load_hold_share: Option<Param>,
     /// Retract speed, m/s.
     pub retract_speed_m_per_s: Param,
     /// Final retract duration, s.
@@ -463,7 +467,7 @@ impl Scenario {
                 return bad("rod.cut_levels", format!("{} levels {} m apart span more than the rod's clamp_depth_m {}", l.count, l.spacing_m, r.clamp_depth_m));
             }
         }
-        let params: Vec<(&str, &Param, f64)> = vec![
+        let mut params: Vec<(&str, &Param, f64)> = vec![
             ("rod.contact_distance_m", &r.contact_distance_m, 0.0),
             ("rod.rim_margin_m", &r.rim_margin_m, -1e-300),
             ("controller.gain_xy", &c.gain_xy, 0.0),
@@ -481,6 +485,9 @@ impl Scenario {
             ("sensor.torque_noise_scale", &self.sensor.torque_noise_scale, -1e-300),
             ("sensor.velocity_scale", &self.sensor.velocity_scale, 0.0),
         ];
+        if let Some(p) = &self.operator.load_hold_share {
+            params.push(("operator.load_hold_share", p, 0.0));
+        }
         for (field, param, min_exclusive) in params {
             if let Some(problem) = param.problem() {
                 return bad(field, problem);
@@ -586,6 +593,7 @@ impl Scenario {
             vibration_rms_ratio: d(&c.vibration_rms_ratio, "vibration"),
             vibration_corr_time_s: d(&c.vibration_corr_time_s, "vibration"),
             speed_droop: 0.0,
+            resistance_width_exponent: 0.0,
         };
         let o = &self.operator;
         let f = &m.feed;
@@ -598,6 +606,8 @@ impl Scenario {
             pass_patience_s: d(&o.pass_patience_s, "operator_timing"),
             reaction_time_s: d(&o.reaction_time_s, "operator_timing"),
             retry_back_off_m: d(&o.retry_back_off_m, "operator_timing"),
+            // Drawn last (below), only when the scenario names it.
+            load_hold_share: 0.0,
             retract_speed_m_per_s: d(&o.retract_speed_m_per_s, "operator_speed"),
             retract_duration_s: d(&o.retract_duration_s, "operator_timing"),
             idle_s: d(&o.idle_s, "operator_timing"),
@@ -657,6 +667,13 @@ impl Scenario {
         // the same with and without it.
         if let Some(p) = &c.speed_droop {
             contact.speed_droop = self.draw(p, "removal", &set, &mut rng);
+        }
+        if let Some(p) = &c.resistance_width_exponent {
+            contact.resistance_width_exponent = self.draw(p, "removal", &set, &mut rng);
+        }
+        let mut operator = operator;
+        if let Some(p) = &self.operator.load_hold_share {
+            operator.load_hold_share = self.draw(p, "operator_timing", &set, &mut rng);
         }
         let slice = (repetition.saturating_sub(1) % self.start.slices_per_rod.max(1)) as f64;
         EpisodeParams {

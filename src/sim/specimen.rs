@@ -34,6 +34,11 @@ pub struct ContactParams {
     /// maximum-power force; see `crate::sim::contact`). (default: none, the speed does not droop)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub speed_droop: Option<Param>,
+    /// Exponent `α` of the cutting resistance's growth with the engaged width `w`,
+    /// `c_cut (w / w_ref)^α` with `w_ref` = 5/16 in (`crate::sim::contact`), ≥ 0. (default: none,
+    /// the resistance does not depend on the width)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub resistance_width_exponent: Option<Param>,
     /// Tangential (blade-spin) force as a fraction of the normal force.
     pub tangential_coeff: Param,
     /// Face (kerf-floor) force along the disc axis, pushing the blade up and the wood down, as
@@ -203,6 +208,9 @@ impl Material {
                 )
                 .into());
             }
+        }
+        if let Some(a) = &c.resistance_width_exponent {
+            check(path, "contact.resistance_width_exponent", a, None, Some(0.0))?;
         }
         check(path, "contact.tangential_coeff", &c.tangential_coeff, None, Some(0.0))?;
         check(path, "contact.face_force_ratio", &c.face_force_ratio, None, None)?;
