@@ -1962,27 +1962,22 @@ fn contact_events(ep: &cutbench::sim::episode::Episode) -> usize {
 }
 
 #[test]
-fn the_width_growing_resistance_with_a_drooping_tool_and_a_listening_operator_cuts_thick_lvl_in_passes() {
-    // docs/results.md, session 25 (not the shipped law): LVL with the tool's speed droop, a
-    // resistance growing as the square of the engaged width, the torque-level stall force, and
-    // an operator who eases the feed to a stop at the stall force. The 7/16 in rod then takes
-    // several passes where the shipped law cuts it in one; the 3/16 in rod stays one pass.
-    let shipped = cutbench::sim::generate::Plan::load(&root().join("scenarios/paper_twin.toml"), None).unwrap();
-    let mut plan = cutbench::sim::generate::Plan::load(&root().join("scenarios/paper_twin.toml"), None).unwrap();
-    let param = |s: &str| toml::from_str::<BTreeMap<String, cutbench::sim::dist::Param>>(&format!("p = {s}")).unwrap().remove("p").unwrap();
-    let lvl = plan.catalogue.materials.iter().position(|m| m.name == "LVL").unwrap();
-    let c = &mut plan.catalogue.materials[lvl].contact;
-    c.speed_droop = Some(param("1.0"));
-    c.resistance_width_exponent = Some(param("2.0"));
-    c.stall_force_n = param("{ dist = \"normal\", mean = 12.0, std = 1.8, min = 6.0 }");
-    c.edge_force_n_per_m = param("{ dist = \"uniform\", min = 100.0, max = 300.0 }");
-    c.cutting_resistance_n_s_per_m2 = param("{ dist = \"normal\", mean = 47115.0, std = 14134.5, min = 14134.5 }");
-    plan.scenario.operator.load_hold_share = Some(param("1.0"));
+fn the_torque_level_contact_law_with_a_listening_operator_cuts_thick_lvl_in_passes() {
+    // docs/results.md, session 25: `paper_twin_passes` (the material files of
+    // specimens/torque_level: the tool's speed droop, a resistance growing as the square of the
+    // engaged width, torque-level stall forces; an operator who eases the feed with the load)
+    // cuts the 7/16 in LVL rod in several passes where `paper_twin`'s law cuts it in one, and the
+    // 3/16 in rod still in one.
+    let load = |f: &str| cutbench::sim::generate::Plan::load(&root().join("scenarios").join(f), None).unwrap();
+    let (shipped, passes) = (load("paper_twin.toml"), load("paper_twin_passes.toml"));
+    let lvl = passes.catalogue.materials.iter().find(|m| m.name == "LVL").unwrap();
+    assert!(lvl.contact.speed_droop.is_some() && lvl.contact.resistance_width_exponent.is_some() && passes.scenario.operator.load_hold_share.is_some());
+    assert!(shipped.catalogue.materials.iter().all(|m| m.contact.resistance_width_exponent.is_none()) && shipped.scenario.operator.load_hold_share.is_none());
     let spec = |p: &cutbench::sim::generate::Plan, n: u32| p.specimens.iter().find(|s| s.number == n).unwrap().clone();
     let events = |p: &cutbench::sim::generate::Plan, n: u32| -> Vec<usize> { (1..=6).map(|r| contact_events(&p.simulate(&spec(p, n), r).unwrap())).collect() };
     let mean = |v: &[usize]| v.iter().sum::<usize>() as f64 / v.len() as f64;
-    let (thick, thin, thick_shipped) = (events(&plan, 5), events(&plan, 1), events(&shipped, 5));
-    assert!(mean(&thick) >= 2.0 && mean(&thick_shipped) < 1.5, "7/16 in events per cut: {thick:?}, shipped law {thick_shipped:?}");
+    let (thick, thin, thick_shipped) = (events(&passes, 5), events(&passes, 1), events(&shipped, 5));
+    assert!(mean(&thick) >= 2.0 && mean(&thick_shipped) < 1.5, "7/16 in events per cut: {thick:?}, paper_twin {thick_shipped:?}");
     assert!(mean(&thin) <= 1.5, "3/16 in events per cut: {thin:?}");
 }
 
