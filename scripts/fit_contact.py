@@ -12,7 +12,7 @@ repetitions) beside each other.
     python3 scripts/fit_contact.py --make-halves "$CUTBENCH_REAL_DATA" /tmp/halves
     python3 scripts/fit_contact.py --material lvl --specimens 1,2,3,4,5 \\
         --real /tmp/halves/real_odd --work /tmp/fit_lvl --grid hold,alpha \\
-        --start '{"c": 47115, "stall": 12.0, "edge": 200.0}'
+        --start '{"hold": 1.0, "c": 47115, "stall": 12.0, "edge": 200.0}'
 
 Objective per specimen: squared logs of synthetic / real median rows, flagged fraction and
 torque-carried force; where the real root has F/T passes (LVL) also contact events and half the
@@ -33,14 +33,19 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def make_halves(real, out):
+    real = os.path.abspath(real)
+    data = os.path.join(real, "data")
+    if not os.path.isdir(data):
+        sys.exit("%s: no data/ folder (expected the AML Robot Cutting Dataset's root)" % real)
     for half, parity in (("real_odd", 1), ("real_even", 0)):
         d = os.path.join(out, half)
         shutil.rmtree(d, ignore_errors=True)
-        for cut in sorted(os.listdir(os.path.join(real, "data"))):
+        for cut in sorted(c for c in os.listdir(data) if re.fullmatch(r"cut_\d+", c) and os.path.isdir(os.path.join(data, c))):
             os.makedirs(os.path.join(d, "data", cut))
             os.makedirs(os.path.join(d, "ft_sensor_data", cut))
-            for name in os.listdir(os.path.join(real, "data", cut)):
-                if int(name.rsplit("_", 1)[1]) % 2 != parity:
+            for name in os.listdir(os.path.join(data, cut)):
+                m = re.fullmatch(r"cut_\d+_(\d+)", name)
+                if not m or not os.path.isdir(os.path.join(data, cut, name)) or int(m.group(1)) % 2 != parity:
                     continue
                 os.symlink(os.path.join(real, "data", cut, name), os.path.join(d, "data", cut, name))
                 ft = os.path.join(real, "ft_sensor_data", cut, name + ".csv")
@@ -92,20 +97,35 @@ class Trial:
         d = os.path.join(a.work, tag)
         self.write(p, d)
         sc = os.path.join(d, "scenarios", "fit.toml")
-        run = lambda *args: subprocess.run([a.binary, *args], capture_output=True, check=True)
+        def run(*args):
+            r = subprocess.run([a.binary, *args], capture_output=True, text=True)
+            if r.returncode != 0:
+                sys.exit("cutbench %s failed:\n%s" % (args[0], r.stderr))
         run("generate", "--scenario", sc, "--out", os.path.join(d, "twin"), "--seed", str(a.seed), "--no-progress")
         run("compare", "--real", a.real, "--synthetic", os.path.join(d, "twin"), "--scenario", sc, "--out", os.path.join(d, "cmp"))
         lines = open(os.path.join(d, "cmp", "compare.md")).read().split("\n")
         ps, tf, pa = table(lines, "## Per specimen"), table(lines, "## Blade force from the joint torques"), table(lines, "## Passes")
         total, out = 0.0, {}
+        def number(cell):
+            try:
+                v = float(cell)
+            except ValueError:  # "—": a root without the statistic
+                return None
+            return v if v > 0 and math.isfinite(v) else None
+
+        # A ratio that cannot be formed (a side without the statistic, a zero) costs as much as a
+        # factor of e off.
+        log = lambda r: math.log(r) if r else 1.0
         for s in self.specs:
-            rows, flags = (float(x) for x in ps[s][5].split(","))
-            torque = float(tf[s][3])
-            terms = [math.log(rows), math.log(flags), math.log(torque)]
+            if s not in ps or s not in tf:
+                sys.exit("specimen %d is not in both roots (%s)" % (s, a.real))
+            rows, flags = (number(x) for x in ps[s][5].split(","))
+            torque = number(tf[s][3])
+            terms = [log(rows), log(flags), log(torque)]
             o = {"rows": rows, "flags": flags, "torque": torque}
-            ev, fl = pa[s][2].split("/"), pa[s][3].split("/")
-            if ev[0].strip() not in ("—", ""):
-                (er, es), (fr, fs) = (float(x) for x in ev), (float(x) for x in fl)
+            ev, fl = pa[s][2].split("/") if s in pa else ["—"], pa[s][3].split("/") if s in pa else ["—"]
+            if len(ev) == 2 and number(ev[0]) and len(fl) == 2 and number(fl[0]):
+                (er, es), (fr, fs) = (number(x) or 0.0 for x in ev), (number(x) or 0.0 for x in fl)
                 terms += [math.log(max(es, 0.1) / er), 0.5 * math.log(max(fs, 0.1) / fr)]
                 o["events"], o["first_last"] = (er, es), (fr, fs)
             total += sum(t * t for t in terms)
@@ -151,7 +171,8 @@ def main():
         for k, factors in grid.items():
             for f in factors:
                 q = dict(p)
-                q[k] = p[k] * f
+                # The hold share's values are tried as given, the others as factors.
+                q[k] = f if k == "hold" else p[k] * f
                 j, o = trial.score(q, "%s_%s" % (k, f))
                 if j < best:
                     best, best_out, p = j, o, q

@@ -385,6 +385,10 @@ fn every_shipped_scenario_and_specimen_file_loads() {
     assert_eq!(all.iter().filter(|s| s.in_real_dataset).count(), 12);
     let numbers: Vec<u32> = all.iter().map(|s| s.number).collect();
     assert_eq!(numbers, (1..=25).collect::<Vec<u32>>());
+    // The contact law fitted at the torque level (`paper_twin_passes`): the same materials.
+    let torque_level = Catalogue::from_dir(&root().join("specimens/torque_level")).unwrap();
+    assert_eq!(torque_level.specimens().iter().map(|s| s.number).collect::<Vec<u32>>(), numbers);
+    assert!(torque_level.materials.iter().all(|m| m.contact.speed_droop.is_some() && m.contact.resistance_width_exponent.is_some()));
     for entry in std::fs::read_dir(root().join("scenarios")).unwrap() {
         let p = entry.unwrap().path();
         let name = p.file_name().unwrap().to_string_lossy().to_string();
@@ -1900,7 +1904,7 @@ fn the_torque_noise_scale_multiplies_every_joints_noise() {
 }
 
 #[test]
-fn a_resistance_growing_with_the_engaged_width_slows_the_front_of_wide_cuts_only() {
+fn a_resistance_growing_with_the_engaged_width_slows_wide_cuts_and_speeds_narrow_ones_within_its_bounds() {
     use cutbench::sim::contact::RESISTANCE_REFERENCE_WIDTH_M as W_REF;
     let flat = contact(3e5, 60_000.0, 40.0);
     let mut growing = flat.clone();
@@ -1915,6 +1919,12 @@ fn a_resistance_growing_with_the_engaged_width_slows_the_front_of_wide_cuts_only
     assert!(v(&flat, W_REF) > 0.0 && (W_REF - 0.0079375).abs() < 1e-12, "5/16 in");
     // The removal rate (front speed × width) at a fixed force per width falls with the width.
     assert!(v(&growing, 0.0111) * 0.0111 < v(&growing, 0.00476) * 0.00476);
+    // A strip or two engaged (the rim entering the wood): the ratio is held at its lower bound,
+    // so the resistance does not vanish, and likewise above the upper one.
+    let (lo, hi) = cutbench::sim::contact::RESISTANCE_WIDTH_RATIO_BOUNDS;
+    let one_strip = 0.00476 / 24.0;
+    assert!((v(&growing, one_strip) - v(&flat, one_strip) / (lo * lo)).abs() < 1e-12 * v(&flat, one_strip).max(1.0));
+    assert!((v(&growing, 3.0 * W_REF) - v(&flat, 3.0 * W_REF) / (hi * hi)).abs() < 1e-15);
 }
 
 #[test]
@@ -1937,28 +1947,10 @@ fn an_operator_who_feeds_by_the_tools_sound_eases_the_feed_as_the_load_nears_the
     assert_eq!(Scenario::parse(&scenario_text(), sp).unwrap().operator.load_hold_share, None, "optional: a steady feed");
 }
 
-/// Contact events of an episode at 10 Hz: runs of contact rows, gaps of up to two rows merged,
-/// single rows dropped (as `compare`'s passes count them).
+/// Contact events of an episode at 10 Hz, as `compare` and `forces` count them.
 fn contact_events(ep: &cutbench::sim::episode::Episode) -> usize {
-    let c: Vec<bool> = ep.rows.iter().map(|r| r.contact).collect();
-    let (mut events, mut i) = (0, 0);
-    while i < c.len() {
-        if !c[i] {
-            i += 1;
-            continue;
-        }
-        let (start, mut end) = (i, i);
-        let mut j = i + 1;
-        while j < c.len() && j <= end + 3 {
-            if c[j] {
-                end = j;
-            }
-            j += 1;
-        }
-        events += (end > start) as usize;
-        i = end + 1;
-    }
-    events
+    let on: Vec<bool> = ep.rows.iter().map(|r| r.contact).collect();
+    cutbench::sim2real::blade_force::events(&on).len()
 }
 
 #[test]
@@ -1977,7 +1969,7 @@ fn the_torque_level_contact_law_with_a_listening_operator_cuts_thick_lvl_in_pass
     let events = |p: &cutbench::sim::generate::Plan, n: u32| -> Vec<usize> { (1..=6).map(|r| contact_events(&p.simulate(&spec(p, n), r).unwrap())).collect() };
     let mean = |v: &[usize]| v.iter().sum::<usize>() as f64 / v.len() as f64;
     let (thick, thin, thick_shipped) = (events(&passes, 5), events(&passes, 1), events(&shipped, 5));
-    assert!(mean(&thick) >= 2.0 && mean(&thick_shipped) < 1.5, "7/16 in events per cut: {thick:?}, paper_twin {thick_shipped:?}");
+    assert!(mean(&thick) >= 2.0 && mean(&thick) >= 2.0 * mean(&thick_shipped), "7/16 in events per cut: {thick:?}, paper_twin {thick_shipped:?}");
     assert!(mean(&thin) <= 1.5, "3/16 in events per cut: {thin:?}");
 }
 
@@ -1985,7 +1977,9 @@ fn the_torque_level_contact_law_with_a_listening_operator_cuts_thick_lvl_in_pass
 fn a_materials_resistance_width_exponent_is_optional_and_not_negative() {
     let p = Path::new("specimens/lvl.toml");
     let lvl = std::fs::read_to_string(root().join(p)).unwrap();
-    for (alpha, expected) in [("-0.5", "expected >= 0"), ("nan", "not finite")] {
+    for (alpha, expected) in
+        [("-0.5", "expected >= 0"), ("nan", "not finite"), ("4.5", "expected <= 4"), ("{ dist = \"normal\", mean = 2.0, std = 0.5, min = 0.0 }", "can take the value inf, expected <= 4")]
+    {
         let e = Material::parse(&lvl.replace("[contact]\n", &format!("[contact]\nresistance_width_exponent = {alpha}\n")), p).unwrap_err().to_string();
         assert!(e.contains("lvl.toml") && e.contains("contact.resistance_width_exponent") && e.contains(expected), "{alpha}: {e}");
     }

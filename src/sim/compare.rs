@@ -423,7 +423,7 @@ pub fn markdown(c: &Comparison) -> String {
         let v = |x: Option<f64>| x.map_or("—".to_string(), |x| format!("{x:.1}"));
         for (k, (r, y)) in &tf.flagged_mean_n {
             let ratio = match (r, y) {
-                (Some(r), Some(y)) => format!("{:.2}", y / r),
+                (Some(r), Some(y)) => format!("{:.3}", y / r),
                 _ => "—".into(),
             };
             let _ = writeln!(s, "| {k} | {} | {} | {ratio} | {} | {} |", v(*r), v(*y), v(r.zip(tf.real_scale).map(|(r, s)| r * s)), v(tf.synthetic_truth_n.get(k).copied()));

@@ -91,7 +91,8 @@ pub struct ContactSample {
     #[serde(default, skip_serializing_if = "is_zero")]
     pub speed_droop: f64,
     /// Exponent of the cutting resistance's growth with the engaged width: the resistance is
-    /// `c_cut (w / w_ref)^α`, [`RESISTANCE_REFERENCE_WIDTH_M`] (0: it does not grow).
+    /// `c_cut (w / w_ref)^α`, `w_ref` = [`RESISTANCE_REFERENCE_WIDTH_M`], the width ratio held
+    /// within [`RESISTANCE_WIDTH_RATIO_BOUNDS`] (0: it does not grow).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub resistance_width_exponent: f64,
 }
@@ -100,7 +101,18 @@ pub struct ContactSample {
 /// with the width (`resistance_width_exponent`), m: 5/16 in, the middle of the real thicknesses.
 pub const RESISTANCE_REFERENCE_WIDTH_M: f64 = 0.3125 * 0.0254;
 
-fn is_zero(v: &f64) -> bool {
+/// Bounds of the width ratio `w / w_ref` in the growing resistance: the rim entering or leaving
+/// the wood engages a strip or two (0.2–0.5 mm), where `(w / w_ref)^α` would take the resistance
+/// to nothing and cut the last sliver for free; below half the reference width (4 mm, thinner
+/// than any real rod) and above twice it the ratio is held.
+pub const RESISTANCE_WIDTH_RATIO_BOUNDS: (f64, f64) = (0.5, 2.0);
+
+/// Largest `resistance_width_exponent` a material file may give (the ratio's bounds then span
+/// a factor of 2⁸ in resistance either way).
+pub const MAX_RESISTANCE_WIDTH_EXPONENT: f64 = 4.0;
+
+/// Serde's skip rule for optional laws left off (0).
+pub(crate) fn is_zero(v: &f64) -> bool {
     *v == 0.0
 }
 
@@ -115,7 +127,8 @@ impl ContactSample {
         let resistance = if self.resistance_width_exponent == 0.0 {
             self.cutting_resistance_n_s_per_m2
         } else {
-            self.cutting_resistance_n_s_per_m2 * (width_m / RESISTANCE_REFERENCE_WIDTH_M).powf(self.resistance_width_exponent)
+            let (lo, hi) = RESISTANCE_WIDTH_RATIO_BOUNDS;
+            self.cutting_resistance_n_s_per_m2 * (width_m / RESISTANCE_REFERENCE_WIDTH_M).clamp(lo, hi).powf(self.resistance_width_exponent)
         };
         ((f / width_m - self.edge_force_n_per_m) * speed_share / resistance).max(0.0)
     }

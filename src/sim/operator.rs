@@ -135,7 +135,7 @@ pub struct OperatorSample {
     pub retry_back_off_m: f64,
     /// Share of the stall force at which the operator has eased the feed to a stop (0: they
     /// feed steadily whatever the load).
-    #[serde(default, skip_serializing_if = "is_zero")]
+    #[serde(default, skip_serializing_if = "super::contact::is_zero")]
     pub load_hold_share: f64,
     /// Final retract speed, m/s.
     pub retract_speed_m_per_s: f64,
@@ -406,8 +406,4 @@ pub fn feed_share(load: f64, hold: f64) -> f64 {
     } else {
         1.0
     }
-}
-
-fn is_zero(v: &f64) -> bool {
-    *v == 0.0
 }

@@ -597,7 +597,7 @@ impl Scenario {
         };
         let o = &self.operator;
         let f = &m.feed;
-        let operator = OperatorSample {
+        let mut operator = OperatorSample {
             joystick_max_m_per_s: d(&f.joystick_max_m_per_s, "operator_speed"),
             approach_speed_m_per_s: d(&f.approach_speed_m_per_s, "operator_speed"),
             feed_speed_m_per_s: d(&f.feed_speed_m_per_s, "operator_speed"),
@@ -671,7 +671,6 @@ impl Scenario {
         if let Some(p) = &c.resistance_width_exponent {
             contact.resistance_width_exponent = self.draw(p, "removal", &set, &mut rng);
         }
-        let mut operator = operator;
         if let Some(p) = &self.operator.load_hold_share {
             operator.load_hold_share = self.draw(p, "operator_timing", &set, &mut rng);
         }

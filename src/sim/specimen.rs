@@ -211,6 +211,10 @@ impl Material {
         }
         if let Some(a) = &c.resistance_width_exponent {
             check(path, "contact.resistance_width_exponent", a, None, Some(0.0))?;
+            let max = crate::sim::contact::MAX_RESISTANCE_WIDTH_EXPONENT;
+            if a.support().1 > max {
+                return Err(DataFileError::invalid(path, "contact.resistance_width_exponent", format!("can take the value {}, expected <= {max}", a.support().1)).into());
+            }
         }
         check(path, "contact.tangential_coeff", &c.tangential_coeff, None, Some(0.0))?;
         check(path, "contact.face_force_ratio", &c.face_force_ratio, None, None)?;
